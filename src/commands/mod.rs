@@ -1,0 +1,4 @@
+//! The subcommands' logic, independent of argument parsing: each takes a validated request and
+//! returns what it did, so the binary only parses, prints and maps errors to exit codes.
+
+pub mod pile;

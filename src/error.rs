@@ -1,0 +1,90 @@
+//! Typed errors of the library.
+//!
+//! Every variant names the file it concerns and, where there is one, the key, line or element,
+//! so that the binary can print exactly one line and exit 2 on bad input.
+
+use std::path::{Path, PathBuf};
+
+/// Result alias used across the library.
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+/// Everything that can go wrong in the library.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// A scene file that cannot be read as a scene: bad TOML, an unknown key, a value out of range.
+    /// `location` is `line N` or the dotted key, whichever pins it down best.
+    #[error("{}: {location}: {message}", file.display())]
+    Scene {
+        file: PathBuf,
+        location: String,
+        message: String,
+    },
+    /// A mesh file (OBJ, STL) that cannot be used: unreadable, NaN vertices, no triangles.
+    #[error("{}: {location}: {message}", file.display())]
+    Mesh {
+        file: PathBuf,
+        location: String,
+        message: String,
+    },
+    /// A URDF file that cannot be used: malformed XML, no geometry, a missing mesh.
+    #[error("{}: {location}: {message}", file.display())]
+    Urdf {
+        file: PathBuf,
+        location: String,
+        message: String,
+    },
+    /// A folder of user objects that is missing or holds no usable file.
+    #[error("{}: {message}", dir.display())]
+    MeshDir { dir: PathBuf, message: String },
+    /// An invalid value given on the command line (it overrides a scene key).
+    #[error("{flag}: {message}")]
+    Argument { flag: String, message: String },
+    /// Reading or writing a file failed at the operating-system level.
+    #[error("{}: {source}", path.display())]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// A bug or an impossible state inside the harness, not the user's input.
+    #[error("internal error: {0}")]
+    Internal(String),
+}
+
+impl Error {
+    /// True when the error is the user's input (exit code 2) rather than the harness (exit 1).
+    pub fn is_input_error(&self) -> bool {
+        !matches!(self, Error::Internal(_))
+    }
+
+    pub(crate) fn io(path: impl AsRef<Path>, source: std::io::Error) -> Self {
+        Error::Io {
+            path: path.as_ref().to_path_buf(),
+            source,
+        }
+    }
+
+    pub(crate) fn scene(file: impl AsRef<Path>, location: impl Into<String>, message: impl Into<String>) -> Self {
+        Error::Scene {
+            file: file.as_ref().to_path_buf(),
+            location: location.into(),
+            message: message.into(),
+        }
+    }
+
+    pub(crate) fn mesh(file: impl AsRef<Path>, location: impl Into<String>, message: impl Into<String>) -> Self {
+        Error::Mesh {
+            file: file.as_ref().to_path_buf(),
+            location: location.into(),
+            message: message.into(),
+        }
+    }
+
+    pub(crate) fn urdf(file: impl AsRef<Path>, location: impl Into<String>, message: impl Into<String>) -> Self {
+        Error::Urdf {
+            file: file.as_ref().to_path_buf(),
+            location: location.into(),
+            message: message.into(),
+        }
+    }
+}

@@ -1,0 +1,104 @@
+//! The `pmsgp` binary: parses arguments, calls the library, prints, and maps errors to exit
+//! codes (2 for bad input, 1 for internal failures).
+
+use anyhow::Context as _;
+use clap::{Parser, Subcommand};
+use pmsgp::commands::pile::{self, PileRequest};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(
+    name = "pmsgp",
+    version,
+    about = "Simulation harness for PMSGP and baseline grasping policies in dense clutter"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Drop a scene's objects on the table, settle them, and write DIR/pile.json (plus the
+    /// resolved scene as DIR/scene.toml).
+    Pile {
+        /// Scene file (TOML), e.g. scenes/high-clutter-household.toml.
+        #[arg(long, value_name = "FILE")]
+        scene: PathBuf,
+        /// Experiment seed; overrides the scene's `seed`. Same seed, same pile, byte for byte.
+        #[arg(long, value_name = "N")]
+        seed: Option<u64>,
+        /// Number of objects (1-500); overrides the scene's `objects.count`.
+        #[arg(long, value_name = "N")]
+        objects: Option<u32>,
+        /// Folder of URDF, OBJ or STL files that replaces the scene's object mix.
+        #[arg(long, value_name = "DIR")]
+        mesh_dir: Option<PathBuf>,
+        /// Output folder, created if missing.
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
+    },
+    /// Print the default value of every scene key, as a scene file.
+    Defaults,
+}
+
+fn main() -> ExitCode {
+    match run() {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            let input = e.downcast_ref::<pmsgp::Error>().is_some_and(|e| e.is_input_error());
+            eprintln!("error: {e:#}");
+            ExitCode::from(if input { 2 } else { 1 })
+        }
+    }
+}
+
+fn run() -> anyhow::Result<()> {
+    match Cli::parse().command {
+        Command::Pile {
+            scene,
+            seed,
+            objects,
+            mesh_dir,
+            out,
+        } => {
+            let req = PileRequest {
+                scene,
+                seed,
+                objects,
+                mesh_dir,
+                out,
+            };
+            let done = pile::run(&req)?;
+            let r = &done.report;
+            let mix: Vec<String> = done.by_category.iter().map(|(c, n)| format!("{n} {c}")).collect();
+            println!(
+                "{} (seed {}): {} of {} objects on the table ({}), {} fell off",
+                r.scene,
+                r.seed,
+                r.objects.len(),
+                done.requested,
+                mix.join(", "),
+                r.fell_off
+            );
+            println!(
+                "{} after {} steps ({:.2} s simulated, {:.2} s wall) -> {}",
+                if r.settled {
+                    "settled"
+                } else {
+                    "NOT settled (step cap reached)"
+                },
+                r.settle_steps,
+                done.simulated_s,
+                done.wall_s,
+                done.pile_json.display()
+            );
+        }
+        Command::Defaults => {
+            let text = toml::to_string_pretty(&pmsgp::scene::SceneSpec::default()).context("serialising defaults")?;
+            print!("{text}");
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,5 @@
+//! The rigid-body world shared by piles, grasp execution and the renderer's pose queries.
+
+mod world;
+
+pub use world::{BodyInfo, PhysicsWorld, STATIC_ID};

@@ -1,0 +1,177 @@
+//! A thin owner of rapier's sets and pipeline, with the operations the harness needs:
+//! spawn an object model, add static boxes, step, and measure motion.
+//!
+//! Stepping is single-threaded (rapier's `parallel` feature is off): a world's evolution then
+//! depends only on what was inserted and in which order, never on the machine's thread count.
+//! Parallelism in the harness is across independent worlds (trials), not inside one.
+
+use crate::catalog::ObjectModel;
+use crate::scene::PhysicsSpec;
+use nalgebra::{Isometry3, Vector3};
+use rapier3d::prelude::*;
+
+/// `user_data` of colliders that belong to no object (table, walls): instance id 0.
+pub const STATIC_ID: u32 = 0;
+
+/// What the harness remembers about each dynamic body.
+#[derive(Debug, Clone, Copy)]
+pub struct BodyInfo {
+    pub handle: RigidBodyHandle,
+    /// Object id this body belongs to (>= 1).
+    pub object: u32,
+    /// Distance from the body's centre of mass to its farthest point, for point speeds.
+    pub radius: f32,
+}
+
+/// The simulation state.
+pub struct PhysicsWorld {
+    pub gravity: Vector3<f32>,
+    pub params: IntegrationParameters,
+    pub bodies: RigidBodySet,
+    pub colliders: ColliderSet,
+    pub impulse_joints: ImpulseJointSet,
+    pub multibody_joints: MultibodyJointSet,
+    pub islands: IslandManager,
+    broad_phase: BroadPhaseBvh,
+    narrow_phase: NarrowPhase,
+    ccd: CCDSolver,
+    pipeline: PhysicsPipeline,
+    /// Steps taken since creation.
+    pub steps: u64,
+    ccd_enabled: bool,
+}
+
+impl PhysicsWorld {
+    pub fn new(spec: &PhysicsSpec) -> Self {
+        let params = IntegrationParameters {
+            dt: 1.0 / spec.step_hz,
+            num_solver_iterations: spec.solver_iterations as usize,
+            ..IntegrationParameters::default()
+        };
+        Self {
+            gravity: Vector3::new(0.0, 0.0, -spec.gravity),
+            params,
+            bodies: RigidBodySet::new(),
+            colliders: ColliderSet::new(),
+            impulse_joints: ImpulseJointSet::new(),
+            multibody_joints: MultibodyJointSet::new(),
+            islands: IslandManager::new(),
+            broad_phase: BroadPhaseBvh::new(),
+            narrow_phase: NarrowPhase::new(),
+            ccd: CCDSolver::new(),
+            pipeline: PhysicsPipeline::new(),
+            steps: 0,
+            ccd_enabled: spec.ccd,
+        }
+    }
+
+    /// Advances the world by one step of `params.dt`.
+    pub fn step(&mut self) {
+        self.pipeline.step(
+            &self.gravity,
+            &self.params,
+            &mut self.islands,
+            &mut self.broad_phase,
+            &mut self.narrow_phase,
+            &mut self.bodies,
+            &mut self.colliders,
+            &mut self.impulse_joints,
+            &mut self.multibody_joints,
+            &mut self.ccd,
+            &(),
+            &(),
+        );
+        self.steps += 1;
+    }
+
+    /// A fixed box (table, wall) with half extents `half` at `pose`.
+    pub fn add_fixed_box(&mut self, pose: Isometry3<f32>, half: Vector3<f32>, friction: f32) -> ColliderHandle {
+        let collider = ColliderBuilder::cuboid(half.x, half.y, half.z)
+            .position(pose)
+            .friction(friction)
+            .user_data(STATIC_ID as u128)
+            .build();
+        self.colliders.insert(collider)
+    }
+
+    /// Removes a collider that has no parent body (a wall), waking what rested on it.
+    pub fn remove_static(&mut self, handle: ColliderHandle) {
+        self.colliders.remove(handle, &mut self.islands, &mut self.bodies, true);
+    }
+
+    /// Instantiates `model` with its object frame at `pose`; returns one entry per part.
+    pub fn spawn(&mut self, model: &ObjectModel, id: u32, pose: Isometry3<f32>) -> Vec<BodyInfo> {
+        let infos: Vec<BodyInfo> = model
+            .parts
+            .iter()
+            .map(|part| {
+                let body = RigidBodyBuilder::dynamic()
+                    .pose(pose * part.pose)
+                    .ccd_enabled(self.ccd_enabled)
+                    .linear_damping(part.linear_damping)
+                    .angular_damping(part.angular_damping)
+                    .user_data(id as u128)
+                    .build();
+                let handle = self.bodies.insert(body);
+                let volume = part.shape.mass_properties(1.0).mass();
+                let collider = ColliderBuilder::new(part.shape.clone())
+                    .density(part.mass / volume)
+                    .friction(part.friction)
+                    .restitution(part.restitution)
+                    .user_data(id as u128)
+                    .build();
+                self.colliders.insert_with_parent(collider, handle, &mut self.bodies);
+                let com = self.bodies[handle].mass_properties().local_mprops.local_com;
+                let aabb = part.shape.compute_local_aabb();
+                let radius = aabb.vertices().iter().map(|v| (v - com).norm()).fold(0.0, f32::max);
+                BodyInfo {
+                    handle,
+                    object: id,
+                    radius,
+                }
+            })
+            .collect();
+        for j in &model.joints {
+            let (parent, child) = (&model.parts[j.parent], &model.parts[j.child]);
+            let mut joint = SphericalJointBuilder::new()
+                .local_anchor1(parent.pose.inverse() * j.anchor)
+                .local_anchor2(child.pose.inverse() * j.anchor)
+                .contacts_enabled(false);
+            for axis in [JointAxis::AngX, JointAxis::AngY, JointAxis::AngZ] {
+                joint = joint.motor_model(axis, MotorModel::AccelerationBased).motor_position(
+                    axis,
+                    0.0,
+                    j.stiffness,
+                    j.damping,
+                );
+            }
+            self.impulse_joints
+                .insert(infos[j.parent].handle, infos[j.child].handle, joint, true);
+        }
+        infos
+    }
+
+    /// Removes bodies with their colliders and joints.
+    pub fn remove_bodies(&mut self, bodies: &[BodyInfo]) {
+        for b in bodies {
+            self.bodies.remove(
+                b.handle,
+                &mut self.islands,
+                &mut self.colliders,
+                &mut self.impulse_joints,
+                &mut self.multibody_joints,
+                true,
+            );
+        }
+    }
+
+    /// Upper bound on the speed of any point of `body`: |v| + |w| r.
+    pub fn point_speed(&self, body: &BodyInfo) -> f32 {
+        let rb = &self.bodies[body.handle];
+        rb.linvel().norm() + rb.angvel().norm() * body.radius
+    }
+
+    pub fn pose(&self, body: &BodyInfo) -> Isometry3<f32> {
+        *self.bodies[body.handle].position()
+    }
+}

@@ -1,0 +1,324 @@
+//! Piles: drop a scene's objects into the drop region and let rapier settle them.
+//!
+//! One pile is a documented sequence of phases:
+//! 1. **Pour**: objects arrive in batches of `drop.batch`, `drop.interval` seconds apart; each
+//!    gets a uniformly random orientation and a random position over the drop region,
+//!    `drop.height` above whatever lies beneath it, without overlapping anything;
+//! 2. **Settle**: the world steps until, over a quarter-second window, no point of any object
+//!    moved faster on average than `physics.settle_speed`; with `drop.walls`, temporary walls
+//!    around the drop region hold the pile meanwhile;
+//! 3. **Lift the bin** (walls only): the walls are removed and the pile settles again;
+//! 4. **Count**: objects that left the table are removed from the world and reported.
+//!
+//! Phases 1-3 share the step cap `physics.max_settle_steps`; a pile that hits it is reported
+//! unsettled, not hidden.
+
+mod report;
+
+pub use report::{PileObjectReport, PileReport};
+
+use crate::catalog::{ObjectModel, ObjectSource};
+use crate::error::Result;
+use crate::physics::{BodyInfo, PhysicsWorld};
+use crate::rng::{rng_for, Stream};
+use crate::scene::Scene;
+use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+use parry3d::bounding_volume::{Aabb, BoundingVolume};
+use rand::Rng as _;
+
+/// An object of a pile: its id (the instance id, >= 1), model and bodies in the world.
+pub struct PileObject {
+    pub id: u32,
+    pub model: ObjectModel,
+    pub bodies: Vec<BodyInfo>,
+}
+
+/// A settled pile and the world it lives in.
+pub struct Pile {
+    pub world: PhysicsWorld,
+    /// Objects still on the table, in id order.
+    pub objects: Vec<PileObject>,
+    pub settled: bool,
+    /// Steps taken by phases 1-3.
+    pub settle_steps: u32,
+    /// Ids of objects that left the table and were removed.
+    pub fell_off: Vec<u32>,
+}
+
+/// Length of a settle window: a quarter second of simulated time.
+fn window_steps(step_hz: f32) -> u32 {
+    (step_hz / 4.0).ceil() as u32
+}
+
+/// Drops `objects` as `scene` says and settles them.
+pub fn build(scene: &Scene, objects: Vec<ObjectModel>) -> Pile {
+    let spec = &scene.spec;
+    let seed = spec.seed;
+    let mut world = PhysicsWorld::new(&spec.physics);
+    let calm = window_steps(spec.physics.step_hz);
+    let t = &spec.table;
+    world.add_fixed_box(
+        Isometry3::translation(0.0, 0.0, -t.thickness / 2.0),
+        Vector3::new(t.size[0] / 2.0, t.size[1] / 2.0, t.thickness / 2.0),
+        t.friction,
+    );
+
+    let d = &spec.drop;
+    let (cx, cy) = (d.center[0], d.center[1]);
+    let (hx, hy) = (d.size[0] / 2.0, d.size[1] / 2.0);
+    let cap = spec.physics.max_settle_steps;
+    let mut steps = 0;
+    let mut walls = Vec::new();
+    if d.walls {
+        let wt = 0.01;
+        let hz = d.wall_height / 2.0;
+        for (x, y, sx, sy) in [
+            (cx - hx - wt, cy, wt, hy + 2.0 * wt),
+            (cx + hx + wt, cy, wt, hy + 2.0 * wt),
+            (cx, cy - hy - wt, hx + 2.0 * wt, wt),
+            (cx, cy + hy + wt, hx + 2.0 * wt, wt),
+        ] {
+            walls.push(world.add_fixed_box(Isometry3::translation(x, y, hz), Vector3::new(sx, sy, hz), 0.3));
+        }
+    }
+
+    // Phase 1: pour, a batch at a time.
+    let interval = ((d.interval * spec.physics.step_hz).round() as u32).max(1);
+    let max_wait = spec.physics.step_hz.round() as u32;
+    let mut pile_objects: Vec<PileObject> = Vec::with_capacity(objects.len());
+    let mut queue: std::collections::VecDeque<(usize, ObjectModel)> = objects.into_iter().enumerate().collect();
+    while !queue.is_empty() {
+        let pile_boxes: Vec<Aabb> = pile_objects.iter().map(|o| world_aabb(&world, o)).collect();
+        let mut batch: Vec<Aabb> = Vec::new();
+        while batch.len() < d.batch as usize {
+            let Some((i, model)) = queue.pop_front() else { break };
+            // The same object gets the same draws whichever batch it lands in.
+            let mut rng = rng_for(seed, Stream::Drop, i as u64);
+            match drop_pose(&model, &mut rng, [cx, cy], [hx, hy], d.height, &pile_boxes, &batch) {
+                Some((pose, aabb)) => {
+                    batch.push(aabb);
+                    let id = i as u32 + 1;
+                    let bodies = world.spawn(&model, id, pose);
+                    pile_objects.push(PileObject { id, model, bodies });
+                }
+                None => {
+                    queue.push_front((i, model));
+                    break;
+                }
+            }
+        }
+        if !queue.is_empty() {
+            // The next batch comes once this one has landed (everything slower than 10 cm/s),
+            // or after a second: released over a pile still in the air, it would fall from
+            // ever higher up and bounce off the table.
+            let mut waited = 0;
+            while steps < cap && (waited < interval || (waited < max_wait && !landed(&world, &pile_objects))) {
+                world.step();
+                steps += 1;
+                waited += 1;
+            }
+        }
+    }
+
+    // Phase 2: settle (inside the walls, when there are walls).
+    let mut settled = settle(
+        &mut world,
+        &pile_objects,
+        spec.physics.settle_speed,
+        calm,
+        cap,
+        &mut steps,
+    );
+
+    // Phase 3: lift the bin.
+    if !walls.is_empty() {
+        for w in walls {
+            world.remove_static(w);
+        }
+        wake_all(&mut world, &pile_objects);
+        settled = settle(
+            &mut world,
+            &pile_objects,
+            spec.physics.settle_speed,
+            calm,
+            cap,
+            &mut steps,
+        );
+    }
+
+    // Phase 4: count what left the table.
+    let (tx, ty) = (t.size[0] / 2.0, t.size[1] / 2.0);
+    let mut fell_off = Vec::new();
+    pile_objects.retain(|o| {
+        let p = world.pose(&o.bodies[0]).translation.vector;
+        let on = p.x.abs() <= tx && p.y.abs() <= ty && p.z > -0.01;
+        if !on {
+            fell_off.push(o.id);
+            world.remove_bodies(&o.bodies);
+        }
+        on
+    });
+    Pile {
+        world,
+        objects: pile_objects,
+        settled,
+        settle_steps: steps,
+        fell_off,
+    }
+}
+
+/// Steps until a settle window passes in which no point of any object moved farther than
+/// `speed` x window, or the cap. The test is on displacement over the window (mean speed), not
+/// on instantaneous velocity: rapier leaves light, high-friction bodies in a pile trembling in
+/// place at up to a few cm/s, which is solver noise, not motion; sliding and rolling are motion
+/// and fail the test.
+fn settle(
+    world: &mut PhysicsWorld,
+    objects: &[PileObject],
+    speed: f32,
+    window: u32,
+    cap: u32,
+    steps: &mut u32,
+) -> bool {
+    let bodies: Vec<BodyInfo> = objects.iter().flat_map(|o| o.bodies.iter().copied()).collect();
+    let snapshot = |w: &PhysicsWorld| -> Vec<Option<Isometry3<f32>>> {
+        bodies
+            .iter()
+            .map(|b| w.bodies.get(b.handle).map(|rb| *rb.position()))
+            .collect()
+    };
+    let limit = speed * window as f32 * world.params.dt;
+    let mut start = snapshot(world);
+    while *steps < cap {
+        world.step();
+        *steps += 1;
+        if *steps % window != 0 {
+            continue;
+        }
+        let now = snapshot(world);
+        let moved = bodies
+            .iter()
+            .zip(start.iter().zip(&now))
+            .any(|(b, (a, c))| match (a, c) {
+                (Some(a), Some(c)) => {
+                    // Fallen far below the table: it cannot come back, so it does not hold the pile up.
+                    c.translation.z > -0.5 && point_displacement(a, c, b.radius) > limit
+                }
+                _ => false,
+            });
+        if !moved {
+            return true;
+        }
+        start = now;
+    }
+    false
+}
+
+const LAND_SPEED: f32 = 1.0;
+/// Every body slower than LAND_SPEED, or fallen far below the table.
+fn landed(world: &PhysicsWorld, objects: &[PileObject]) -> bool {
+    objects
+        .iter()
+        .flat_map(|o| o.bodies.iter())
+        .all(|b| world.point_speed(b) < LAND_SPEED || world.pose(b).translation.z < -0.5)
+}
+
+/// Upper bound on how far any point within `radius` of the body origin moved from `a` to `b`.
+fn point_displacement(a: &Isometry3<f32>, b: &Isometry3<f32>, radius: f32) -> f32 {
+    (b.translation.vector - a.translation.vector).norm() + a.rotation.angle_to(&b.rotation) * radius
+}
+
+fn wake_all(world: &mut PhysicsWorld, objects: &[PileObject]) {
+    for b in objects.iter().flat_map(|o| o.bodies.iter()) {
+        if let Some(rb) = world.bodies.get_mut(b.handle) {
+            rb.wake_up(true);
+        }
+    }
+}
+
+/// A pose for `model` over the drop region: a uniformly random orientation, and of 40 random
+/// positions whose footprint is clear of this batch's objects (`batch`) the one that can be
+/// released lowest, `height` above whatever of the pile (`pile`) lies beneath it, so it
+/// overlaps nothing. `None` when no position is clear: the batch is full. Choosing the lowest
+/// spreads objects over the region instead of stacking them into towers that fall from high up.
+fn drop_pose(
+    model: &ObjectModel,
+    rng: &mut crate::rng::Rng,
+    centre: [f32; 2],
+    half: [f32; 2],
+    height: f32,
+    pile: &[Aabb],
+    batch: &[Aabb],
+) -> Option<(Isometry3<f32>, Aabb)> {
+    let rot = random_rotation(rng);
+    let local = model_aabb(model, &Isometry3::from_parts(Translation3::identity(), rot));
+    let he = local.half_extents();
+    let c = local.center().coords;
+    let (mx, my) = ((half[0] - he.x).max(0.0), (half[1] - he.y).max(0.0));
+    let overlaps_xy =
+        |a: &Aabb, b: &Aabb| a.mins.x < b.maxs.x && a.maxs.x > b.mins.x && a.mins.y < b.maxs.y && a.maxs.y > b.mins.y;
+    let mut best: Option<(f32, f32, f32)> = None;
+    for _ in 0..40 {
+        let x = centre[0] + rng.random_range(-mx..=mx) - c.x;
+        let y = centre[1] + rng.random_range(-my..=my) - c.y;
+        let fp = local.transform_by(&Isometry3::translation(x, y, 0.0));
+        if batch.iter().any(|a| overlaps_xy(a, &fp)) {
+            continue;
+        }
+        let below = pile
+            .iter()
+            .filter(|a| overlaps_xy(a, &fp))
+            .map(|a| a.maxs.z)
+            .fold(0.0, f32::max);
+        let z = below + height - local.mins.z;
+        if best.is_none_or(|b| z < b.2) {
+            best = Some((x, y, z));
+        }
+    }
+    let (x, y, z) = best?;
+    Some((
+        Isometry3::from_parts(Translation3::new(x, y, z), rot),
+        local.transform_by(&Isometry3::translation(x, y, z)),
+    ))
+}
+
+/// Current bounding box of an object in the world, over all its colliders.
+fn world_aabb(world: &PhysicsWorld, o: &PileObject) -> Aabb {
+    o.bodies
+        .iter()
+        .filter_map(|b| world.bodies.get(b.handle))
+        .flat_map(|rb| rb.colliders().iter().map(|h| world.colliders[*h].compute_aabb()))
+        .reduce(|a, b| a.merged(&b))
+        .unwrap_or_else(|| Aabb::new(Point3::origin(), Point3::origin()))
+}
+
+/// Uniform random rotation (Shoemake's method).
+fn random_rotation(rng: &mut crate::rng::Rng) -> UnitQuaternion<f32> {
+    let (u1, u2, u3): (f32, f32, f32) = (rng.random(), rng.random(), rng.random());
+    let tau = std::f32::consts::TAU;
+    let (a, b) = ((1.0 - u1).sqrt(), u1.sqrt());
+    let q = nalgebra::Quaternion::new(
+        b * (tau * u3).cos(),
+        a * (tau * u2).sin(),
+        a * (tau * u2).cos(),
+        b * (tau * u3).sin(),
+    );
+    UnitQuaternion::from_quaternion(q)
+}
+
+/// Bounding box of a model at `pose`, over all parts.
+fn model_aabb(model: &ObjectModel, pose: &Isometry3<f32>) -> Aabb {
+    model
+        .parts
+        .iter()
+        .map(|p| p.shape.compute_aabb(&(pose * p.pose)))
+        .reduce(|a, b| a.merged(&b))
+        .unwrap_or_else(|| Aabb::new(Point3::origin(), Point3::origin()))
+}
+
+/// Loads the scene's objects from its source and builds the pile.
+pub fn build_from_scene(scene: &Scene) -> Result<(Pile, &'static str)> {
+    let source: Box<dyn ObjectSource> = crate::catalog::source_for(scene)?;
+    let objects = source.objects(scene.spec.objects.count, scene.spec.seed)?;
+    Ok((build(scene, objects), source.name()))
+}

@@ -1,0 +1,201 @@
+//! The scene specification: what a scene TOML file may contain, and every default.
+//!
+//! This file is the one place where defaults live: each field's doc comment gives its meaning,
+//! unit and default, and the `Default` impls below are the values. `pmsgp defaults` prints them
+//! as a TOML file. Unknown keys are rejected everywhere (`deny_unknown_fields`), so a typo is an
+//! error rather than a silently ignored setting.
+
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+
+/// A whole scene: table, drop region, objects, camera and physics.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SceneSpec {
+    /// Name used in result files. Default: the file name without `.toml`.
+    pub name: Option<String>,
+    /// Experiment seed; `--seed` overrides it. Default 0.
+    pub seed: u64,
+    pub table: TableSpec,
+    pub drop: DropSpec,
+    pub objects: ObjectsSpec,
+    pub camera: CameraSpec,
+    pub physics: PhysicsSpec,
+}
+
+/// The table, centred on the world origin with its top at z = 0.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TableSpec {
+    /// Table-top size [x, y] in metres. Default [1.20, 0.80].
+    pub size: [f32; 2],
+    /// Slab thickness in metres. Default 0.04.
+    pub thickness: f32,
+    /// Coulomb friction coefficient of the table top. Default 0.5.
+    pub friction: f32,
+}
+
+/// Where objects are dropped.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DropSpec {
+    /// Centre [x, y] of the drop region in metres. Default [0, 0].
+    pub center: [f32; 2],
+    /// Size [x, y] of the drop region in metres. Default [0.56, 0.36]: inside the camera's home
+    /// view (about 0.75 x 0.45 m at 0.40 m) with margin, so the settled pile is seen whole.
+    pub size: [f32; 2],
+    /// Height in metres at which an object is released above whatever lies beneath it (the
+    /// table or the pile so far). Default 0.05.
+    pub height: f32,
+    /// Objects released together; batches are poured one after another. Default 10.
+    pub batch: u32,
+    /// Seconds of simulated time between batches. Default 0.1.
+    pub interval: f32,
+    /// Temporary walls around the drop region while the pile settles, removed afterwards (a
+    /// bin lifted away). Default false: pouring low over the drop region keeps piles on the
+    /// table without them, and a bin makes tall towers that avalanche when it is lifted.
+    pub walls: bool,
+    /// Height of those walls in metres. Default 0.30.
+    pub wall_height: f32,
+}
+
+/// Which objects, and how many.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ObjectsSpec {
+    /// Number of objects, 1 to 500; `--objects` overrides it. Default 20.
+    pub count: u32,
+    /// Category weights, keys among `ragdolls`, `snacks`, `toys`, `household`. Counts are
+    /// apportioned exactly by largest remainder (weights 1:1 of 20 objects give 10 + 10), not
+    /// sampled. Default: all four categories with weight 1. Not allowed together with `mesh_dir`.
+    pub mix: Option<BTreeMap<String, f64>>,
+    /// A folder of URDF, OBJ or STL files that replaces the procedural mix; relative paths are
+    /// relative to the scene file. `--mesh-dir` overrides it. Default: none.
+    pub mesh_dir: Option<PathBuf>,
+    /// Scale applied to bare OBJ/STL meshes (URDF meshes carry their own scale). Default 1.0,
+    /// i.e. files are in metres.
+    pub mesh_scale: f32,
+    /// Mass in kg given to bare OBJ/STL meshes (URDF files carry their own). Default 0.1.
+    pub mesh_mass: f32,
+    /// Friction coefficient of bare OBJ/STL meshes and of URDFs that give none. Default 0.5.
+    pub mesh_friction: f32,
+}
+
+/// The eye-in-hand camera: pinhole intrinsics and the home pose (looking straight down).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CameraSpec {
+    /// Image width in pixels. Default 1280.
+    pub width: u32,
+    /// Image height in pixels. Default 720.
+    pub height: u32,
+    /// Focal lengths in pixels. Defaults 645 (D435-depth-like, about 87 deg horizontal FOV).
+    pub fx: f32,
+    pub fy: f32,
+    /// Principal point in pixels. Defaults 640, 360.
+    pub cx: f32,
+    pub cy: f32,
+    /// Home position [x, y, z] of the optical centre in the world, metres. Default [0, 0, 0.40].
+    pub home: [f32; 3],
+}
+
+/// Rigid-body simulation settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PhysicsSpec {
+    /// Simulation rate in steps per second. Default 120: with CCD on, nothing tunnels through
+    /// the table at this rate (measured), and collision detection costs half of 240 Hz.
+    pub step_hz: f32,
+    /// Solver iterations (rapier's soft-TGS substeps) per step. Default 8: piles of light,
+    /// high-friction ragdolls never settle with fewer at 120 Hz (measured).
+    pub solver_iterations: u32,
+    /// Continuous collision detection on object bodies. Default true; needed at 120 Hz.
+    pub ccd: bool,
+    /// A pile is settled when every point of every object moves slower than this, m/s.
+    /// Default 0.01 (1 cm/s).
+    pub settle_speed: f32,
+    /// Step cap for pouring and settling; past it the pile is reported unsettled.
+    /// Default 2400 (20 s at 120 Hz).
+    pub max_settle_steps: u32,
+    /// Gravity, m/s^2 downwards. Default 9.81.
+    pub gravity: f32,
+}
+
+impl Default for SceneSpec {
+    fn default() -> Self {
+        Self {
+            name: None,
+            seed: 0,
+            table: TableSpec::default(),
+            drop: DropSpec::default(),
+            objects: ObjectsSpec::default(),
+            camera: CameraSpec::default(),
+            physics: PhysicsSpec::default(),
+        }
+    }
+}
+
+impl Default for TableSpec {
+    fn default() -> Self {
+        Self {
+            size: [1.20, 0.80],
+            thickness: 0.04,
+            friction: 0.5,
+        }
+    }
+}
+
+impl Default for DropSpec {
+    fn default() -> Self {
+        Self {
+            center: [0.0, 0.0],
+            size: [0.56, 0.36],
+            height: 0.05,
+            batch: 10,
+            interval: 0.1,
+            walls: false,
+            wall_height: 0.30,
+        }
+    }
+}
+
+impl Default for ObjectsSpec {
+    fn default() -> Self {
+        Self {
+            count: 20,
+            mix: None,
+            mesh_dir: None,
+            mesh_scale: 1.0,
+            mesh_mass: 0.1,
+            mesh_friction: 0.5,
+        }
+    }
+}
+
+impl Default for CameraSpec {
+    fn default() -> Self {
+        Self {
+            width: 1280,
+            height: 720,
+            fx: 645.0,
+            fy: 645.0,
+            cx: 640.0,
+            cy: 360.0,
+            home: [0.0, 0.0, 0.40],
+        }
+    }
+}
+
+impl Default for PhysicsSpec {
+    fn default() -> Self {
+        Self {
+            step_hz: 120.0,
+            solver_iterations: 8,
+            ccd: true,
+            settle_speed: 0.01,
+            max_settle_steps: 2400,
+            gravity: 9.81,
+        }
+    }
+}
