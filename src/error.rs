@@ -39,13 +39,10 @@ pub enum Error {
     /// An invalid value given on the command line (it overrides a scene key).
     #[error("{flag}: {message}")]
     Argument { flag: String, message: String },
-    /// Reading or writing a file failed at the operating-system level.
-    #[error("{}: {source}", path.display())]
-    Io {
-        path: PathBuf,
-        #[source]
-        source: std::io::Error,
-    },
+    /// Reading or writing a file failed at the operating-system level. The cause is part of
+    /// the message, not a chained source, so that the message stays one line.
+    #[error("{}: {cause}", path.display())]
+    Io { path: PathBuf, cause: std::io::Error },
     /// A bug or an impossible state inside the harness, not the user's input.
     #[error("internal error: {0}")]
     Internal(String),
@@ -60,7 +57,7 @@ impl Error {
     pub(crate) fn io(path: impl AsRef<Path>, source: std::io::Error) -> Self {
         Error::Io {
             path: path.as_ref().to_path_buf(),
-            source,
+            cause: source,
         }
     }
 

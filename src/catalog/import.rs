@@ -555,3 +555,147 @@ pub fn load_urdf(path: &Path, spec: &ObjectsSpec, cache: &mut MeshCache) -> Resu
     };
     Ok(single_part(stem(path), shape, Arc::new(visual), mass, friction, color))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn box_obj(s: [f32; 3], offset: [f32; 3]) -> String {
+        let mut out = String::new();
+        for i in 0..8 {
+            let p: Vec<f32> = (0..3)
+                .map(|k| offset[k] + if i & (1 << k) == 0 { -s[k] / 2.0 } else { s[k] / 2.0 })
+                .collect();
+            out += &format!("v {} {} {}\n", p[0], p[1], p[2]);
+        }
+        for q in [
+            [0, 2, 3, 1],
+            [4, 5, 7, 6],
+            [0, 1, 5, 4],
+            [2, 6, 7, 3],
+            [0, 4, 6, 2],
+            [1, 3, 7, 5],
+        ] {
+            out += &format!(
+                "f {} {} {}\nf {} {} {}\n",
+                q[0] + 1,
+                q[1] + 1,
+                q[2] + 1,
+                q[0] + 1,
+                q[2] + 1,
+                q[3] + 1
+            );
+        }
+        out
+    }
+
+    fn urdf(mesh: &str, scale: f32, extra: &str) -> String {
+        format!(
+            r#"<robot name="r"><link name="base">{extra}
+            <inertial><mass value="0.3"/><inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/></inertial>
+            <visual><geometry><mesh filename="{mesh}" scale="{scale} {scale} {scale}"/></geometry>
+            <material name="m"><color rgba="0 0.5 1 1"/></material></visual>
+            <collision><geometry><mesh filename="{mesh}" scale="{scale} {scale} {scale}"/></geometry></collision>
+            </link></robot>"#
+        )
+    }
+
+    #[test]
+    fn a_mesh_referenced_by_two_urdfs_is_read_once() {
+        let d = tempfile::tempdir().unwrap();
+        std::fs::write(d.path().join("m.obj"), box_obj([0.05, 0.04, 0.03], [0.0; 3])).unwrap();
+        std::fs::write(d.path().join("a.urdf"), urdf("m.obj", 1.0, "")).unwrap();
+        std::fs::write(d.path().join("b.urdf"), urdf("./m.obj", 1.0, "")).unwrap();
+        let src = MeshDirSource::load(d.path(), &ObjectsSpec::default()).unwrap();
+        assert_eq!(src.mesh_files_read, 1);
+        assert_eq!(src.templates.len(), 2, "the referenced OBJ is not an object of its own");
+        // Same file and scale: the very same collision shape.
+        let (a, b) = (&src.templates[0].parts[0].shape, &src.templates[1].parts[0].shape);
+        assert!(std::ptr::eq(
+            a.as_ref() as *const _ as *const u8,
+            b.as_ref() as *const _ as *const u8
+        ));
+    }
+
+    #[test]
+    fn urdf_mass_friction_colour_and_scale_are_honoured() {
+        let d = tempfile::tempdir().unwrap();
+        std::fs::write(d.path().join("m.obj"), box_obj([0.05, 0.04, 0.03], [0.0; 3])).unwrap();
+        let friction = "<contact><lateral_friction value=\"0.9\"/></contact>";
+        std::fs::write(d.path().join("a.urdf"), urdf("package://objects/m.obj", 2.0, friction)).unwrap();
+        let src = MeshDirSource::load(d.path(), &ObjectsSpec::default()).unwrap();
+        let m = &src.templates[0];
+        assert_eq!(m.name, "a");
+        assert_eq!(m.category, Category::Mesh);
+        assert!((m.mass() - 0.3).abs() < 1e-6);
+        assert!((m.parts[0].friction - 0.9).abs() < 1e-6);
+        assert_eq!(m.appearance.color, [0, 128, 255]);
+        let e = super::super::shapes::sorted_extents(&Isometry3::identity(), m.parts[0].shape.as_ref());
+        assert!(
+            (e[2] - 0.10).abs() < 1e-4 && (e[0] - 0.06).abs() < 1e-4,
+            "scale 2 not applied: {e:?}"
+        );
+    }
+
+    #[test]
+    fn a_convex_mesh_is_one_hull_and_a_non_convex_one_is_decomposed() {
+        let d = tempfile::tempdir().unwrap();
+        std::fs::write(d.path().join("box.obj"), box_obj([0.05, 0.04, 0.03], [0.0; 3])).unwrap();
+        // Two boxes apart: their hull is mostly empty space.
+        let two = box_obj([0.03; 3], [-0.04, 0.0, 0.0])
+            + &box_obj([0.03; 3], [0.04, 0.0, 0.0])
+                .lines()
+                .map(|l| match l.strip_prefix("f ") {
+                    Some(rest) => {
+                        let idx: Vec<usize> = rest.split(' ').map(|i| i.parse::<usize>().unwrap() + 8).collect();
+                        format!("f {} {} {}\n", idx[0], idx[1], idx[2])
+                    }
+                    None => format!("{l}\n"),
+                })
+                .collect::<String>();
+        std::fs::write(d.path().join("dumbbell.obj"), two).unwrap();
+        let src = MeshDirSource::load(d.path(), &ObjectsSpec::default()).unwrap();
+        let pieces = |name: &str| {
+            let m = src.templates.iter().find(|m| m.name == name).unwrap();
+            super::super::shapes::convex_pieces(&m.parts[0].shape).len()
+        };
+        assert_eq!(pieces("box"), 1);
+        assert!(pieces("dumbbell") >= 2);
+        let m = src.templates.iter().find(|m| m.name == "dumbbell").unwrap();
+        let v = m.volume();
+        assert!((v - 2.0 * 0.03f32.powi(3)).abs() / v < 0.3, "decomposition volume {v}");
+    }
+
+    #[test]
+    fn urdf_primitives_follow_urdf_axes() {
+        let d = tempfile::tempdir().unwrap();
+        let text = r#"<robot name="can"><link name="base">
+            <collision><geometry><cylinder radius="0.03" length="0.12"/></geometry></collision>
+            </link></robot>"#;
+        std::fs::write(d.path().join("can.urdf"), text).unwrap();
+        let src = MeshDirSource::load(d.path(), &ObjectsSpec::default()).unwrap();
+        let m = &src.templates[0];
+        let aabb = m.parts[0].shape.compute_aabb(&Isometry3::identity());
+        assert!(
+            (aabb.extents().z - 0.12).abs() < 1e-4,
+            "URDF cylinders run along z: {:?}",
+            aabb.extents()
+        );
+        assert!(
+            !m.parts[0].visual.indices.is_empty(),
+            "collision-only files are drawn as their collision"
+        );
+        assert!((m.mass() - 0.1).abs() < 1e-6, "no inertial: the scene's mesh_mass");
+    }
+
+    #[test]
+    fn millimetre_meshes_are_caught() {
+        let d = tempfile::tempdir().unwrap();
+        std::fs::write(d.path().join("mm.obj"), box_obj([50.0, 40.0, 30.0], [0.0; 3])).unwrap();
+        let err = MeshDirSource::load(d.path(), &ObjectsSpec::default())
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(err.contains("mm.obj") && err.contains("millimetres"), "{err}");
+    }
+}

@@ -108,14 +108,15 @@ pub fn build(scene: &Scene, objects: Vec<ObjectModel>) -> Pile {
             }
         }
         if !queue.is_empty() {
-            // The next batch comes once this one has landed (everything slower than 10 cm/s),
-            // or after a second: released over a pile still in the air, it would fall from
+            // The next batch comes once this one has landed, or after a second: released over a pile still in the air, it would fall from
             // ever higher up and bounce off the table.
             let mut waited = 0;
+            let bodies: Vec<BodyInfo> = pile_objects.iter().flat_map(|o| o.bodies.iter().copied()).collect();
             while steps < cap && (waited < interval || (waited < max_wait && !landed(&world, &pile_objects))) {
                 world.step();
                 steps += 1;
                 waited += 1;
+                freeze_fallen(&mut world, &bodies);
             }
         }
     }
@@ -195,15 +196,13 @@ fn settle(
         if *steps % window != 0 {
             continue;
         }
+        freeze_fallen(world, &bodies);
         let now = snapshot(world);
         let moved = bodies
             .iter()
             .zip(start.iter().zip(&now))
             .any(|(b, (a, c))| match (a, c) {
-                (Some(a), Some(c)) => {
-                    // Fallen far below the table: it cannot come back, so it does not hold the pile up.
-                    c.translation.z > -0.5 && point_displacement(a, c, b.radius) > limit
-                }
+                (Some(a), Some(c)) => point_displacement(a, c, b.radius) > limit,
                 _ => false,
             });
         if !moved {
@@ -214,13 +213,32 @@ fn settle(
     false
 }
 
+/// A batch has landed when everything moves slower than this (m/s): what is left is sliding
+/// and settling, which the next batch does not disturb.
 const LAND_SPEED: f32 = 1.0;
-/// Every body slower than LAND_SPEED, or fallen far below the table.
+
+/// Below this height a body has left the table for good.
+const FALLEN_Z: f32 = -0.5;
+
+/// Takes bodies that fell off the table out of the simulation (they stay in the set, disabled,
+/// so the count at the end still sees them): they cannot come back, and would otherwise fall
+/// for ever and keep the pile from counting as settled.
+fn freeze_fallen(world: &mut PhysicsWorld, bodies: &[BodyInfo]) {
+    for b in bodies {
+        if let Some(rb) = world.bodies.get_mut(b.handle) {
+            if rb.is_enabled() && rb.translation().z < FALLEN_Z {
+                rb.set_enabled(false);
+            }
+        }
+    }
+}
+
+/// Every body still in the simulation slower than [`LAND_SPEED`].
 fn landed(world: &PhysicsWorld, objects: &[PileObject]) -> bool {
     objects
         .iter()
         .flat_map(|o| o.bodies.iter())
-        .all(|b| world.point_speed(b) < LAND_SPEED || world.pose(b).translation.z < -0.5)
+        .all(|b| !world.bodies[b.handle].is_enabled() || world.point_speed(b) < LAND_SPEED)
 }
 
 /// Upper bound on how far any point within `radius` of the body origin moved from `a` to `b`.

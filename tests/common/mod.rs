@@ -1,0 +1,77 @@
+//! Helpers shared by the integration tests: running the real binary, writing small meshes.
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+pub fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+pub fn scene(name: &str) -> PathBuf {
+    repo().join("scenes").join(format!("{name}.toml"))
+}
+
+/// Runs `pmsgp` with `args` and extra environment variables.
+pub fn pmsgp(args: &[&str], env: &[(&str, &str)]) -> Output {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_pmsgp"));
+    cmd.args(args);
+    for (k, v) in env {
+        cmd.env(k, v);
+    }
+    cmd.output().expect("the pmsgp binary runs")
+}
+
+pub fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// A closed axis-aligned box mesh as OBJ text, centred at `c`, sizes `s`, starting at vertex
+/// index `base` (1-based OBJ indices are offset by it).
+pub fn box_obj(c: [f32; 3], s: [f32; 3], base: usize) -> String {
+    let mut out = String::new();
+    for i in 0..8 {
+        let x = c[0] + if i & 1 == 0 { -s[0] / 2.0 } else { s[0] / 2.0 };
+        let y = c[1] + if i & 2 == 0 { -s[1] / 2.0 } else { s[1] / 2.0 };
+        let z = c[2] + if i & 4 == 0 { -s[2] / 2.0 } else { s[2] / 2.0 };
+        out += &format!("v {x} {y} {z}\n");
+    }
+    // Outward-facing quads split into triangles.
+    let quads = [
+        [0, 2, 3, 1],
+        [4, 5, 7, 6],
+        [0, 1, 5, 4],
+        [2, 6, 7, 3],
+        [0, 4, 6, 2],
+        [1, 3, 7, 5],
+    ];
+    for q in quads {
+        let [a, b, c2, d] = q.map(|i| i + 1 + base);
+        out += &format!("f {a} {b} {c2}\nf {a} {c2} {d}\n");
+    }
+    out
+}
+
+pub fn write(path: &Path, text: &str) {
+    std::fs::write(path, text).expect("test file written");
+}
+
+/// A URDF with one link whose visual and collision are `mesh`, with mass, friction and colour.
+pub fn urdf_with_mesh(name: &str, mesh: &str, scale: f32) -> String {
+    format!(
+        r#"<?xml version="1.0"?>
+<robot name="{name}">
+  <link name="base">
+    <contact><lateral_friction value="0.8"/></contact>
+    <inertial><origin xyz="0 0 0" rpy="0 0 0"/><mass value="0.25"/>
+      <inertia ixx="1e-4" ixy="0" ixz="0" iyy="1e-4" iyz="0" izz="1e-4"/></inertial>
+    <visual><origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><mesh filename="{mesh}" scale="{scale} {scale} {scale}"/></geometry>
+      <material name="red"><color rgba="1 0 0 1"/></material></visual>
+    <collision><origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><mesh filename="{mesh}" scale="{scale} {scale} {scale}"/></geometry></collision>
+  </link>
+</robot>
+"#
+    )
+}
