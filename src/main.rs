@@ -96,7 +96,9 @@ fn run() -> anyhow::Result<()> {
             );
         }
         Command::Defaults => {
-            let text = toml::to_string_pretty(&pmsgp::scene::SceneSpec::default()).context("serialising defaults")?;
+            let text = toml::to_string(&pmsgp::scene::SceneSpec::default()).context("serialising defaults")?;
+            println!("# Every scene key at its default (documented in src/scene/spec.rs).");
+            println!("# objects.mix defaults to all four categories with weight 1; objects.mesh_dir to none.");
             print!("{text}");
         }
     }

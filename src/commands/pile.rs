@@ -1,6 +1,5 @@
 //! `pmsgp pile`: settle one pile and write `pile.json` beside the resolved scene.
 
-use crate::catalog::Category;
 use crate::error::Result;
 use crate::output::{ensure_dir, write_atomic};
 use crate::pile::{build_from_scene, PileReport};
@@ -66,7 +65,6 @@ pub fn run(req: &PileRequest) -> Result<PileOutcome> {
     for o in &pile.objects {
         *by_category.entry(o.model.category.name().to_string()).or_insert(0) += 1;
     }
-    let _ = Category::ALL;
     Ok(PileOutcome {
         requested: scene.spec.objects.count,
         simulated_s: pile.settle_steps as f32 / scene.spec.physics.step_hz,

@@ -123,7 +123,7 @@ impl Scene {
 
     /// The resolved spec as TOML, written beside results so a run can be repeated.
     pub fn resolved_toml(&self) -> Result<String> {
-        toml::to_string_pretty(&self.spec).map_err(|e| Error::Internal(format!("serialising scene: {e}")))
+        toml::to_string(&self.spec).map_err(|e| Error::Internal(format!("serialising scene: {e}")))
     }
 }
 
