@@ -8,7 +8,9 @@ fn printed_defaults_load_back_as_the_default_scene() {
     assert!(o.status.success());
     let text = String::from_utf8(o.stdout).unwrap();
     let scene = pmsgp::scene::Scene::from_toml(std::path::Path::new("defaults.toml"), &text).unwrap();
-    let mut expected = pmsgp::scene::SceneSpec::default();
-    expected.name = Some("defaults".into());
+    let expected = pmsgp::scene::SceneSpec {
+        name: Some("defaults".into()),
+        ..Default::default()
+    };
     assert_eq!(scene.spec, expected);
 }

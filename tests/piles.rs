@@ -7,7 +7,8 @@ use pmsgp::scene::{ObjectSource, Scene};
 
 #[test]
 fn every_committed_scene_loads_with_the_papers_count_and_mix() {
-    let expect: &[(&str, u32, &[(Category, u32)])] = &[
+    type Expected<'a> = (&'a str, u32, &'a [(Category, u32)]);
+    let expect: &[Expected] = &[
         ("mid-clutter", 20, &[(Category::Snacks, 10), (Category::Household, 10)]),
         ("mid-clutter-household", 20, &[(Category::Household, 20)]),
         ("high-clutter-ragdolls", 50, &[(Category::Ragdolls, 50)]),

@@ -2,7 +2,7 @@
 //! Wide size range, smooth low-friction surfaces (sponges excepted), and non-convex shapes
 //! (bottle necks, hollow mugs with handles) given as exact convex decompositions.
 
-use super::shapes::{cuboid_at, hull, lathe, shell};
+use super::shapes::{cuboid_at, hull, lathe, shell, Pieces};
 use super::{hsv, rigid, uniform, Appearance, Category, ObjectModel, Texture};
 use crate::error::Result;
 use crate::rng::Rng;
@@ -133,7 +133,7 @@ pub(super) fn generate(rng: &mut Rng, index: u64) -> Result<ObjectModel> {
 }
 
 /// A compound whose pieces span z in [0, h], moved so that the object origin is at mid-height.
-fn centred(pieces: Vec<(Isometry3<f32>, SharedShape)>, h: f32) -> SharedShape {
+fn centred(pieces: Pieces, h: f32) -> SharedShape {
     let shift = Isometry3::translation(0.0, 0.0, -h / 2.0);
     SharedShape::compound(pieces.into_iter().map(|(p, s)| (shift * p, s)).collect())
 }

@@ -9,7 +9,7 @@
 //! file has no collision element at all; mass is the sum of `<inertial><mass>`; friction is
 //! PyBullet's `<contact><lateral_friction value=.../>`; colour is the first visual material.
 
-use super::shapes::{hull, volume};
+use super::shapes::{hull, volume, Pieces};
 use super::{Appearance, Category, ObjectModel, ObjectSource, Part, Texture, VisualMesh};
 use crate::error::{Error, Result};
 use crate::rng::{rng_for, Stream};
@@ -371,7 +371,7 @@ fn geometry(
     g: &urdf_rs::Geometry,
     cache: &mut MeshCache,
     location: &str,
-) -> Result<(Vec<(Isometry3<f32>, SharedShape)>, VisualMesh)> {
+) -> Result<(Pieces, VisualMesh)> {
     let z_to_y = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f32::consts::FRAC_PI_2);
     let positive = |v: f64, what: &str| -> Result<f32> {
         if v.is_finite() && v > 0.0 {

@@ -55,6 +55,9 @@ impl VisualMesh {
     }
 }
 
+/// Convex pieces of a shape with their poses: what a compound is made of.
+pub type Pieces = Vec<(Isometry3<f32>, SharedShape)>;
+
 /// The convex hull of `points` as a shape. Fails only on degenerate (flat or repeated) input,
 /// which for procedural objects is a bug and for imported meshes is reported by the caller.
 pub fn hull(points: &[Point3<f32>]) -> Result<SharedShape> {
@@ -73,7 +76,7 @@ pub fn circle(r: f32, z: f32, n: usize) -> impl Iterator<Item = Point3<f32>> {
 /// Exact convex decomposition of a solid of revolution about z: one frustum per profile segment.
 /// `profile` is a list of (radius, z) from bottom to top. Each frustum is convex, their union is
 /// the solid, so non-convex shapes (a bottle's neck) are represented without approximation.
-pub fn lathe(profile: &[(f32, f32)], segments: usize) -> Result<Vec<(Isometry3<f32>, SharedShape)>> {
+pub fn lathe(profile: &[(f32, f32)], segments: usize) -> Result<Pieces> {
     profile
         .windows(2)
         .map(|w| {
@@ -86,7 +89,7 @@ pub fn lathe(profile: &[(f32, f32)], segments: usize) -> Result<Vec<(Isometry3<f
 }
 
 /// Exact convex decomposition of an open cylindrical shell (a mug's wall): `n` convex wedges.
-pub fn shell(r_in: f32, r_out: f32, z0: f32, z1: f32, n: usize) -> Result<Vec<(Isometry3<f32>, SharedShape)>> {
+pub fn shell(r_in: f32, r_out: f32, z0: f32, z1: f32, n: usize) -> Result<Pieces> {
     (0..n)
         .map(|k| {
             let a0 = TAU * k as f32 / n as f32;
@@ -115,7 +118,7 @@ pub fn volume(shape: &dyn Shape) -> f32 {
 }
 
 /// Leaf convex pieces of a shape with their poses in the shape's frame.
-pub fn convex_pieces(shape: &SharedShape) -> Vec<(Isometry3<f32>, SharedShape)> {
+pub fn convex_pieces(shape: &SharedShape) -> Pieces {
     match shape.as_compound() {
         Some(c) => c.shapes().to_vec(),
         None => vec![(Isometry3::identity(), shape.clone())],

@@ -1,7 +1,7 @@
 //! Toys: rigid compound shapes (L, T, cross, dumbbell, ring, star) in bright colours. Each is
 //! one body made of several convex pieces, so grasps across a single bar are possible.
 
-use super::shapes::{cuboid_at, hull};
+use super::shapes::{cuboid_at, hull, Pieces};
 use super::{hsv, rigid, uniform, Appearance, Category, ObjectModel, Texture};
 use crate::error::Result;
 use crate::rng::Rng;
@@ -16,7 +16,7 @@ pub(super) fn generate(rng: &mut Rng, index: u64) -> Result<ObjectModel> {
     let arm = uniform(rng, 0.04, 0.08);
     let v = Vector3::new;
     let at = Isometry3::translation;
-    let (family, pieces): (&str, Vec<(Isometry3<f32>, SharedShape)>) = match rng.random_range(0..6) {
+    let (family, pieces): (&str, Pieces) = match rng.random_range(0..6) {
         0 => (
             "l",
             vec![

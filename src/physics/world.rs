@@ -94,6 +94,17 @@ impl PhysicsWorld {
         self.colliders.insert(collider)
     }
 
+    /// Turns continuous collision detection on or off for every dynamic body. It is needed while
+    /// objects fall (at 120 Hz a fast one could pass through the table) and costs a fifth of a
+    /// step for nothing once they crawl, so piles switch it off to settle.
+    pub fn set_ccd(&mut self, enabled: bool) {
+        for (_, rb) in self.bodies.iter_mut() {
+            if rb.is_dynamic() {
+                rb.enable_ccd(enabled && self.ccd_enabled);
+            }
+        }
+    }
+
     /// Removes a collider that has no parent body (a wall), waking what rested on it.
     pub fn remove_static(&mut self, handle: ColliderHandle) {
         self.colliders.remove(handle, &mut self.islands, &mut self.bodies, true);

@@ -107,21 +107,22 @@ pub fn build(scene: &Scene, objects: Vec<ObjectModel>) -> Pile {
                 }
             }
         }
-        if !queue.is_empty() {
-            // The next batch comes once this one has landed, or after a second: released over a pile still in the air, it would fall from
-            // ever higher up and bounce off the table.
-            let mut waited = 0;
-            let bodies: Vec<BodyInfo> = pile_objects.iter().flat_map(|o| o.bodies.iter().copied()).collect();
-            while steps < cap && (waited < interval || (waited < max_wait && !landed(&world, &pile_objects))) {
-                world.step();
-                steps += 1;
-                waited += 1;
-                freeze_fallen(&mut world, &bodies);
-            }
+        // The next batch (or the settle phase) comes once this one has landed, or after a
+        // second: released over a pile still in the air, it would fall from ever higher up and
+        // bounce off the table.
+        let mut waited = 0;
+        let bodies: Vec<BodyInfo> = pile_objects.iter().flat_map(|o| o.bodies.iter().copied()).collect();
+        while steps < cap && (waited < interval || (waited < max_wait && !landed(&world, &pile_objects))) {
+            world.step();
+            steps += 1;
+            waited += 1;
+            freeze_fallen(&mut world, &bodies);
         }
     }
 
-    // Phase 2: settle (inside the walls, when there are walls).
+    // Phase 2: settle (inside the walls, when there are walls). Everything has landed (slower
+    // than LAND_SPEED), so nothing can tunnel any more.
+    world.set_ccd(false);
     let mut settled = settle(
         &mut world,
         &pile_objects,

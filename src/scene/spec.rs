@@ -10,7 +10,7 @@ use std::collections::BTreeMap;
 use std::path::PathBuf;
 
 /// A whole scene: table, drop region, objects, camera and physics.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SceneSpec {
     /// Name used in result files. Default: the file name without `.toml`.
@@ -120,20 +120,6 @@ pub struct PhysicsSpec {
     pub max_settle_steps: u32,
     /// Gravity, m/s^2 downwards. Default 9.81.
     pub gravity: f32,
-}
-
-impl Default for SceneSpec {
-    fn default() -> Self {
-        Self {
-            name: None,
-            seed: 0,
-            table: TableSpec::default(),
-            drop: DropSpec::default(),
-            objects: ObjectsSpec::default(),
-            camera: CameraSpec::default(),
-            physics: PhysicsSpec::default(),
-        }
-    }
 }
 
 impl Default for TableSpec {
