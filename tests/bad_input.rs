@@ -70,6 +70,18 @@ fn missing_scene_file() {
     expect_rejected(&["--scene", s.to_str().unwrap()], &d.path().join("out"), &["nope.toml"]);
 }
 
+/// `pile` on mid-clutter with `--mesh-dir` set to a folder holding `files`.
+fn expect_mesh_dir_rejected(files: &[(&str, &str)], names: &[&str]) {
+    let d = tempfile::tempdir().unwrap();
+    let m = mesh_dir(d.path(), files);
+    let s = scene("mid-clutter");
+    expect_rejected(
+        &["--scene", s.to_str().unwrap(), "--mesh-dir", m.to_str().unwrap()],
+        &d.path().join("out"),
+        names,
+    );
+}
+
 #[test]
 fn missing_mesh_folder() {
     let d = tempfile::tempdir().unwrap();
@@ -84,75 +96,37 @@ fn missing_mesh_folder() {
 
 #[test]
 fn empty_mesh_folder() {
-    let d = tempfile::tempdir().unwrap();
-    let m = d.path().join("empty");
-    std::fs::create_dir(&m).unwrap();
-    write(&m.join("notes.txt"), "not a mesh");
-    let s = scene("mid-clutter");
-    expect_rejected(
-        &["--scene", s.to_str().unwrap(), "--mesh-dir", m.to_str().unwrap()],
-        &d.path().join("out"),
-        &["empty", "no .urdf"],
-    );
+    expect_mesh_dir_rejected(&[("notes.txt", "not a mesh")], &["meshes", "no .urdf"]);
 }
 
 #[test]
 fn mesh_with_a_nan_vertex_names_its_line() {
-    let d = tempfile::tempdir().unwrap();
-    let m = d.path().join("meshes");
-    std::fs::create_dir(&m).unwrap();
     let obj = box_obj([0.0; 3], [0.04; 3], 0).replacen("v -0.02 0.02 -0.02", "v -0.02 nan -0.02", 1);
     assert!(obj.contains("nan"));
-    write(&m.join("bad.obj"), &obj);
-    let s = scene("mid-clutter");
-    expect_rejected(
-        &["--scene", s.to_str().unwrap(), "--mesh-dir", m.to_str().unwrap()],
-        &d.path().join("out"),
-        &["bad.obj", "line 3"],
-    );
+    expect_mesh_dir_rejected(&[("bad.obj", &obj)], &["bad.obj", "line 3"]);
 }
 
 #[test]
 fn mesh_without_triangles() {
-    let d = tempfile::tempdir().unwrap();
-    let m = d.path().join("meshes");
-    std::fs::create_dir(&m).unwrap();
-    write(&m.join("points.obj"), "v 0 0 0\nv 1 0 0\nv 0 1 0\n");
-    let s = scene("mid-clutter");
-    expect_rejected(
-        &["--scene", s.to_str().unwrap(), "--mesh-dir", m.to_str().unwrap()],
-        &d.path().join("out"),
+    expect_mesh_dir_rejected(
+        &[("points.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\n")],
         &["points.obj", "no triangles"],
     );
 }
 
 #[test]
 fn urdf_without_geometry() {
-    let d = tempfile::tempdir().unwrap();
-    let m = d.path().join("meshes");
-    std::fs::create_dir(&m).unwrap();
-    write(
-        &m.join("ghost.urdf"),
-        r#"<robot name="ghost"><link name="base"/></robot>"#,
-    );
-    let s = scene("mid-clutter");
-    expect_rejected(
-        &["--scene", s.to_str().unwrap(), "--mesh-dir", m.to_str().unwrap()],
-        &d.path().join("out"),
+    let urdf = r#"<robot name="ghost"><link name="base"/></robot>"#;
+    expect_mesh_dir_rejected(
+        &[("ghost.urdf", urdf)],
         &["ghost.urdf", "no visual or collision geometry"],
     );
 }
 
 #[test]
 fn urdf_naming_a_missing_mesh() {
-    let d = tempfile::tempdir().unwrap();
-    let m = d.path().join("meshes");
-    std::fs::create_dir(&m).unwrap();
-    write(&m.join("lost.urdf"), &urdf_with_mesh("lost", "gone.obj", 1.0));
-    let s = scene("mid-clutter");
-    expect_rejected(
-        &["--scene", s.to_str().unwrap(), "--mesh-dir", m.to_str().unwrap()],
-        &d.path().join("out"),
+    expect_mesh_dir_rejected(
+        &[("lost.urdf", &urdf_with_mesh("lost", "gone.obj", 1.0))],
         &["lost.urdf", "gone.obj"],
     );
 }

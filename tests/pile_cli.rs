@@ -2,62 +2,36 @@
 
 mod common;
 use common::*;
-use serde_json::Value;
-
-fn pile_json(out: &std::path::Path) -> Value {
-    let text = std::fs::read_to_string(out.join("pile.json")).expect("pile.json written");
-    serde_json::from_str(&text).expect("pile.json is JSON")
-}
 
 #[test]
 fn same_arguments_give_byte_identical_pile_json_whatever_the_thread_count() {
     let dir = tempfile::tempdir().unwrap();
-    let scene = scene("mid-clutter");
-    let mut files = Vec::new();
-    for threads in ["1", "2"] {
-        let out = dir.path().join(format!("t{threads}"));
-        let o = pmsgp(
-            &[
-                "pile",
-                "--scene",
-                scene.to_str().unwrap(),
-                "--seed",
-                "3",
-                "--objects",
-                "12",
-                "--out",
-                out.to_str().unwrap(),
-            ],
-            &[("RAYON_NUM_THREADS", threads)],
-        );
-        assert!(o.status.success(), "{}", stderr(&o));
-        files.push(std::fs::read(out.join("pile.json")).unwrap());
-    }
+    let files: Vec<Vec<u8>> = ["1", "2"]
+        .iter()
+        .map(|threads| {
+            let out = dir.path().join(format!("t{threads}"));
+            run_pile(
+                &scene("mid-clutter"),
+                &out,
+                &["--seed", "3", "--objects", "12"],
+                &[("RAYON_NUM_THREADS", threads)],
+            );
+            std::fs::read(out.join("pile.json")).unwrap()
+        })
+        .collect();
     assert_eq!(files[0], files[1]);
 }
 
 #[test]
 fn different_seeds_give_different_piles() {
     let dir = tempfile::tempdir().unwrap();
-    let scene = scene("mid-clutter");
     let run = |seed: &str| {
-        let out = dir.path().join(seed);
-        let o = pmsgp(
-            &[
-                "pile",
-                "--scene",
-                scene.to_str().unwrap(),
-                "--seed",
-                seed,
-                "--objects",
-                "8",
-                "--out",
-                out.to_str().unwrap(),
-            ],
+        run_pile(
+            &scene("mid-clutter"),
+            &dir.path().join(seed),
+            &["--seed", seed, "--objects", "8"],
             &[],
-        );
-        assert!(o.status.success(), "{}", stderr(&o));
-        pile_json(&out)
+        )
     };
     let (a, b) = (run("1"), run("2"));
     assert_ne!(a["objects"], b["objects"]);
@@ -69,19 +43,7 @@ fn different_seeds_give_different_piles() {
 fn pile_json_has_every_documented_field_and_objects_rest_on_the_table() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("p");
-    let scene = scene("mid-clutter");
-    let o = pmsgp(
-        &[
-            "pile",
-            "--scene",
-            scene.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ],
-        &[],
-    );
-    assert!(o.status.success(), "{}", stderr(&o));
-    let v = pile_json(&out);
+    let v = run_pile(&scene("mid-clutter"), &out, &[], &[]);
     assert_eq!(v["scene"], "mid-clutter");
     assert_eq!(v["seed"], 0);
     assert_eq!(v["settled"], true);
@@ -127,84 +89,77 @@ fn pile_json_has_every_documented_field_and_objects_rest_on_the_table() {
 #[test]
 fn objects_flag_overrides_the_scene_count() {
     let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("p");
-    let scene = scene("high-clutter-toys");
-    let o = pmsgp(
-        &[
-            "pile",
-            "--scene",
-            scene.to_str().unwrap(),
-            "--objects",
-            "5",
-            "--out",
-            out.to_str().unwrap(),
-        ],
+    let v = run_pile(
+        &scene("high-clutter-toys"),
+        &dir.path().join("p"),
+        &["--objects", "5"],
         &[],
     );
-    assert!(o.status.success(), "{}", stderr(&o));
-    let v = pile_json(&out);
-    assert_eq!(
-        v["objects"].as_array().unwrap().len() as u64 + v["fell_off"].as_u64().unwrap(),
-        5
-    );
-    assert!(v["objects"].as_array().unwrap().iter().all(|o| o["category"] == "toys"));
+    let objects = v["objects"].as_array().unwrap();
+    assert_eq!(objects.len() as u64 + v["fell_off"].as_u64().unwrap(), 5);
+    assert!(objects.iter().all(|o| o["category"] == "toys"));
 }
+
+const WEDGE_STL: &str = "solid w
+facet normal 0 0 -1
+outer loop
+vertex 0 0 0
+vertex 0.05 0 0
+vertex 0 0.05 0
+endloop
+endfacet
+facet normal 0 -1 0
+outer loop
+vertex 0 0 0
+vertex 0 0 0.05
+vertex 0.05 0 0
+endloop
+endfacet
+facet normal -1 0 0
+outer loop
+vertex 0 0 0
+vertex 0 0.05 0
+vertex 0 0 0.05
+endloop
+endfacet
+facet normal 1 1 1
+outer loop
+vertex 0.05 0 0
+vertex 0 0 0.05
+vertex 0 0.05 0
+endloop
+endfacet
+endsolid w
+";
 
 #[test]
 fn mesh_dir_replaces_the_mix_with_urdf_obj_and_stl_objects() {
     let dir = tempfile::tempdir().unwrap();
-    let meshes = dir.path().join("meshes");
-    std::fs::create_dir(&meshes).unwrap();
     // Two URDFs share one mesh; a bare OBJ and an ASCII STL are objects of their own.
-    write(&meshes.join("block.obj"), &box_obj([0.0; 3], [0.04, 0.06, 0.03], 0));
-    write(
-        &meshes.join("red_block.urdf"),
-        &urdf_with_mesh("red_block", "block.obj", 1.0),
-    );
-    write(
-        &meshes.join("big_block.urdf"),
-        &urdf_with_mesh("big_block", "block.obj", 1.2),
-    );
-    write(&meshes.join("bar.obj"), &box_obj([0.0; 3], [0.10, 0.03, 0.03], 0));
-    write(
-        &meshes.join("wedge.stl"),
-        "solid w\nfacet normal 0 0 -1\nouter loop\nvertex 0 0 0\nvertex 0.05 0 0\nvertex 0 0.05 0\nendloop\nendfacet\n\
-         facet normal 0 -1 0\nouter loop\nvertex 0 0 0\nvertex 0 0 0.05\nvertex 0.05 0 0\nendloop\nendfacet\n\
-         facet normal -1 0 0\nouter loop\nvertex 0 0 0\nvertex 0 0.05 0\nvertex 0 0 0.05\nendloop\nendfacet\n\
-         facet normal 1 1 1\nouter loop\nvertex 0.05 0 0\nvertex 0 0 0.05\nvertex 0 0.05 0\nendloop\nendfacet\nendsolid w\n",
-    );
-    let out = dir.path().join("p");
-    let scene = scene("mid-clutter");
-    let o = pmsgp(
+    let block = box_obj([0.0; 3], [0.04, 0.06, 0.03], 0);
+    let bar = box_obj([0.0; 3], [0.10, 0.03, 0.03], 0);
+    let meshes = mesh_dir(
+        dir.path(),
         &[
-            "pile",
-            "--scene",
-            scene.to_str().unwrap(),
-            "--mesh-dir",
-            meshes.to_str().unwrap(),
-            "--objects",
-            "12",
-            "--out",
-            out.to_str().unwrap(),
+            ("block.obj", &block),
+            ("red_block.urdf", &urdf_with_mesh("red_block", "block.obj", 1.0)),
+            ("big_block.urdf", &urdf_with_mesh("big_block", "block.obj", 1.2)),
+            ("bar.obj", &bar),
+            ("wedge.stl", WEDGE_STL),
         ],
-        &[],
     );
-    assert!(o.status.success(), "{}", stderr(&o));
-    let v = pile_json(&out);
+    let args = ["--mesh-dir", meshes.to_str().unwrap(), "--objects", "12"];
+    let v = run_pile(&scene("mid-clutter"), &dir.path().join("p"), &args, &[]);
     assert_eq!(v["object_source"], "mesh-dir");
-    let names: std::collections::BTreeSet<String> = v["objects"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|o| o["name"].as_str().unwrap().to_string())
-        .collect();
-    assert!(v["objects"].as_array().unwrap().iter().all(|o| o["category"] == "mesh"));
+    let objects = v["objects"].as_array().unwrap();
+    assert!(objects.iter().all(|o| o["category"] == "mesh"));
+    let names: std::collections::BTreeSet<&str> = objects.iter().map(|o| o["name"].as_str().unwrap()).collect();
     // block.obj is a part of the URDFs, not an object of its own.
     assert!(!names.contains("block"), "{names:?}");
     assert!(
         names
             .iter()
-            .all(|n| ["red_block", "big_block", "bar", "wedge"].contains(&n.as_str())),
+            .all(|n| ["red_block", "big_block", "bar", "wedge"].contains(n)),
         "{names:?}"
     );
     assert!(names.len() >= 3, "12 draws from 4 files gave only {names:?}");

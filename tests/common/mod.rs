@@ -75,3 +75,24 @@ pub fn urdf_with_mesh(name: &str, mesh: &str, scale: f32) -> String {
 "#
     )
 }
+
+/// Runs `pmsgp pile --scene SCENE ARGS.. --out OUT`, asserts success, returns pile.json.
+pub fn run_pile(scene: &Path, out: &Path, args: &[&str], env: &[(&str, &str)]) -> serde_json::Value {
+    let mut all = vec!["pile", "--scene", scene.to_str().unwrap()];
+    all.extend_from_slice(args);
+    all.extend_from_slice(&["--out", out.to_str().unwrap()]);
+    let o = pmsgp(&all, env);
+    assert!(o.status.success(), "pmsgp {all:?} failed: {}", stderr(&o));
+    let text = std::fs::read_to_string(out.join("pile.json")).expect("pile.json written");
+    serde_json::from_str(&text).expect("pile.json is JSON")
+}
+
+/// A folder `meshes` under `dir` holding `files` (name, contents).
+pub fn mesh_dir(dir: &Path, files: &[(&str, &str)]) -> PathBuf {
+    let m = dir.join("meshes");
+    std::fs::create_dir_all(&m).expect("mesh folder created");
+    for (name, text) in files {
+        write(&m.join(name), text);
+    }
+    m
+}
