@@ -216,7 +216,7 @@ fn settle(
 
 /// A batch has landed when everything moves slower than this (m/s): what is left is sliding
 /// and settling, which the next batch does not disturb.
-const LAND_SPEED: f32 = 1.0;
+const LAND_SPEED: f32 = 2.0;
 
 /// Below this height a body has left the table for good.
 const FALLEN_Z: f32 = -0.5;
