@@ -3,9 +3,10 @@
 # checks before it installs, so running it again is a no-op. The README's two commands call it;
 # nobody needs to run it by hand.
 #
-# Today the crate needs nothing outside cargo: rapier, parry, the mesh loaders and the CLI are
-# pure Rust. Later stages add the software Vulkan driver (mesa-vulkan-drivers, libvulkan1) for
-# the headless renderer and the ONNX Runtime library for learned models; they belong here.
+# - mesa-vulkan-drivers, libvulkan1: the Vulkan loader and Mesa's software rasteriser (llvmpipe),
+#   so the wgpu renderer runs headless on machines without a GPU (and on CI); where a real GPU
+#   and its driver exist, wgpu picks that instead.
+# Later stages add the ONNX Runtime library for learned models here.
 set -euo pipefail
 
 need() { command -v "$1" >/dev/null 2>&1; }
@@ -16,7 +17,7 @@ if ! need cargo; then
 fi
 
 # Debian packages the project needs, installed only when missing.
-PACKAGES=()
+PACKAGES=(mesa-vulkan-drivers libvulkan1)
 missing=()
 for p in "${PACKAGES[@]}"; do
     dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p")
@@ -25,5 +26,5 @@ if [ ${#missing[@]} -gt 0 ]; then
     SUDO=""
     [ "$(id -u)" -ne 0 ] && SUDO="sudo"
     $SUDO apt-get update -qq
-    DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq "${missing[@]}"
+    DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq "${missing[@]}" >/dev/null
 fi

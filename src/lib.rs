@@ -15,6 +15,7 @@
 //! # Ok::<(), pmsgp::Error>(())
 //! ```
 
+pub mod camera;
 pub mod catalog;
 pub mod commands;
 pub mod error;

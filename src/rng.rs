@@ -19,6 +19,10 @@ pub enum Stream {
     Catalog = 2,
     /// Drop pose of object `index`.
     Drop = 3,
+    /// Depth noise and dropouts of rendered view `index`.
+    Sensor = 4,
+    /// Camera-to-gripper calibration error of trial `index`.
+    Calibration = 5,
 }
 
 /// SplitMix64 finaliser: a bijective mix with good avalanche, used to combine seed parts.

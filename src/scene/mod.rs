@@ -5,7 +5,7 @@
 
 mod spec;
 
-pub use spec::{CameraSpec, DropSpec, ObjectsSpec, PhysicsSpec, SceneSpec, TableSpec};
+pub use spec::{CameraSpec, DropSpec, ObjectsSpec, PhysicsSpec, SceneSpec, SensorSpec, TableSpec};
 
 use crate::catalog::Category;
 use crate::error::{Error, Result};
@@ -222,8 +222,15 @@ fn validate(path: &Path, s: &SceneSpec) -> Result<()> {
             ),
         );
     }
-    pos("camera.fx", c.fx)?;
-    pos("camera.fy", c.fy)?;
+    for (key, f) in [("camera.fx", c.fx), ("camera.fy", c.fy)] {
+        // Below 1 px or above 100000 px is no lens: a typo or a unit mix-up.
+        if !(f.is_finite() && (1.0..=100_000.0).contains(&f)) {
+            return err(
+                key,
+                format!("{f} is out of range: give a focal length of 1 to 100000 pixels"),
+            );
+        }
+    }
     if !(c.cx.is_finite() && (0.0..=c.width as f32).contains(&c.cx)) {
         return err(
             "camera.cx",
@@ -242,6 +249,19 @@ fn validate(path: &Path, s: &SceneSpec) -> Result<()> {
             format!("{:?} must be finite with z > 0 (above the table)", c.home),
         );
     }
+
+    let n = &s.sensor;
+    nonneg("sensor.noise_at_400mm", n.noise_at_400mm)?;
+    pos("sensor.edge_step", n.edge_step)?;
+    if !(n.edge_dropout.is_finite() && (0.0..=1.0).contains(&n.edge_dropout)) {
+        return err(
+            "sensor.edge_dropout",
+            format!("{} is a probability: give 0 to 1", n.edge_dropout),
+        );
+    }
+    nonneg("sensor.quantisation", n.quantisation)?;
+    nonneg("sensor.calibration_translation", n.calibration_translation)?;
+    nonneg("sensor.calibration_yaw_deg", n.calibration_yaw_deg)?;
 
     let p = &s.physics;
     if !(p.step_hz.is_finite() && (30.0..=10_000.0).contains(&p.step_hz)) {

@@ -21,6 +21,7 @@ pub struct SceneSpec {
     pub drop: DropSpec,
     pub objects: ObjectsSpec,
     pub camera: CameraSpec,
+    pub sensor: SensorSpec,
     pub physics: PhysicsSpec,
 }
 
@@ -100,6 +101,34 @@ pub struct CameraSpec {
     pub home: [f32; 3],
 }
 
+/// The depth sensor's imperfections (RealSense D435-like) and the hole filling applied before
+/// grasping, as the paper does. Rendered depth is exact; this turns it into what the policy sees.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SensorSpec {
+    /// Apply noise, dropouts and quantisation. Default true; `--no-noise` turns it off.
+    pub enabled: bool,
+    /// Standard deviation of axial depth noise at 0.40 m, metres; it grows with z^2.
+    /// Default 0.001.
+    pub noise_at_400mm: f32,
+    /// A pixel beside a depth step larger than this (metres) is on an occlusion edge, where
+    /// stereo matching fails. Default 0.01.
+    pub edge_step: f32,
+    /// Probability that an occlusion-edge pixel drops out (reads 0). Default 0.5.
+    pub edge_dropout: f32,
+    /// Depth quantisation step, metres. Default 0.001 (the D435's 1 mm depth unit).
+    pub quantisation: f32,
+    /// Fill holes (zero depth) from their farthest valid neighbours before the policy sees the
+    /// image. Default true; `--raw` keeps holes as 0.
+    pub fill_holes: bool,
+    /// Standard deviation of the camera-to-gripper calibration error, per axis, metres.
+    /// Default 0.002. Drawn once per trial; execution applies it.
+    pub calibration_translation: f32,
+    /// Standard deviation of the calibration error's rotation about the optical axis, degrees.
+    /// Default 0.5.
+    pub calibration_yaw_deg: f32,
+}
+
 /// Rigid-body simulation settings.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -169,6 +198,21 @@ impl Default for CameraSpec {
             cx: 640.0,
             cy: 360.0,
             home: [0.0, 0.0, 0.40],
+        }
+    }
+}
+
+impl Default for SensorSpec {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            noise_at_400mm: 0.001,
+            edge_step: 0.01,
+            edge_dropout: 0.5,
+            quantisation: 0.001,
+            fill_holes: true,
+            calibration_translation: 0.002,
+            calibration_yaw_deg: 0.5,
         }
     }
 }
