@@ -43,6 +43,11 @@ pub enum Error {
     /// the message, not a chained source, so that the message stays one line.
     #[error("{}: {cause}", path.display())]
     Io { path: PathBuf, cause: std::io::Error },
+    /// No GPU adapter could be opened; the message names the fix.
+    #[error(
+        "{0}; install a Vulkan driver (scripts/setup.sh installs mesa-vulkan-drivers and libvulkan1) or use --renderer cpu"
+    )]
+    NoAdapter(String),
     /// A bug or an impossible state inside the harness, not the user's input.
     #[error("internal error: {0}")]
     Internal(String),

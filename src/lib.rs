@@ -22,6 +22,7 @@ pub mod error;
 pub mod output;
 pub mod physics;
 pub mod pile;
+pub mod render;
 pub mod rng;
 pub mod scene;
 

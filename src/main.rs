@@ -4,6 +4,7 @@
 use anyhow::Context as _;
 use clap::{Parser, Subcommand};
 use pmsgp::commands::pile::{self, PileRequest};
+use pmsgp::commands::render::{self, RenderRequest, RendererChoice};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -35,6 +36,38 @@ enum Command {
         /// Folder of URDF, OBJ or STL files that replaces the scene's object mix.
         #[arg(long, value_name = "DIR")]
         mesh_dir: Option<PathBuf>,
+        /// Output folder, created if missing.
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
+    },
+    /// Settle a scene's pile and write what the eye-in-hand camera sees at its home pose:
+    /// DIR/rgb.png, DIR/depth.npy (f32 metres, what the policy sees), DIR/depth.png (16-bit
+    /// millimetres, the sensor's raw output), DIR/instances.png (16-bit ids, 0 = table) and
+    /// DIR/camera.json (intrinsics and world_from_camera).
+    Render {
+        /// Scene file (TOML).
+        #[arg(long, value_name = "FILE")]
+        scene: PathBuf,
+        /// Experiment seed; overrides the scene's `seed`.
+        #[arg(long, value_name = "N")]
+        seed: Option<u64>,
+        /// Number of objects (1-500); overrides the scene's `objects.count`.
+        #[arg(long, value_name = "N")]
+        objects: Option<u32>,
+        /// Folder of URDF, OBJ or STL files that replaces the scene's object mix.
+        #[arg(long, value_name = "DIR")]
+        mesh_dir: Option<PathBuf>,
+        /// `gpu` (wgpu: Vulkan, or GL; a software driver where there is no GPU) or `cpu` (the
+        /// ray-casting reference). Default: gpu, falling back to cpu with a note when no
+        /// adapter exists; an explicit `gpu` without an adapter is an error.
+        #[arg(long, value_name = "NAME", value_parser = ["gpu", "cpu"])]
+        renderer: Option<String>,
+        /// Exact depth: turn the sensor model (noise, dropouts, quantisation) off.
+        #[arg(long)]
+        no_noise: bool,
+        /// Keep sensor holes as 0 in depth.npy instead of filling them.
+        #[arg(long)]
+        raw: bool,
         /// Output folder, created if missing.
         #[arg(long, value_name = "DIR")]
         out: PathBuf,
@@ -93,6 +126,45 @@ fn run() -> anyhow::Result<()> {
                 done.simulated_s,
                 done.wall_s,
                 done.pile_json.display()
+            );
+        }
+        Command::Render {
+            scene,
+            seed,
+            objects,
+            mesh_dir,
+            renderer,
+            no_noise,
+            raw,
+            out,
+        } => {
+            let choice = match renderer.as_deref() {
+                Some("gpu") => RendererChoice::Gpu,
+                Some(_) => RendererChoice::Cpu,
+                None => RendererChoice::Auto,
+            };
+            let req = RenderRequest {
+                pile: PileRequest {
+                    scene,
+                    seed,
+                    objects,
+                    mesh_dir,
+                    out,
+                },
+                renderer: choice,
+                no_noise,
+                raw,
+            };
+            let done = render::run(&req)?;
+            if let Some(note) = &done.fallback {
+                eprintln!("note: {note}");
+            }
+            println!(
+                "rendered {} objects with {} [{}] -> {}",
+                done.objects,
+                done.renderer,
+                done.device,
+                done.out.display()
             );
         }
         Command::Defaults => {

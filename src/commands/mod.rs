@@ -2,3 +2,4 @@
 //! returns what it did, so the binary only parses, prints and maps errors to exit codes.
 
 pub mod pile;
+pub mod render;

@@ -1,0 +1,569 @@
+//! The wgpu offscreen renderer (render-to-texture, padded read-back).
+//!
+//! Per pile ([`Renderer::prepare`]) it uploads every distinct visual mesh once into one vertex
+//! buffer (flat-shaded, three vertices per triangle) and every part's appearance into a storage
+//! buffer; per frame it writes only the parts' poses and the view, draws each part as one
+//! instance, and reads back three targets: colour (Rgba8Unorm), eye-space depth as f32 bits
+//! (R32Uint, because R32Float is not renderable and Depth32Float cannot be copied on GL) and
+//! instance id (R32Uint). Targets, buffers and the pipeline are reused across frames; they are
+//! rebuilt only when the region size changes. A region render rasterises only the region,
+//! through a projection that maps the region to the whole viewport.
+//!
+//! Backends: Vulkan (a real GPU, or Mesa's llvmpipe software driver where there is none), GL as
+//! a fallback.
+
+use super::texture::{seed32, TABLE_COLOUR};
+use super::{Frame, Renderer, SceneGeometry};
+use crate::camera::{Camera, Region};
+use crate::catalog::{Pattern, Texture, VisualMesh};
+use crate::error::{Error, Result};
+use bytemuck::{Pod, Zeroable};
+use nalgebra::{Isometry3, Matrix4};
+use std::collections::HashMap;
+use std::sync::Arc;
+use wgpu::util::DeviceExt;
+
+const WORDS_PER_PART: usize = 12;
+const NEAR: f32 = 0.01;
+const FAR: f32 = 10.0;
+
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct Vertex {
+    position: [f32; 3],
+    normal: [f32; 3],
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct ViewUniform {
+    clip_from_world: [[f32; 4]; 4],
+    eye: [f32; 4],
+    axis: [f32; 4],
+}
+
+struct Targets {
+    width: u32,
+    height: u32,
+    colour: wgpu::Texture,
+    depth_bits: wgpu::Texture,
+    ids: wgpu::Texture,
+    zbuffer: wgpu::Texture,
+    readback: wgpu::Buffer,
+    padded_row: u32,
+}
+
+struct Prepared {
+    vertices: wgpu::Buffer,
+    /// Per part: first vertex and vertex count; the last entry is the table.
+    draws: Vec<(u32, u32)>,
+    poses: wgpu::Buffer,
+    bind_group: wgpu::BindGroup,
+}
+
+/// The GPU renderer.
+pub struct GpuRenderer {
+    device: wgpu::Device,
+    queue: wgpu::Queue,
+    adapter_name: String,
+    pipeline: wgpu::RenderPipeline,
+    layout: wgpu::BindGroupLayout,
+    view_buffer: wgpu::Buffer,
+    prepared: Option<Prepared>,
+    targets: Option<Targets>,
+}
+
+fn no_adapter(detail: impl std::fmt::Display) -> Error {
+    Error::NoAdapter(detail.to_string())
+}
+
+impl GpuRenderer {
+    /// Opens the best adapter (a real GPU first, then a software one).
+    pub fn new() -> Result<Self> {
+        pollster::block_on(Self::open())
+    }
+
+    async fn open() -> Result<Self> {
+        // Vulkan first, GL only where Vulkan has no adapter: probing GL needs a display
+        // server and prints complaints on headless machines. WGPU_BACKEND overrides both.
+        let mut adapter = None;
+        for backends in [wgpu::Backends::VULKAN, wgpu::Backends::GL] {
+            let instance = wgpu::Instance::new(
+                wgpu::InstanceDescriptor {
+                    backends,
+                    flags: wgpu::InstanceFlags::empty(),
+                    ..wgpu::InstanceDescriptor::new_without_display_handle()
+                }
+                .with_env(),
+            );
+            for fallback in [false, true] {
+                let options = wgpu::RequestAdapterOptions {
+                    force_fallback_adapter: fallback,
+                    ..Default::default()
+                };
+                if let Ok(a) = instance.request_adapter(&options).await {
+                    adapter = Some(a);
+                    break;
+                }
+            }
+            if adapter.is_some() {
+                break;
+            }
+        }
+        let adapter = adapter.ok_or_else(|| no_adapter("no GPU adapter found"))?;
+        let info = adapter.get_info();
+        let adapter_name = format!("{} ({:?}, {:?})", info.name, info.backend, info.device_type);
+        let (device, queue) = adapter
+            .request_device(&wgpu::DeviceDescriptor {
+                label: Some("pmsgp"),
+                required_features: wgpu::Features::empty(),
+                required_limits: wgpu::Limits::downlevel_defaults().using_resolution(adapter.limits()),
+                ..Default::default()
+            })
+            .await
+            .map_err(|e| no_adapter(format!("the adapter {adapter_name} refused a device: {e}")))?;
+        let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("pmsgp render"),
+            source: wgpu::ShaderSource::Wgsl(include_str!("gpu.wgsl").into()),
+        });
+        let storage = |binding| wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
+            ty: wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Storage { read_only: true },
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
+            count: None,
+        };
+        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("pmsgp view"),
+            entries: &[
+                wgpu::BindGroupLayoutEntry {
+                    binding: 0,
+                    visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
+                    ty: wgpu::BindingType::Buffer {
+                        ty: wgpu::BufferBindingType::Uniform,
+                        has_dynamic_offset: false,
+                        min_binding_size: None,
+                    },
+                    count: None,
+                },
+                storage(1),
+                storage(2),
+            ],
+        });
+        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("pmsgp"),
+            bind_group_layouts: &[Some(&layout)],
+            immediate_size: 0,
+        });
+        let target = |format| {
+            Some(wgpu::ColorTargetState {
+                format,
+                blend: None,
+                write_mask: wgpu::ColorWrites::ALL,
+            })
+        };
+        let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some("pmsgp"),
+            layout: Some(&pipeline_layout),
+            vertex: wgpu::VertexState {
+                module: &shader,
+                entry_point: Some("vs_main"),
+                compilation_options: Default::default(),
+                buffers: &[Some(wgpu::VertexBufferLayout {
+                    array_stride: std::mem::size_of::<Vertex>() as u64,
+                    step_mode: wgpu::VertexStepMode::Vertex,
+                    attributes: &wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3],
+                })],
+            },
+            primitive: wgpu::PrimitiveState {
+                cull_mode: None,
+                ..Default::default()
+            },
+            depth_stencil: Some(wgpu::DepthStencilState {
+                format: wgpu::TextureFormat::Depth32Float,
+                depth_write_enabled: Some(true),
+                depth_compare: Some(wgpu::CompareFunction::Less),
+                stencil: Default::default(),
+                bias: Default::default(),
+            }),
+            multisample: Default::default(),
+            fragment: Some(wgpu::FragmentState {
+                module: &shader,
+                entry_point: Some("fs_main"),
+                compilation_options: Default::default(),
+                targets: &[
+                    target(wgpu::TextureFormat::Rgba8Unorm),
+                    target(wgpu::TextureFormat::R32Uint),
+                    target(wgpu::TextureFormat::R32Uint),
+                ],
+            }),
+            multiview_mask: None,
+            cache: None,
+        });
+        let view_buffer = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("pmsgp view"),
+            size: std::mem::size_of::<ViewUniform>() as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        Ok(GpuRenderer {
+            device,
+            queue,
+            adapter_name,
+            pipeline,
+            layout,
+            view_buffer,
+            prepared: None,
+            targets: None,
+        })
+    }
+
+    fn targets(&mut self, width: u32, height: u32) -> &Targets {
+        if self
+            .targets
+            .as_ref()
+            .is_none_or(|t| t.width != width || t.height != height)
+        {
+            let size = wgpu::Extent3d {
+                width,
+                height,
+                depth_or_array_layers: 1,
+            };
+            let texture = |format, label| {
+                self.device.create_texture(&wgpu::TextureDescriptor {
+                    label: Some(label),
+                    size,
+                    mip_level_count: 1,
+                    sample_count: 1,
+                    dimension: wgpu::TextureDimension::D2,
+                    format,
+                    usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+                    view_formats: &[],
+                })
+            };
+            // Each row padded to the 256-byte copy alignment; all three targets are 4 bytes a pixel.
+            let padded_row =
+                (width * 4).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
+            let readback = self.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("pmsgp readback"),
+                size: 3 * padded_row as u64 * height as u64,
+                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            self.targets = Some(Targets {
+                width,
+                height,
+                colour: texture(wgpu::TextureFormat::Rgba8Unorm, "colour"),
+                depth_bits: texture(wgpu::TextureFormat::R32Uint, "depth"),
+                ids: texture(wgpu::TextureFormat::R32Uint, "ids"),
+                zbuffer: texture(wgpu::TextureFormat::Depth32Float, "zbuffer"),
+                readback,
+                padded_row,
+            });
+        }
+        self.targets.as_ref().expect("targets were just created")
+    }
+}
+
+/// Flat-shaded, non-indexed vertices of a mesh.
+fn flat_vertices(mesh: &VisualMesh, out: &mut Vec<Vertex>) {
+    for t in &mesh.indices {
+        let [a, b, c] = t.map(|i| mesh.vertices[i as usize]);
+        let n = (b - a).cross(&(c - a));
+        let n = if n.norm() > 0.0 { n.normalize() } else { n };
+        for p in [a, b, c] {
+            out.push(Vertex {
+                position: [p.x, p.y, p.z],
+                normal: [n.x, n.y, n.z],
+            });
+        }
+    }
+}
+
+fn pack(c: [u8; 3]) -> u32 {
+    (c[0] as u32) << 16 | (c[1] as u32) << 8 | c[2] as u32
+}
+
+/// The 12 appearance words of a part (see gpu.wgsl).
+fn part_words(id: u32, appearance: &crate::catalog::Appearance) -> [u32; WORDS_PER_PART] {
+    let mut w = [0u32; WORDS_PER_PART];
+    w[0] = id;
+    w[5] = pack(appearance.color);
+    if let Texture::Busy {
+        pattern,
+        palette,
+        feature_size,
+        seed,
+    } = &appearance.texture
+    {
+        w[1] = match pattern {
+            Pattern::Stripes => 1,
+            Pattern::Checker => 2,
+            Pattern::Blobs => 3,
+            Pattern::Patches => 4,
+        };
+        let n = palette.len().min(6);
+        w[2] = n as u32;
+        w[3] = seed32(*seed);
+        w[4] = feature_size.to_bits();
+        for (k, c) in palette.iter().take(n).enumerate() {
+            w[6 + k] = pack(*c);
+        }
+    }
+    w
+}
+
+/// Clip-from-camera for the pinhole intrinsics restricted to `region` (OpenCV camera frame:
+/// x right, y down, z forward), depth mapped to [0, 1] between NEAR and FAR.
+fn clip_from_camera(camera: &Camera, region: &Region) -> Matrix4<f32> {
+    let k = &camera.intrinsics;
+    let (rw, rh) = (region.width as f32, region.height as f32);
+    let (rx, ry) = (region.x as f32, region.y as f32);
+    let a = FAR / (FAR - NEAR);
+    Matrix4::new(
+        2.0 * k.fx / rw,
+        0.0,
+        2.0 * (k.cx - rx) / rw - 1.0,
+        0.0,
+        0.0,
+        -2.0 * k.fy / rh,
+        1.0 - 2.0 * (k.cy - ry) / rh,
+        0.0,
+        0.0,
+        0.0,
+        a,
+        -a * NEAR,
+        0.0,
+        0.0,
+        1.0,
+        0.0,
+    )
+}
+
+impl Renderer for GpuRenderer {
+    fn name(&self) -> &'static str {
+        "gpu"
+    }
+
+    fn device(&self) -> String {
+        self.adapter_name.clone()
+    }
+
+    fn prepare(&mut self, geometry: &SceneGeometry) -> Result<()> {
+        let mut vertices = Vec::new();
+        let mut placed: HashMap<*const VisualMesh, (u32, u32)> = HashMap::new();
+        let mut draws = Vec::with_capacity(geometry.parts.len() + 1);
+        let mut words: Vec<u32> = Vec::with_capacity((geometry.parts.len() + 1) * WORDS_PER_PART);
+        for p in &geometry.parts {
+            let key = Arc::as_ptr(&p.mesh);
+            let draw = *placed.entry(key).or_insert_with(|| {
+                let first = vertices.len() as u32;
+                flat_vertices(&p.mesh, &mut vertices);
+                (first, vertices.len() as u32 - first)
+            });
+            draws.push(draw);
+            words.extend_from_slice(&part_words(p.object, &p.appearance));
+        }
+        // The table top: a quad at z = 0, drawn last with the identity pose and id 0.
+        let [tx, ty] = geometry.table.map(|s| s / 2.0);
+        let table = VisualMesh {
+            vertices: vec![
+                nalgebra::Point3::new(-tx, -ty, 0.0),
+                nalgebra::Point3::new(tx, -ty, 0.0),
+                nalgebra::Point3::new(tx, ty, 0.0),
+                nalgebra::Point3::new(-tx, ty, 0.0),
+            ],
+            indices: vec![[0, 1, 2], [0, 2, 3]],
+        };
+        let first = vertices.len() as u32;
+        flat_vertices(&table, &mut vertices);
+        draws.push((first, 6));
+        words.extend_from_slice(&part_words(
+            0,
+            &crate::catalog::Appearance {
+                color: TABLE_COLOUR,
+                texture: Texture::Plain,
+            },
+        ));
+
+        let vertices = self.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("pmsgp vertices"),
+            contents: bytemuck::cast_slice(&vertices),
+            usage: wgpu::BufferUsages::VERTEX,
+        });
+        let parts = self.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("pmsgp parts"),
+            contents: bytemuck::cast_slice(&words),
+            usage: wgpu::BufferUsages::STORAGE,
+        });
+        let poses = self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("pmsgp poses"),
+            size: (draws.len() * 64) as u64,
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let bind_group = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("pmsgp"),
+            layout: &self.layout,
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: self.view_buffer.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: poses.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 2,
+                    resource: parts.as_entire_binding(),
+                },
+            ],
+        });
+        self.prepared = Some(Prepared {
+            vertices,
+            draws,
+            poses,
+            bind_group,
+        });
+        Ok(())
+    }
+
+    fn render(&mut self, camera: &Camera, poses: &[Option<Isometry3<f32>>], region: Region) -> Result<Frame> {
+        let n_parts = self.prepared.as_ref().map_or(0, |p| p.draws.len() - 1);
+        if poses.len() != n_parts {
+            return Err(Error::Internal(format!(
+                "{} poses for {} parts (prepare first)",
+                poses.len(),
+                n_parts
+            )));
+        }
+        self.targets(region.width, region.height);
+        let (Some(prep), Some(t)) = (&self.prepared, &self.targets) else {
+            return Err(Error::Internal("renderer not prepared".into()));
+        };
+        // Poses: parts whose body is gone are drawn nowhere (a zero matrix collapses them).
+        let mut mats: Vec<[[f32; 4]; 4]> = poses
+            .iter()
+            .map(|p| p.map_or([[0.0; 4]; 4], |p| p.to_homogeneous().into()))
+            .collect();
+        mats.push(Matrix4::identity().into());
+        self.queue.write_buffer(&prep.poses, 0, bytemuck::cast_slice(&mats));
+        let clip = clip_from_camera(camera, &region) * camera.world_from_camera.inverse().to_homogeneous();
+        let eye = camera.position();
+        let axis = camera.axis();
+        let uniform = ViewUniform {
+            clip_from_world: clip.into(),
+            eye: [eye.x, eye.y, eye.z, 1.0],
+            axis: [axis.x, axis.y, axis.z, 0.0],
+        };
+        self.queue
+            .write_buffer(&self.view_buffer, 0, bytemuck::bytes_of(&uniform));
+
+        let views = [&t.colour, &t.depth_bits, &t.ids].map(|tex| tex.create_view(&Default::default()));
+        let zview = t.zbuffer.create_view(&Default::default());
+        let mut encoder = self.device.create_command_encoder(&Default::default());
+        {
+            let attach = |view, clear| {
+                Some(wgpu::RenderPassColorAttachment {
+                    view,
+                    depth_slice: None,
+                    resolve_target: None,
+                    ops: wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(clear),
+                        store: wgpu::StoreOp::Store,
+                    },
+                })
+            };
+            let black = wgpu::Color {
+                r: 0.0,
+                g: 0.0,
+                b: 0.0,
+                a: 1.0,
+            };
+            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("pmsgp"),
+                color_attachments: &[
+                    attach(&views[0], black),
+                    attach(&views[1], wgpu::Color::TRANSPARENT),
+                    attach(&views[2], wgpu::Color::TRANSPARENT),
+                ],
+                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                    view: &zview,
+                    depth_ops: Some(wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(1.0),
+                        store: wgpu::StoreOp::Store,
+                    }),
+                    stencil_ops: None,
+                }),
+                timestamp_writes: None,
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            pass.set_pipeline(&self.pipeline);
+            pass.set_bind_group(0, &prep.bind_group, &[]);
+            pass.set_vertex_buffer(0, prep.vertices.slice(..));
+            for (k, &(first, count)) in prep.draws.iter().enumerate() {
+                if k < poses.len() && poses[k].is_none() {
+                    continue;
+                }
+                pass.draw(first..first + count, k as u32..k as u32 + 1);
+            }
+        }
+        let plane = t.padded_row as u64 * t.height as u64;
+        for (k, tex) in [&t.colour, &t.depth_bits, &t.ids].into_iter().enumerate() {
+            encoder.copy_texture_to_buffer(
+                wgpu::TexelCopyTextureInfo {
+                    texture: tex,
+                    mip_level: 0,
+                    origin: wgpu::Origin3d::ZERO,
+                    aspect: wgpu::TextureAspect::All,
+                },
+                wgpu::TexelCopyBufferInfo {
+                    buffer: &t.readback,
+                    layout: wgpu::TexelCopyBufferLayout {
+                        offset: k as u64 * plane,
+                        bytes_per_row: Some(t.padded_row),
+                        rows_per_image: Some(t.height),
+                    },
+                },
+                wgpu::Extent3d {
+                    width: t.width,
+                    height: t.height,
+                    depth_or_array_layers: 1,
+                },
+            );
+        }
+        self.queue.submit([encoder.finish()]);
+        let slice = t.readback.slice(..);
+        slice.map_async(wgpu::MapMode::Read, |_| {});
+        self.device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map_err(|e| Error::Internal(format!("GPU poll: {e}")))?;
+        let mut frame = Frame::empty(region);
+        {
+            let data = slice
+                .get_mapped_range()
+                .map_err(|e| Error::Internal(format!("GPU read-back: {e}")))?;
+            let w = t.width as usize;
+            for row in 0..t.height as usize {
+                let at = |plane_k: usize| plane_k * plane as usize + row * t.padded_row as usize;
+                let colour = &data[at(0)..at(0) + 4 * w];
+                let depth = &data[at(1)..at(1) + 4 * w];
+                let ids = &data[at(2)..at(2) + 4 * w];
+                for i in 0..w {
+                    let k = row * w + i;
+                    frame.rgb[k] = [colour[4 * i], colour[4 * i + 1], colour[4 * i + 2]];
+                    let bits = u32::from_le_bytes([depth[4 * i], depth[4 * i + 1], depth[4 * i + 2], depth[4 * i + 3]]);
+                    frame.depth[k] = f32::from_bits(bits);
+                    frame.ids[k] = u32::from_le_bytes([ids[4 * i], ids[4 * i + 1], ids[4 * i + 2], ids[4 * i + 3]]);
+                }
+            }
+        }
+        t.readback.unmap();
+        Ok(frame)
+    }
+}

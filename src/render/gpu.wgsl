@@ -1,0 +1,114 @@
+// The offscreen renderer's shader: transforms parts by their poses, projects with the camera's
+// pinhole intrinsics restricted to the rendered region, and writes colour, eye-space depth (as
+// the bits of an f32 in an R32Uint target: R32Float is not renderable on GL) and instance id.
+// The busy-print functions mirror render/texture.rs.
+
+struct View {
+    // Clip from world, for this region of the image.
+    clip_from_world: mat4x4<f32>,
+    // Camera position (xyz) and optical axis (xyz) in the world.
+    eye: vec4<f32>,
+    axis: vec4<f32>,
+};
+
+@group(0) @binding(0) var<uniform> view: View;
+@group(0) @binding(1) var<storage, read> poses: array<mat4x4<f32>>;
+// Per part, 12 words: id, pattern (0 plain, 1 stripes, 2 checker, 3 blobs, 4 patches),
+// palette length, seed, feature size (f32 bits), base colour, six palette colours (0xRRGGBB).
+@group(0) @binding(2) var<storage, read> parts: array<u32>;
+
+struct VertexIn {
+    @location(0) position: vec3<f32>,
+    @location(1) normal: vec3<f32>,
+};
+
+struct VertexOut {
+    @builtin(position) clip: vec4<f32>,
+    @location(0) local: vec3<f32>,
+    @location(1) world: vec3<f32>,
+    @location(2) normal: vec3<f32>,
+    @location(3) @interpolate(flat) part: u32,
+};
+
+@vertex
+fn vs_main(v: VertexIn, @builtin(instance_index) part: u32) -> VertexOut {
+    let m = poses[part];
+    let world = m * vec4<f32>(v.position, 1.0);
+    var out: VertexOut;
+    out.clip = view.clip_from_world * world;
+    out.local = v.position;
+    out.world = world.xyz;
+    out.normal = (m * vec4<f32>(v.normal, 0.0)).xyz;
+    out.part = part;
+    return out;
+}
+
+struct FragmentOut {
+    @location(0) colour: vec4<f32>,
+    @location(1) depth: u32,
+    @location(2) id: u32,
+};
+
+fn hash32(x0: u32) -> u32 {
+    var x = x0;
+    x = x ^ (x >> 16u);
+    x = x * 0x7feb352du;
+    x = x ^ (x >> 15u);
+    x = x * 0x846ca68bu;
+    x = x ^ (x >> 16u);
+    return x;
+}
+
+fn hash_cell(c: vec3<i32>, seed: u32) -> u32 {
+    var h = hash32(seed);
+    h = hash32(h ^ bitcast<u32>(c.x));
+    h = hash32(h ^ bitcast<u32>(c.y));
+    h = hash32(h ^ bitcast<u32>(c.z));
+    return h;
+}
+
+fn rem_euclid(a: i32, n: i32) -> i32 {
+    let r = a % n;
+    return select(r, r + n, r < 0);
+}
+
+fn palette_index(pattern: u32, p: vec3<f32>, feature: f32, n: u32, seed: u32) -> u32 {
+    let cell = vec3<i32>(floor(p / feature));
+    if pattern == 1u {
+        let a = f32(hash32(seed) % 360u) * 3.14159265 / 180.0;
+        let t = (p.x * cos(a) + p.y * sin(a) + 0.5 * p.z) / feature;
+        return u32(rem_euclid(i32(floor(t)), i32(n)));
+    }
+    if pattern == 2u {
+        return u32(rem_euclid(cell.x + cell.y + cell.z, i32(n)));
+    }
+    if pattern == 3u {
+        return hash_cell(cell, seed) % n;
+    }
+    let coarse = hash_cell(vec3<i32>(floor(p / (2.5 * feature))), seed);
+    let fine = i32(floor(p.x / feature));
+    return (coarse + bitcast<u32>(fine)) % n;
+}
+
+fn unpack(c: u32) -> vec3<f32> {
+    return vec3<f32>(f32((c >> 16u) & 255u), f32((c >> 8u) & 255u), f32(c & 255u));
+}
+
+@fragment
+fn fs_main(in: VertexOut) -> FragmentOut {
+    let base = in.part * 12u;
+    let pattern = parts[base + 1u];
+    var colour = unpack(parts[base + 5u]);
+    if pattern != 0u {
+        let k = palette_index(pattern, in.local, bitcast<f32>(parts[base + 4u]), parts[base + 2u], parts[base + 3u]);
+        colour = unpack(parts[base + 6u + k]);
+    }
+    let to_eye = normalize(view.eye.xyz - in.world);
+    let cos_v = abs(dot(normalize(in.normal), to_eye));
+    let f = 0.35 + 0.65 * clamp(cos_v, 0.0, 1.0);
+    var out: FragmentOut;
+    out.colour = vec4<f32>(round(colour * f) / 255.0, 1.0);
+    out.depth = bitcast<u32>(dot(in.world - view.eye.xyz, view.axis.xyz));
+    out.id = parts[base];
+    return out;
+}

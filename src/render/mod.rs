@@ -1,0 +1,109 @@
+//! Rendering: RGB, depth and instance ids of the pile from the camera.
+//!
+//! A [`Renderer`] is prepared once per pile with its [`SceneGeometry`] (meshes, appearances,
+//! the table) and then renders any number of views from part poses read off the world, so
+//! meshes are built or uploaded once and each frame costs only the view. Implementations:
+//! `gpu` (wgpu, offscreen; [`gpu::GpuRenderer`]) and `cpu` (parry ray casting with rayon;
+//! [`cpu::CpuRenderer`]), chosen by name through [`renderer_by_name`].
+
+pub mod cpu;
+pub mod gpu;
+pub mod texture;
+
+use crate::camera::{Camera, Region};
+use crate::catalog::{Appearance, VisualMesh};
+use crate::error::Result;
+use crate::pile::Pile;
+use crate::scene::TableSpec;
+use nalgebra::Isometry3;
+use std::sync::Arc;
+
+/// One rigid part to draw.
+#[derive(Debug, Clone)]
+pub struct RenderPart {
+    /// Instance id (the object's id, >= 1).
+    pub object: u32,
+    pub mesh: Arc<VisualMesh>,
+    pub appearance: Appearance,
+}
+
+/// What a renderer is prepared with: everything but the poses.
+#[derive(Debug, Clone)]
+pub struct SceneGeometry {
+    /// Table-top size [x, y]; the top is at z = 0, id 0.
+    pub table: [f32; 2],
+    pub parts: Vec<RenderPart>,
+}
+
+impl SceneGeometry {
+    /// The parts of every object of a pile, in id order.
+    pub fn of_pile(pile: &Pile, table: &TableSpec) -> Self {
+        let parts = pile
+            .objects
+            .iter()
+            .flat_map(|o| {
+                o.model.parts.iter().map(move |p| RenderPart {
+                    object: o.id,
+                    mesh: p.visual.clone(),
+                    appearance: o.model.appearance.clone(),
+                })
+            })
+            .collect();
+        SceneGeometry {
+            table: table.size,
+            parts,
+        }
+    }
+
+    /// Current world poses of the parts, in the same order as `parts`. A part whose body has
+    /// left the world (an object removed) gets `None` and is not drawn.
+    pub fn poses(pile: &Pile) -> Vec<Option<Isometry3<f32>>> {
+        pile.objects
+            .iter()
+            .flat_map(|o| {
+                o.bodies
+                    .iter()
+                    .map(|b| pile.world.bodies.get(b.handle).map(|rb| *rb.position()))
+            })
+            .collect()
+    }
+}
+
+/// A rendered view (or a region of one): row-major buffers of `region.width x region.height`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Frame {
+    pub region: Region,
+    pub rgb: Vec<[u8; 3]>,
+    /// Metres along the optical axis; 0 where nothing was hit.
+    pub depth: Vec<f32>,
+    /// Instance ids; 0 for the table and the background. Ground truth: for tests, oracles and
+    /// bookkeeping, never for a policy under test.
+    pub ids: Vec<u32>,
+}
+
+impl Frame {
+    pub fn empty(region: Region) -> Frame {
+        let n = region.pixels();
+        Frame {
+            region,
+            rgb: vec![[0; 3]; n],
+            depth: vec![0.0; n],
+            ids: vec![0; n],
+        }
+    }
+}
+
+/// A way of rendering views of a pile.
+pub trait Renderer {
+    /// The registry name, recorded in result files.
+    fn name(&self) -> &'static str;
+    /// A one-line description of the device (adapter name for the GPU).
+    fn device(&self) -> String;
+    /// Takes the pile's geometry (once per pile).
+    fn prepare(&mut self, geometry: &SceneGeometry) -> Result<()>;
+    /// Renders `region` of the view from `camera` with parts at `poses`.
+    fn render(&mut self, camera: &Camera, poses: &[Option<Isometry3<f32>>], region: Region) -> Result<Frame>;
+}
+
+/// Names of the renderers.
+pub const RENDERERS: [&str; 2] = ["gpu", "cpu"];
