@@ -1,1 +1,42 @@
-fn main() {}
+//! One view of a settled 100-object pile (extreme-clutter-household) on each renderer: the
+//! full 1280x720 frame and the 224x224 centre region that local view alignment re-renders.
+//! The GPU half is skipped, saying why, where no adapter exists.
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use pmsgp::camera::{Camera, Region};
+use pmsgp::pile::build_from_scene;
+use pmsgp::render::cpu::CpuRenderer;
+use pmsgp::render::gpu::GpuRenderer;
+use pmsgp::render::{Renderer, SceneGeometry};
+use pmsgp::scene::Scene;
+
+fn render(c: &mut Criterion) {
+    let scene = Scene::load("scenes/extreme-clutter-household.toml").expect("committed scene loads");
+    let (pile, _) = build_from_scene(&scene).expect("pile");
+    let geometry = SceneGeometry::of_pile(&pile, &scene.spec.table);
+    let poses = SceneGeometry::poses(&pile);
+    let cam = Camera::home(&scene.spec.camera);
+    let mut renderers: Vec<Box<dyn Renderer>> = vec![Box::new(CpuRenderer::new())];
+    match GpuRenderer::new() {
+        Ok(g) => renderers.push(Box::new(g)),
+        Err(e) => eprintln!("skipping the GPU renderer: {e}"),
+    }
+    let mut group = c.benchmark_group("render_100_objects");
+    group.sample_size(20);
+    for r in renderers.iter_mut() {
+        r.prepare(&geometry).expect("prepare");
+        eprintln!("{}: {}", r.name(), r.device());
+        for (label, region) in [
+            ("full_1280x720", Region::full(&cam.intrinsics)),
+            ("region_224", Region::centred(&cam.intrinsics, 224)),
+        ] {
+            group.bench_function(format!("{}_{label}", r.name()), |b| {
+                b.iter(|| r.render(&cam, &poses, region).expect("render"))
+            });
+        }
+    }
+    group.finish();
+}
+
+criterion_group!(benches, render);
+criterion_main!(benches);

@@ -209,7 +209,11 @@ fn render_cli_writes_images_depth_and_camera() {
     assert_eq!(cam["width"], 1280);
     assert_eq!(cam["fx"], 645.0);
     let m = &cam["world_from_camera"];
-    assert!((m[2][3].as_f64().unwrap() - 0.4).abs() < 1e-6, "camera height {}", m[2][3]);
+    assert!(
+        (m[2][3].as_f64().unwrap() - 0.4).abs() < 1e-6,
+        "camera height {}",
+        m[2][3]
+    );
     assert_eq!(m[2][2], -1.0, "the optical axis looks down");
     // depth.png is the sensor's output in millimetres, holes included.
     let mm = image::open(out.join("depth.png")).unwrap().into_luma16();
@@ -243,8 +247,11 @@ fn raw_keeps_holes_and_no_noise_keeps_depth_exact() {
     let exact = run(&["--no-noise"], "exact");
     assert_eq!(exact[[5, 5]], 0.4f32, "table depth without noise");
     let whole_mm = |d: f32| ((d * 1000.0) - (d * 1000.0).round()).abs() < 1e-3;
-    assert!(raw.iter().all(|&d| whole_mm(d)), "sensor depth is not quantised to 1 mm");
-    assert!(!whole_mm(exact[[300, 300]]) || exact.iter().any(|&d| !whole_mm(d)), "exact depth was quantised");
+    assert!(
+        raw.iter().all(|&d| whole_mm(d)),
+        "sensor depth is not quantised to 1 mm"
+    );
+    assert!(exact.iter().any(|&d| !whole_mm(d)), "exact depth was quantised");
 }
 
 #[test]
