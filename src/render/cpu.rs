@@ -114,9 +114,20 @@ impl Renderer for CpuRenderer {
         let tiles_x = region.width.div_ceil(TILE);
         let tiles_y = region.height.div_ceil(TILE);
         let mut tiles: Vec<Vec<usize>> = vec![Vec::new(); (tiles_x * tiles_y) as usize];
+        // Nearest depth each part can have: tiles test parts nearest first and stop at the first
+        // part that starts behind the best hit so far.
+        let mut near = vec![f32::INFINITY; self.parts.len()];
+        let axis = camera.axis();
+        let eye = camera.position();
         for (k, (part, pose)) in self.parts.iter().zip(poses).enumerate() {
             let Some(pose) = pose else { continue };
-            let Some([x0, y0, x1, y1]) = screen_rect(camera, &part.local_aabb.transform_by(pose), &region) else {
+            let world = part.local_aabb.transform_by(pose);
+            near[k] = world
+                .vertices()
+                .iter()
+                .map(|v| (v - eye).dot(&axis))
+                .fold(f32::INFINITY, f32::min);
+            let Some([x0, y0, x1, y1]) = screen_rect(camera, &world, &region) else {
                 continue;
             };
             for ty in (y0 - region.y) / TILE..(y1 - region.y).div_ceil(TILE) {
@@ -125,11 +136,13 @@ impl Renderer for CpuRenderer {
                 }
             }
         }
+        for tile in tiles.iter_mut() {
+            tile.sort_by(|&a, &b| near[a].total_cmp(&near[b]));
+        }
         let inverse: Vec<Option<Isometry3<f32>>> = poses.iter().map(|p| p.map(|p| p.inverse())).collect();
         let mut frame = Frame::empty(region);
         let w = region.width as usize;
-        let origin = camera.position();
-        let axis = camera.axis();
+        let origin = eye;
         let (tx, ty) = (self.table[0] / 2.0, self.table[1] / 2.0);
         frame
             .rgb
@@ -152,7 +165,11 @@ impl Renderer for CpuRenderer {
                         }
                     }
                     let tile = &tiles[((row as u32 / TILE) * tiles_x + col as u32 / TILE) as usize];
+                    let along = dir.dot(&axis);
                     for &k in tile {
+                        if best.is_some_and(|b| near[k] >= b.0 * along) {
+                            break;
+                        }
                         let Some(inv) = &inverse[k] else { continue };
                         let part = &self.parts[k];
                         let local = Ray::new(inv * origin, inv * dir);

@@ -3,9 +3,9 @@
 //! Per pile ([`Renderer::prepare`]) it uploads every distinct visual mesh once into one vertex
 //! buffer (flat-shaded, three vertices per triangle) and every part's appearance into a storage
 //! buffer; per frame it writes only the parts' poses and the view, draws each part as one
-//! instance, and reads back three targets: colour (Rgba8Unorm), eye-space depth as f32 bits
-//! (R32Uint, because R32Float is not renderable and Depth32Float cannot be copied on GL) and
-//! instance id (R32Uint). Targets, buffers and the pipeline are reused across frames; they are
+//! instance, and reads back two targets: colour (Rgba8Unorm), and eye-space depth as f32 bits
+//! with the instance id (Rg32Uint: R32Float is not renderable and Depth32Float cannot be copied
+//! on GL; one two-channel target instead of two is cheaper on a software driver). Targets, buffers and the pipeline are reused across frames; they are
 //! rebuilt only when the region size changes. A region render rasterises only the region,
 //! through a projection that maps the region to the whole viewport.
 //!
@@ -46,11 +46,13 @@ struct Targets {
     width: u32,
     height: u32,
     colour: wgpu::Texture,
-    depth_bits: wgpu::Texture,
-    ids: wgpu::Texture,
+    /// Depth bits and instance id in one two-channel target: one target fewer to rasterise
+    /// and copy on a software driver.
+    depth_and_id: wgpu::Texture,
     zbuffer: wgpu::Texture,
     readback: wgpu::Buffer,
     padded_row: u32,
+    padded_row2: u32,
 }
 
 struct Prepared {
@@ -196,8 +198,7 @@ impl GpuRenderer {
                 compilation_options: Default::default(),
                 targets: &[
                     target(wgpu::TextureFormat::Rgba8Unorm),
-                    target(wgpu::TextureFormat::R32Uint),
-                    target(wgpu::TextureFormat::R32Uint),
+                    target(wgpu::TextureFormat::Rg32Uint),
                 ],
             }),
             multiview_mask: None,
@@ -244,12 +245,14 @@ impl GpuRenderer {
                     view_formats: &[],
                 })
             };
-            // Each row padded to the 256-byte copy alignment; all three targets are 4 bytes a pixel.
-            let padded_row =
-                (width * 4).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
+            // Rows padded to the 256-byte copy alignment: colour (4 bytes a pixel), then depth and
+            // id (8 bytes a pixel), one plane after the other.
+            let align = wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
+            let padded_row = (width * 4).div_ceil(align) * align;
+            let padded_row2 = (width * 8).div_ceil(align) * align;
             let readback = self.device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("pmsgp readback"),
-                size: 3 * padded_row as u64 * height as u64,
+                size: (padded_row + padded_row2) as u64 * height as u64,
                 usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
                 mapped_at_creation: false,
             });
@@ -257,11 +260,11 @@ impl GpuRenderer {
                 width,
                 height,
                 colour: texture(wgpu::TextureFormat::Rgba8Unorm, "colour"),
-                depth_bits: texture(wgpu::TextureFormat::R32Uint, "depth"),
-                ids: texture(wgpu::TextureFormat::R32Uint, "ids"),
+                depth_and_id: texture(wgpu::TextureFormat::Rg32Uint, "depth and id"),
                 zbuffer: texture(wgpu::TextureFormat::Depth32Float, "zbuffer"),
                 readback,
                 padded_row,
+                padded_row2,
             });
         }
         self.targets.as_ref().expect("targets were just created")
@@ -463,7 +466,7 @@ impl Renderer for GpuRenderer {
         self.queue
             .write_buffer(&self.view_buffer, 0, bytemuck::bytes_of(&uniform));
 
-        let views = [&t.colour, &t.depth_bits, &t.ids].map(|tex| tex.create_view(&Default::default()));
+        let views = [&t.colour, &t.depth_and_id].map(|tex| tex.create_view(&Default::default()));
         let zview = t.zbuffer.create_view(&Default::default());
         let mut encoder = self.device.create_command_encoder(&Default::default());
         {
@@ -486,11 +489,7 @@ impl Renderer for GpuRenderer {
             };
             let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some("pmsgp"),
-                color_attachments: &[
-                    attach(&views[0], black),
-                    attach(&views[1], wgpu::Color::TRANSPARENT),
-                    attach(&views[2], wgpu::Color::TRANSPARENT),
-                ],
+                color_attachments: &[attach(&views[0], black), attach(&views[1], wgpu::Color::TRANSPARENT)],
                 depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
                     view: &zview,
                     depth_ops: Some(wgpu::Operations {
@@ -514,7 +513,7 @@ impl Renderer for GpuRenderer {
             }
         }
         let plane = t.padded_row as u64 * t.height as u64;
-        for (k, tex) in [&t.colour, &t.depth_bits, &t.ids].into_iter().enumerate() {
+        for (tex, offset, row) in [(&t.colour, 0, t.padded_row), (&t.depth_and_id, plane, t.padded_row2)] {
             encoder.copy_texture_to_buffer(
                 wgpu::TexelCopyTextureInfo {
                     texture: tex,
@@ -525,8 +524,8 @@ impl Renderer for GpuRenderer {
                 wgpu::TexelCopyBufferInfo {
                     buffer: &t.readback,
                     layout: wgpu::TexelCopyBufferLayout {
-                        offset: k as u64 * plane,
-                        bytes_per_row: Some(t.padded_row),
+                        offset,
+                        bytes_per_row: Some(row),
                         rows_per_image: Some(t.height),
                     },
                 },
@@ -550,16 +549,15 @@ impl Renderer for GpuRenderer {
                 .map_err(|e| Error::Internal(format!("GPU read-back: {e}")))?;
             let w = t.width as usize;
             for row in 0..t.height as usize {
-                let at = |plane_k: usize| plane_k * plane as usize + row * t.padded_row as usize;
-                let colour = &data[at(0)..at(0) + 4 * w];
-                let depth = &data[at(1)..at(1) + 4 * w];
-                let ids = &data[at(2)..at(2) + 4 * w];
+                let c0 = row * t.padded_row as usize;
+                let d0 = plane as usize + row * t.padded_row2 as usize;
+                let colour = &data[c0..c0 + 4 * w];
+                let depth_id: &[u32] = bytemuck::cast_slice(&data[d0..d0 + 8 * w]);
                 for i in 0..w {
                     let k = row * w + i;
                     frame.rgb[k] = [colour[4 * i], colour[4 * i + 1], colour[4 * i + 2]];
-                    let bits = u32::from_le_bytes([depth[4 * i], depth[4 * i + 1], depth[4 * i + 2], depth[4 * i + 3]]);
-                    frame.depth[k] = f32::from_bits(bits);
-                    frame.ids[k] = u32::from_le_bytes([ids[4 * i], ids[4 * i + 1], ids[4 * i + 2], ids[4 * i + 3]]);
+                    frame.depth[k] = f32::from_bits(depth_id[2 * i]);
+                    frame.ids[k] = depth_id[2 * i + 1];
                 }
             }
         }

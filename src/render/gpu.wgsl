@@ -1,6 +1,7 @@
 // The offscreen renderer's shader: transforms parts by their poses, projects with the camera's
-// pinhole intrinsics restricted to the rendered region, and writes colour, eye-space depth (as
-// the bits of an f32 in an R32Uint target: R32Float is not renderable on GL) and instance id.
+// pinhole intrinsics restricted to the rendered region, and writes colour, and eye-space depth
+// (as the bits of an f32: R32Float is not renderable on GL) with the instance id in an Rg32Uint
+// target.
 // The busy-print functions mirror render/texture.rs.
 
 struct View {
@@ -22,12 +23,20 @@ struct VertexIn {
     @location(1) normal: vec3<f32>,
 };
 
+// Per-part constants travel as flat varyings, read once per vertex rather than once per
+// fragment: on a software rasteriser, storage reads per fragment cost a third of the frame.
 struct VertexOut {
     @builtin(position) clip: vec4<f32>,
-    @location(0) local: vec3<f32>,
-    @location(1) world: vec3<f32>,
-    @location(2) normal: vec3<f32>,
+        @location(0) local: vec3<f32>,
+    // Eye-space depth and the headlight factor: affine in the position, so interpolating them
+    // from the vertices is exact for depth and close for shading, and spares per-fragment work.
+    @location(1) depth: f32,
+    @location(2) light: f32,
     @location(3) @interpolate(flat) part: u32,
+    // id, pattern, palette length, seed
+    @location(4) @interpolate(flat) words: vec4<u32>,
+    // feature size bits, base colour
+    @location(5) @interpolate(flat) look: vec2<u32>,
 };
 
 @vertex
@@ -36,17 +45,22 @@ fn vs_main(v: VertexIn, @builtin(instance_index) part: u32) -> VertexOut {
     let world = m * vec4<f32>(v.position, 1.0);
     var out: VertexOut;
     out.clip = view.clip_from_world * world;
-    out.local = v.position;
-    out.world = world.xyz;
-    out.normal = (m * vec4<f32>(v.normal, 0.0)).xyz;
+        out.local = v.position;
+    out.depth = dot(world.xyz - view.eye.xyz, view.axis.xyz);
+    let normal = normalize((m * vec4<f32>(v.normal, 0.0)).xyz);
+    let cos_v = abs(dot(normal, normalize(view.eye.xyz - world.xyz)));
+    out.light = 0.35 + 0.65 * clamp(cos_v, 0.0, 1.0);
     out.part = part;
+    let base = part * 12u;
+    out.words = vec4<u32>(parts[base], parts[base + 1u], parts[base + 2u], parts[base + 3u]);
+    out.look = vec2<u32>(parts[base + 4u], parts[base + 5u]);
     return out;
 }
 
 struct FragmentOut {
     @location(0) colour: vec4<f32>,
-    @location(1) depth: u32,
-    @location(2) id: u32,
+    // x: eye-space depth as f32 bits, y: instance id.
+    @location(1) depth_id: vec2<u32>,
 };
 
 fn hash32(x0: u32) -> u32 {
@@ -96,19 +110,14 @@ fn unpack(c: u32) -> vec3<f32> {
 
 @fragment
 fn fs_main(in: VertexOut) -> FragmentOut {
-    let base = in.part * 12u;
-    let pattern = parts[base + 1u];
-    var colour = unpack(parts[base + 5u]);
+        let pattern = in.words.y;
+    var colour = unpack(in.look.y);
     if pattern != 0u {
-        let k = palette_index(pattern, in.local, bitcast<f32>(parts[base + 4u]), parts[base + 2u], parts[base + 3u]);
-        colour = unpack(parts[base + 6u + k]);
+        let k = palette_index(pattern, in.local, bitcast<f32>(in.look.x), in.words.z, in.words.w);
+        colour = unpack(parts[in.part * 12u + 6u + k]);
     }
-    let to_eye = normalize(view.eye.xyz - in.world);
-    let cos_v = abs(dot(normalize(in.normal), to_eye));
-    let f = 0.35 + 0.65 * clamp(cos_v, 0.0, 1.0);
-    var out: FragmentOut;
-    out.colour = vec4<f32>(round(colour * f) / 255.0, 1.0);
-    out.depth = bitcast<u32>(dot(in.world - view.eye.xyz, view.axis.xyz));
-    out.id = parts[base];
+        var out: FragmentOut;
+    out.colour = vec4<f32>(round(colour * in.light) / 255.0, 1.0);
+    out.depth_id = vec2<u32>(bitcast<u32>(in.depth), in.words.x);
     return out;
 }
