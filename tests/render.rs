@@ -323,3 +323,42 @@ fn zero_absurd_or_over_8k_intrinsics_are_exit_2() {
         assert!(!out.exists());
     }
 }
+
+#[test]
+fn the_gl_fallback_backend_renders_the_same_instances_as_the_cpu() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = scene("mid-clutter");
+    let run = |renderer: &str, env: &[(&str, &str)], name: &str| {
+        let out = dir.path().join(name);
+        let args = [
+            "render",
+            "--scene",
+            s.to_str().unwrap(),
+            "--renderer",
+            renderer,
+            "--no-noise",
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        let o = pmsgp(&args, env);
+        (o.status.code(), stderr(&o), out)
+    };
+    let (code, err, gl) = run("gpu", &[("WGPU_BACKEND", "gl")], "gl");
+    if code == Some(2) && err.contains("no GPU adapter") {
+        println!(
+            "skipping: no GL adapter here ({})",
+            err.trim_end().lines().last().unwrap_or("")
+        );
+        return;
+    }
+    assert_eq!(code, Some(0), "{err}");
+    let (code, err, cpu) = run("cpu", &[], "cpu");
+    assert_eq!(code, Some(0), "{err}");
+    let a = image::open(gl.join("instances.png")).unwrap().into_luma16();
+    let b = image::open(cpu.join("instances.png")).unwrap().into_luma16();
+    let same = a.pixels().zip(b.pixels()).filter(|(x, y)| x == y).count() as f64 / (1280.0 * 720.0);
+    assert!(same >= 0.995, "GL and CPU ids agree on {:.3} %", 100.0 * same);
+    let cam: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(gl.join("camera.json")).unwrap()).unwrap();
+    assert_eq!(cam["renderer"], "gpu");
+}
