@@ -2,7 +2,7 @@
 //! codes (2 for bad input, 1 for internal failures).
 
 use anyhow::Context as _;
-use clap::{Parser, Subcommand};
+use clap::{Args, Parser, Subcommand};
 use pmsgp::commands::pile::{self, PileRequest};
 use pmsgp::commands::render::{self, RenderRequest, RendererChoice};
 use std::path::PathBuf;
@@ -19,44 +19,53 @@ struct Cli {
     command: Command,
 }
 
+/// What every pile-building command takes: the scene and its overrides, and where to write.
+#[derive(Args)]
+struct PileArgs {
+    /// Scene file (TOML), e.g. scenes/high-clutter-household.toml.
+    #[arg(long, value_name = "FILE")]
+    scene: PathBuf,
+    /// Experiment seed; overrides the scene's `seed`. Same seed, same pile, byte for byte.
+    #[arg(long, value_name = "N")]
+    seed: Option<u64>,
+    /// Number of objects (1-500); overrides the scene's `objects.count`.
+    #[arg(long, value_name = "N")]
+    objects: Option<u32>,
+    /// Folder of URDF, OBJ or STL files that replaces the scene's object mix.
+    #[arg(long, value_name = "DIR")]
+    mesh_dir: Option<PathBuf>,
+    /// Output folder, created if missing.
+    #[arg(long, value_name = "DIR")]
+    out: PathBuf,
+}
+
+impl From<PileArgs> for PileRequest {
+    fn from(a: PileArgs) -> Self {
+        PileRequest {
+            scene: a.scene,
+            seed: a.seed,
+            objects: a.objects,
+            mesh_dir: a.mesh_dir,
+            out: a.out,
+        }
+    }
+}
+
 #[derive(Subcommand)]
 enum Command {
     /// Drop a scene's objects on the table, settle them, and write DIR/pile.json (plus the
     /// resolved scene as DIR/scene.toml).
     Pile {
-        /// Scene file (TOML), e.g. scenes/high-clutter-household.toml.
-        #[arg(long, value_name = "FILE")]
-        scene: PathBuf,
-        /// Experiment seed; overrides the scene's `seed`. Same seed, same pile, byte for byte.
-        #[arg(long, value_name = "N")]
-        seed: Option<u64>,
-        /// Number of objects (1-500); overrides the scene's `objects.count`.
-        #[arg(long, value_name = "N")]
-        objects: Option<u32>,
-        /// Folder of URDF, OBJ or STL files that replaces the scene's object mix.
-        #[arg(long, value_name = "DIR")]
-        mesh_dir: Option<PathBuf>,
-        /// Output folder, created if missing.
-        #[arg(long, value_name = "DIR")]
-        out: PathBuf,
+        #[command(flatten)]
+        pile: PileArgs,
     },
     /// Settle a scene's pile and write what the eye-in-hand camera sees at its home pose:
     /// DIR/rgb.png, DIR/depth.npy (f32 metres, what the policy sees), DIR/depth.png (16-bit
     /// millimetres, the sensor's raw output), DIR/instances.png (16-bit ids, 0 = table) and
     /// DIR/camera.json (intrinsics and world_from_camera).
     Render {
-        /// Scene file (TOML).
-        #[arg(long, value_name = "FILE")]
-        scene: PathBuf,
-        /// Experiment seed; overrides the scene's `seed`.
-        #[arg(long, value_name = "N")]
-        seed: Option<u64>,
-        /// Number of objects (1-500); overrides the scene's `objects.count`.
-        #[arg(long, value_name = "N")]
-        objects: Option<u32>,
-        /// Folder of URDF, OBJ or STL files that replaces the scene's object mix.
-        #[arg(long, value_name = "DIR")]
-        mesh_dir: Option<PathBuf>,
+        #[command(flatten)]
+        pile: PileArgs,
         /// `gpu` (wgpu: Vulkan, or GL; a software driver where there is no GPU) or `cpu` (the
         /// ray-casting reference). Default: gpu, falling back to cpu with a note when no
         /// adapter exists; an explicit `gpu` without an adapter is an error.
@@ -68,9 +77,6 @@ enum Command {
         /// Keep sensor holes as 0 in depth.npy instead of filling them.
         #[arg(long)]
         raw: bool,
-        /// Output folder, created if missing.
-        #[arg(long, value_name = "DIR")]
-        out: PathBuf,
     },
     /// Print the default value of every scene key, as a scene file.
     Defaults,
@@ -89,20 +95,8 @@ fn main() -> ExitCode {
 
 fn run() -> anyhow::Result<()> {
     match Cli::parse().command {
-        Command::Pile {
-            scene,
-            seed,
-            objects,
-            mesh_dir,
-            out,
-        } => {
-            let req = PileRequest {
-                scene,
-                seed,
-                objects,
-                mesh_dir,
-                out,
-            };
+        Command::Pile { pile: args } => {
+            let req = PileRequest::from(args);
             let done = pile::run(&req)?;
             let r = &done.report;
             let mix: Vec<String> = done.by_category.iter().map(|(c, n)| format!("{n} {c}")).collect();
@@ -129,14 +123,10 @@ fn run() -> anyhow::Result<()> {
             );
         }
         Command::Render {
-            scene,
-            seed,
-            objects,
-            mesh_dir,
+            pile: args,
             renderer,
             no_noise,
             raw,
-            out,
         } => {
             let choice = match renderer.as_deref() {
                 Some("gpu") => RendererChoice::Gpu,
@@ -144,13 +134,7 @@ fn run() -> anyhow::Result<()> {
                 None => RendererChoice::Auto,
             };
             let req = RenderRequest {
-                pile: PileRequest {
-                    scene,
-                    seed,
-                    objects,
-                    mesh_dir,
-                    out,
-                },
+                pile: args.into(),
                 renderer: choice,
                 no_noise,
                 raw,

@@ -182,18 +182,7 @@ fn render_cli_writes_images_depth_and_camera() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("r");
     let s = scene("mid-clutter");
-    let args = [
-        "render",
-        "--scene",
-        s.to_str().unwrap(),
-        "--objects",
-        "6",
-        "--renderer",
-        "cpu",
-        "--out",
-        out.to_str().unwrap(),
-    ];
-    let o = pmsgp(&args, &[]);
+    let o = pmsgp_on("render", &s, &["--objects", "6", "--renderer", "cpu"], &out, &[]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert_eq!(png_info(&out.join("rgb.png")), (1280, 720, image::ColorType::Rgb8));
     assert_eq!(png_info(&out.join("depth.png")), (1280, 720, image::ColorType::L16));
@@ -227,18 +216,9 @@ fn raw_keeps_holes_and_no_noise_keeps_depth_exact() {
     let s = scene("mid-clutter");
     let run = |flags: &[&str], name: &str| {
         let out = dir.path().join(name);
-        let mut args = vec![
-            "render",
-            "--scene",
-            s.to_str().unwrap(),
-            "--objects",
-            "6",
-            "--renderer",
-            "cpu",
-        ];
+        let mut args = vec!["--objects", "6", "--renderer", "cpu"];
         args.extend_from_slice(flags);
-        args.extend_from_slice(&["--out", out.to_str().unwrap()]);
-        let o = pmsgp(&args, &[]);
+        let o = pmsgp_on("render", &s, &args, &out, &[]);
         assert!(o.status.success(), "{}", stderr(&o));
         read_npy(&out.join("depth.npy"))
     };
@@ -260,16 +240,7 @@ fn gpu_without_an_adapter_is_exit_2_naming_the_fix() {
     let out = dir.path().join("r");
     let s = scene("mid-clutter");
     // No adapter for a backend this platform does not have.
-    let args = [
-        "render",
-        "--scene",
-        s.to_str().unwrap(),
-        "--renderer",
-        "gpu",
-        "--out",
-        out.to_str().unwrap(),
-    ];
-    let o = pmsgp(&args, &[("WGPU_BACKEND", "metal")]);
+    let o = pmsgp_on("render", &s, &["--renderer", "gpu"], &out, &[("WGPU_BACKEND", "metal")]);
     let err = stderr(&o);
     assert_eq!(o.status.code(), Some(2), "{err}");
     let last = err.trim_end().lines().last().unwrap_or("");
@@ -279,16 +250,7 @@ fn gpu_without_an_adapter_is_exit_2_naming_the_fix() {
     );
     assert!(!out.exists());
     // Without --renderer the same machine falls back to the CPU, saying so.
-    let args = [
-        "render",
-        "--scene",
-        s.to_str().unwrap(),
-        "--objects",
-        "3",
-        "--out",
-        out.to_str().unwrap(),
-    ];
-    let o = pmsgp(&args, &[("WGPU_BACKEND", "metal")]);
+    let o = pmsgp_on("render", &s, &["--objects", "3"], &out, &[("WGPU_BACKEND", "metal")]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(stderr(&o).contains("CPU reference renderer"));
 }
@@ -330,17 +292,7 @@ fn the_gl_fallback_backend_renders_the_same_instances_as_the_cpu() {
     let s = scene("mid-clutter");
     let run = |renderer: &str, env: &[(&str, &str)], name: &str| {
         let out = dir.path().join(name);
-        let args = [
-            "render",
-            "--scene",
-            s.to_str().unwrap(),
-            "--renderer",
-            renderer,
-            "--no-noise",
-            "--out",
-            out.to_str().unwrap(),
-        ];
-        let o = pmsgp(&args, env);
+        let o = pmsgp_on("render", &s, &["--renderer", renderer, "--no-noise"], &out, env);
         (o.status.code(), stderr(&o), out)
     };
     let (code, err, gl) = run("gpu", &[("WGPU_BACKEND", "gl")], "gl");

@@ -76,13 +76,18 @@ pub fn urdf_with_mesh(name: &str, mesh: &str, scale: f32) -> String {
     )
 }
 
-/// Runs `pmsgp pile --scene SCENE ARGS.. --out OUT`, asserts success, returns pile.json.
-pub fn run_pile(scene: &Path, out: &Path, args: &[&str], env: &[(&str, &str)]) -> serde_json::Value {
-    let mut all = vec!["pile", "--scene", scene.to_str().unwrap()];
+/// Runs `pmsgp COMMAND --scene SCENE ARGS.. --out OUT`.
+pub fn pmsgp_on(command: &str, scene: &Path, args: &[&str], out: &Path, env: &[(&str, &str)]) -> Output {
+    let mut all = vec![command, "--scene", scene.to_str().unwrap()];
     all.extend_from_slice(args);
     all.extend_from_slice(&["--out", out.to_str().unwrap()]);
-    let o = pmsgp(&all, env);
-    assert!(o.status.success(), "pmsgp {all:?} failed: {}", stderr(&o));
+    pmsgp(&all, env)
+}
+
+/// Runs `pmsgp pile --scene SCENE ARGS.. --out OUT`, asserts success, returns pile.json.
+pub fn run_pile(scene: &Path, out: &Path, args: &[&str], env: &[(&str, &str)]) -> serde_json::Value {
+    let o = pmsgp_on("pile", scene, args, out, env);
+    assert!(o.status.success(), "pmsgp pile {args:?} failed: {}", stderr(&o));
     let text = std::fs::read_to_string(out.join("pile.json")).expect("pile.json written");
     serde_json::from_str(&text).expect("pile.json is JSON")
 }
