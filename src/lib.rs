@@ -19,6 +19,7 @@ pub mod camera;
 pub mod catalog;
 pub mod commands;
 pub mod error;
+pub mod execution;
 pub mod grasp;
 pub mod output;
 pub mod physics;

@@ -176,6 +176,38 @@ impl PhysicsWorld {
         }
     }
 
+    /// Object ids (collider `user_data`, 0 = static) in touch with `collider` right now: a
+    /// contact manifold with at least one point that the solver acts on.
+    pub fn touching(&self, collider: ColliderHandle) -> Vec<u32> {
+        let mut ids: Vec<u32> = self
+            .narrow_phase
+            .contact_pairs_with(collider)
+            .filter(|pair| pair.has_any_active_contact)
+            .filter_map(|pair| {
+                let other = if pair.collider1 == collider {
+                    pair.collider2
+                } else {
+                    pair.collider1
+                };
+                self.colliders.get(other).map(|c| c.user_data as u32)
+            })
+            .collect();
+        ids.sort_unstable();
+        ids.dedup();
+        ids
+    }
+
+    /// Total contact force on `collider` over the last step, newtons (impulses / dt).
+    pub fn contact_force(&self, collider: ColliderHandle) -> f32 {
+        let impulse: f32 = self
+            .narrow_phase
+            .contact_pairs_with(collider)
+            .filter(|pair| pair.has_any_active_contact)
+            .map(|pair| pair.total_impulse_magnitude())
+            .sum();
+        impulse / self.params.dt
+    }
+
     /// Upper bound on the speed of any point of `body`: |v| + |w| r.
     pub fn point_speed(&self, body: &BodyInfo) -> f32 {
         let rb = &self.bodies[body.handle];
