@@ -129,6 +129,10 @@ struct Gripper {
 }
 
 const GRIPPER_GROUP: Group = Group::GROUP_32;
+/// Finger position servo (N/m, N s/m): stiff enough that the force limit, not the spring, sets
+/// the grip once a finger is more than 1 cm from its target.
+const FINGER_STIFFNESS: f32 = 3000.0;
+const FINGER_DAMPING: f32 = 60.0;
 const PALM_HALF_HEIGHT: f32 = 0.01;
 
 fn groups() -> InteractionGroups {
@@ -207,7 +211,7 @@ fn build(world: &mut PhysicsWorld, palm_at: Isometry3<f32>, opening: f32, spec: 
             .local_anchor2(point![0.0, 0.0, 0.0])
             .limits(limits)
             .motor_model(MotorModel::ForceBased)
-            .motor_position(offsets[k], 3000.0, 60.0)
+            .motor_position(offsets[k], FINGER_STIFFNESS, FINGER_DAMPING)
             .motor_max_force(spec.force)
             .contacts_enabled(false);
         joints[k] = world.impulse_joints.insert(palm, body, joint, true);
@@ -222,10 +226,10 @@ fn build(world: &mut PhysicsWorld, palm_at: Isometry3<f32>, opening: f32, spec: 
 }
 
 fn set_fingers(world: &mut PhysicsWorld, g: &Gripper, opening: f32, spec: &GripperSpec) {
-    let offsets = finger_offsets(opening, spec);
-    for k in 0..2 {
-        if let Some(j) = world.impulse_joints.get_mut(g.joints[k], true) {
-            j.data.set_motor_position(JointAxis::LinX, offsets[k], 3000.0, 60.0);
+    for (joint, offset) in g.joints.iter().zip(finger_offsets(opening, spec)) {
+        if let Some(j) = world.impulse_joints.get_mut(*joint, true) {
+            j.data
+                .set_motor_position(JointAxis::LinX, offset, FINGER_STIFFNESS, FINGER_DAMPING);
         }
     }
 }
