@@ -1,0 +1,70 @@
+//! One grasp executed in a settled 50-object pile (high-clutter-household): the physics cost
+//! of an attempt. The grasp aims at the topmost object's bounding-box centre, closing across
+//! its narrower horizontal extent; the pile is rebuilt outside the timed part.
+
+use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
+use pmsgp::execution::{execute, GripperSpec, Workspace};
+use pmsgp::grasp::GripperCommand;
+use pmsgp::physics::PhysicsWorld;
+use pmsgp::pile::{build_from_scene, Pile};
+use pmsgp::scene::Scene;
+
+fn topmost_grasp(pile: &Pile) -> (GripperCommand, u32) {
+    let mut best: Option<(u32, parry3d::bounding_volume::Aabb)> = None;
+    for o in &pile.objects {
+        let rb = &pile.world.bodies[o.bodies[0].handle];
+        let a = pile.world.colliders[rb.colliders()[0]].compute_aabb();
+        if best.as_ref().is_none_or(|b| a.maxs.z > b.1.maxs.z) {
+            best = Some((o.id, a));
+        }
+    }
+    let (id, a) = best.expect("a pile has objects");
+    let e = a.extents();
+    let (yaw, width) = if e.x < e.y {
+        (0.0, e.x)
+    } else {
+        (std::f32::consts::FRAC_PI_2, e.y)
+    };
+    let c = a.center();
+    (
+        GripperCommand {
+            position: [c.x, c.y, a.maxs.z],
+            width,
+            yaw,
+        },
+        id,
+    )
+}
+
+fn grasp(c: &mut Criterion) {
+    let scene = Scene::load("scenes/high-clutter-household.toml").expect("committed scene loads");
+    let ws = Workspace {
+        half_x: 0.6,
+        half_y: 0.4,
+        max_z: 0.4,
+    };
+    let spec = GripperSpec::default();
+    let mut group = c.benchmark_group("execution");
+    group.sample_size(10);
+    group.bench_function("one_grasp_50_object_pile", |b| {
+        b.iter_batched(
+            || build_from_scene(&scene).expect("pile").0,
+            |mut pile| {
+                let (cmd, id) = topmost_grasp(&pile);
+                let bodies: Vec<_> = pile.objects.iter().flat_map(|o| o.bodies.clone()).collect();
+                let heights = move |w: &PhysicsWorld| {
+                    bodies
+                        .iter()
+                        .map(|b| (b.object, w.bodies[b.handle].translation().z))
+                        .collect::<Vec<_>>()
+                };
+                execute(&mut pile.world, &cmd, Some(id), &heights, &ws, &spec)
+            },
+            BatchSize::PerIteration,
+        )
+    });
+    group.finish();
+}
+
+criterion_group!(benches, grasp);
+criterion_main!(benches);
