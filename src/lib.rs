@@ -24,8 +24,10 @@ pub mod grasp;
 pub mod output;
 pub mod physics;
 pub mod pile;
+pub mod policy;
 pub mod render;
 pub mod rng;
 pub mod scene;
+pub mod trial;
 
 pub use error::{Error, Result};

@@ -43,6 +43,10 @@ pub struct GripperSpec {
     /// Contact force on palm and fingers at which the descent stops, newtons (the arm's
     /// collision detection).
     pub stop_force: f32,
+    /// Natural frequency of rapier's soft contacts during the grasp, Hz. Contact stiffness
+    /// scales with its square: at the piles' 30 Hz a 30 N grip sank the fingers 14 mm into a
+    /// 120 g box and rotated boxes slipped out; at 120 Hz the jaws stop at the surface.
+    pub contact_hz: f32,
 }
 
 impl Default for GripperSpec {
@@ -61,6 +65,7 @@ impl Default for GripperSpec {
             hold_s: 0.5,
             speed: 0.15,
             stop_force: 10.0,
+            contact_hz: 120.0,
         }
     }
 }
@@ -307,6 +312,8 @@ pub fn execute(
     let grasp_pose = palm_pose(&tip, cmd.yaw, spec);
     let above = palm_pose(&(tip + Vector3::new(0.0, 0.0, spec.approach)), cmd.yaw, spec);
     let before: Vec<(u32, f32)> = object_heights(world);
+    let softness = world.params.contact_softness;
+    world.params.contact_softness.natural_frequency = spec.contact_hz;
     let g = build(world, above, opening, spec);
 
     // Descend; note every object the gripper touches on the way, and stop where it meets more
@@ -348,6 +355,7 @@ pub fn execute(
     }
     let after = object_heights(world);
     remove(world, &g);
+    world.params.contact_softness = softness;
 
     let lifted: Vec<u32> = after
         .iter()

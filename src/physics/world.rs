@@ -46,6 +46,10 @@ impl PhysicsWorld {
         let params = IntegrationParameters {
             dt: 1.0 / spec.step_hz,
             num_solver_iterations: spec.solver_iterations as usize,
+            contact_softness: SpringCoefficients {
+                natural_frequency: spec.contact_hz,
+                damping_ratio: 5.0,
+            },
             ..IntegrationParameters::default()
         };
         Self {

@@ -277,6 +277,12 @@ fn validate(path: &Path, s: &SceneSpec) -> Result<()> {
         );
     }
     pos("physics.settle_speed", p.settle_speed)?;
+    if !(p.contact_hz.is_finite() && (1.0..=1000.0).contains(&p.contact_hz)) {
+        return err(
+            "physics.contact_hz",
+            format!("{} is out of range: give 1 to 1000", p.contact_hz),
+        );
+    }
     if p.max_settle_steps == 0 {
         return err("physics.max_settle_steps", "must be at least 1".into());
     }

@@ -141,6 +141,10 @@ pub struct PhysicsSpec {
     pub solver_iterations: u32,
     /// Continuous collision detection on object bodies. Default true; needed at 120 Hz.
     pub ccd: bool,
+    /// Natural frequency of rapier's soft contacts, Hz. Default 30 (rapier's). Stiffer piles
+    /// settled slower and lost more objects off the table (measured at 120 Hz); grasp execution
+    /// stiffens contacts for its own duration instead (`GripperSpec::contact_hz`).
+    pub contact_hz: f32,
     /// A pile is settled when every point of every object moves slower than this, m/s.
     /// Default 0.01 (1 cm/s).
     pub settle_speed: f32,
@@ -223,6 +227,7 @@ impl Default for PhysicsSpec {
             step_hz: 120.0,
             solver_iterations: 8,
             ccd: true,
+            contact_hz: 30.0,
             settle_speed: 0.01,
             max_settle_steps: 2400,
             gravity: 9.81,

@@ -1,0 +1,164 @@
+//! Policies: what plans a grasp from what the camera sees.
+//!
+//! A [`Policy`] gets an [`Observation`]: it may move the eye-in-hand camera in x/y and render
+//! views (full or a region) through the sensor model, and returns an image grasp in the last
+//! view it rendered, or none. Ground truth (instance ids) is handed out only to policies that
+//! declare themselves oracles ([`Policy::is_oracle`]); for any other policy
+//! [`Observation::ground_truth_ids`] is an error, so a policy under test cannot read it by
+//! accident. Policies are chosen by name through [`policy_by_name`]; that name is what configs,
+//! the CLI and result files use.
+
+pub mod oracle;
+
+use crate::camera::{sensor, Camera, Region};
+use crate::error::{Error, Result};
+use crate::grasp::ImageGrasp;
+use crate::render::Renderer;
+use crate::scene::SensorSpec;
+use nalgebra::Isometry3;
+use std::time::{Duration, Instant};
+
+/// One rendered view as a policy sees it: colour and sensor depth (holes filled as the paper
+/// does), from `camera`, covering `region` of the image.
+#[derive(Debug, Clone)]
+pub struct View {
+    pub camera: Camera,
+    pub region: Region,
+    pub rgb: Vec<[u8; 3]>,
+    /// Metres along the optical axis, sensor model applied, holes filled.
+    pub depth: Vec<f32>,
+    /// Instance ids: only for oracles, and only when asked for.
+    ids: Option<Vec<u32>>,
+}
+
+impl View {
+    pub fn width(&self) -> usize {
+        self.region.width as usize
+    }
+}
+
+/// What a policy may do during one attempt.
+pub struct Observation<'a> {
+    renderer: &'a mut dyn Renderer,
+    poses: &'a [Option<Isometry3<f32>>],
+    sensor: &'a SensorSpec,
+    seed: u64,
+    /// Numbers views so each gets its own sensor noise: attempt index x 16 + view.
+    view_base: u64,
+    views: u64,
+    camera: Camera,
+    oracle: bool,
+    last: Option<View>,
+    /// Time spent rendering, so planning time can exclude it.
+    pub render_time: Duration,
+}
+
+impl<'a> Observation<'a> {
+    pub fn new(
+        renderer: &'a mut dyn Renderer,
+        poses: &'a [Option<Isometry3<f32>>],
+        sensor: &'a SensorSpec,
+        home: Camera,
+        seed: u64,
+        attempt: u64,
+        oracle: bool,
+    ) -> Self {
+        Observation {
+            renderer,
+            poses,
+            sensor,
+            seed,
+            view_base: attempt * 16,
+            views: 0,
+            camera: home,
+            oracle,
+            last: None,
+            render_time: Duration::ZERO,
+        }
+    }
+
+    /// Where the camera is now.
+    pub fn camera(&self) -> &Camera {
+        &self.camera
+    }
+
+    /// Moves the camera in x/y (eye-in-hand: the arm moves), keeping height and orientation.
+    pub fn move_camera_to(&mut self, x: f32, y: f32) {
+        self.camera = self.camera.moved_to_xy(x, y);
+    }
+
+    /// Renders `region` of the current view through the sensor model, with holes filled.
+    pub fn render(&mut self, region: Region) -> Result<&View> {
+        let start = Instant::now();
+        let frame = self.renderer.render(&self.camera, self.poses, region)?;
+        let mut depth = frame.depth;
+        let w = region.width as usize;
+        sensor::apply(self.sensor, &mut depth, w, self.seed, self.view_base + self.views);
+        if self.sensor.fill_holes {
+            sensor::fill_holes(&mut depth, w);
+        }
+        self.views += 1;
+        let ids = self.oracle.then_some(frame.ids);
+        self.last = Some(View {
+            camera: self.camera,
+            region,
+            rgb: frame.rgb,
+            depth,
+            ids,
+        });
+        self.render_time += start.elapsed();
+        self.last
+            .as_ref()
+            .ok_or_else(|| Error::Internal("view just rendered".into()))
+    }
+
+    /// The full image at the current camera pose.
+    pub fn render_full(&mut self) -> Result<&View> {
+        let full = Region::full(&self.camera.intrinsics);
+        self.render(full)
+    }
+
+    /// The last view rendered, if any.
+    pub fn last_view(&self) -> Option<&View> {
+        self.last.as_ref()
+    }
+
+    /// The instance ids of the last view. Oracles only: for any other policy this is an error.
+    pub fn ground_truth_ids(&self) -> Result<&[u32]> {
+        if !self.oracle {
+            return Err(Error::Internal(
+                "a policy that is not an oracle asked for ground truth".into(),
+            ));
+        }
+        self.last
+            .as_ref()
+            .and_then(|v| v.ids.as_deref())
+            .ok_or_else(|| Error::Internal("no view rendered yet".into()))
+    }
+}
+
+/// A grasp planner.
+pub trait Policy {
+    /// The registry name, used in configs, the CLI and result files.
+    fn name(&self) -> &'static str;
+    /// True only for policies allowed ground truth; their names say so.
+    fn is_oracle(&self) -> bool {
+        false
+    }
+    /// Plans one grasp in the last view the policy renders, or none.
+    fn plan(&mut self, obs: &mut Observation) -> Result<Option<ImageGrasp>>;
+}
+
+/// Names of the registered policies.
+pub const POLICIES: [&str; 1] = ["oracle"];
+
+/// A policy by its registry name.
+pub fn policy_by_name(name: &str) -> Result<Box<dyn Policy>> {
+    match name {
+        "oracle" => Ok(Box::new(oracle::OraclePolicy::default())),
+        _ => Err(Error::Argument {
+            flag: "--policy".into(),
+            message: format!("unknown policy `{name}`; known: {}", POLICIES.join(", ")),
+        }),
+    }
+}
