@@ -29,7 +29,9 @@ pub struct GripperSpec {
     pub force: f32,
     /// Friction coefficient of the pads (rubber).
     pub pad_friction: f32,
-    /// How far below the surface at the grasp centre the finger tips go, metres.
+    /// How far below the surface at the grasp centre the finger tips go, metres. 3.5 cm puts
+    /// them at or below the equator of the thickest round goods (r <= 3.5 cm); at 2 cm lone
+    /// cans and bottles slipped out upwards (measured).
     pub insertion: f32,
     /// Lowest finger-tip height above the table, metres: the fingers never go into it.
     pub min_tip_height: f32,
@@ -58,7 +60,7 @@ impl Default for GripperSpec {
             finger_length: 0.050,
             force: 30.0,
             pad_friction: 1.0,
-            insertion: 0.020,
+            insertion: 0.035,
             min_tip_height: 0.003,
             approach: 0.12,
             lift: 0.20,
