@@ -50,74 +50,55 @@ fn run(w: &mut PhysicsWorld, bodies: Vec<BodyInfo>, cmd: GripperCommand, target:
     execute(w, &cmd, target, &heights, &WS, &GripperSpec::default())
 }
 
-#[test]
-fn a_cuboid_grasped_across_its_short_side_at_its_centre_comes_up() {
+/// A settled box of half extents `h` (mass, friction) with its centre at `at`, id 1.
+fn box_on_table(h: [f32; 3], mass: f32, friction: f32, at: [f32; 2]) -> (PhysicsWorld, Vec<BodyInfo>) {
     let mut w = table_world();
     let b = w.spawn(
-        &cuboid(0.04, 0.02, 0.025, 0.15, 0.6),
+        &cuboid(h[0], h[1], h[2], mass, friction),
         1,
-        Isometry3::translation(0.0, 0.0, 0.025),
+        Isometry3::translation(at[0], at[1], h[2]),
     );
     settle(&mut w);
+    (w, b)
+}
+
+fn command(x: f32, y: f32, z: f32, width: f32, yaw: f32) -> GripperCommand {
+    GripperCommand {
+        position: [x, y, z],
+        width,
+        yaw,
+    }
+}
+
+const ACROSS_Y: f32 = std::f32::consts::FRAC_PI_2;
+
+#[test]
+fn a_cuboid_grasped_across_its_short_side_at_its_centre_comes_up() {
+    let (mut w, b) = box_on_table([0.04, 0.02, 0.025], 0.15, 0.6, [0.0, 0.0]);
     // Closing along world y, across the 4 cm side.
-    let cmd = GripperCommand {
-        position: [0.0, 0.0, 0.05],
-        width: 0.04,
-        yaw: std::f32::consts::FRAC_PI_2,
-    };
-    assert_eq!(run(&mut w, b, cmd, Some(1)), Outcome::Success { lifted: vec![1] });
+    let outcome = run(&mut w, b, command(0.0, 0.0, 0.05, 0.04, ACROSS_Y), Some(1));
+    assert_eq!(outcome, Outcome::Success { lifted: vec![1] });
 }
 
 #[test]
 fn a_side_wider_than_the_stroke_cannot_be_grasped() {
-    let mut w = table_world();
-    let b = w.spawn(
-        &cuboid(0.06, 0.02, 0.025, 0.15, 0.6),
-        1,
-        Isometry3::translation(0.0, 0.0, 0.025),
-    );
-    settle(&mut w);
+    let (mut w, b) = box_on_table([0.06, 0.02, 0.025], 0.15, 0.6, [0.0, 0.0]);
     // Closing along world x, across the 12 cm side.
-    let cmd = GripperCommand {
-        position: [0.0, 0.0, 0.05],
-        width: 0.12,
-        yaw: 0.0,
-    };
-    assert!(!run(&mut w, b, cmd, Some(1)).is_success());
+    assert!(!run(&mut w, b, command(0.0, 0.0, 0.05, 0.12, 0.0), Some(1)).is_success());
 }
 
 #[test]
 fn a_grasp_on_bare_table_is_empty() {
-    let mut w = table_world();
-    let b = w.spawn(
-        &cuboid(0.04, 0.02, 0.025, 0.15, 0.6),
-        1,
-        Isometry3::translation(0.2, 0.2, 0.025),
-    );
-    settle(&mut w);
-    let cmd = GripperCommand {
-        position: [-0.2, -0.1, 0.0],
-        width: 0.04,
-        yaw: 0.0,
-    };
-    assert_eq!(run(&mut w, b, cmd, None), Outcome::Failure(FailureCause::Empty));
+    let (mut w, b) = box_on_table([0.04, 0.02, 0.025], 0.15, 0.6, [0.2, 0.2]);
+    let outcome = run(&mut w, b, command(-0.2, -0.1, 0.0, 0.04, 0.0), None);
+    assert_eq!(outcome, Outcome::Failure(FailureCause::Empty));
 }
 
 #[test]
 fn a_heavy_smooth_object_slips() {
-    let mut w = table_world();
-    let b = w.spawn(
-        &cuboid(0.04, 0.02, 0.025, 3.0, 0.02),
-        1,
-        Isometry3::translation(0.0, 0.0, 0.025),
-    );
-    settle(&mut w);
-    let cmd = GripperCommand {
-        position: [0.0, 0.0, 0.05],
-        width: 0.04,
-        yaw: std::f32::consts::FRAC_PI_2,
-    };
-    assert_eq!(run(&mut w, b, cmd, Some(1)), Outcome::Failure(FailureCause::Slipped));
+    let (mut w, b) = box_on_table([0.04, 0.02, 0.025], 3.0, 0.02, [0.0, 0.0]);
+    let outcome = run(&mut w, b, command(0.0, 0.0, 0.05, 0.04, ACROSS_Y), Some(1));
+    assert_eq!(outcome, Outcome::Failure(FailureCause::Slipped));
 }
 
 #[test]
