@@ -5,7 +5,6 @@
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
 use pmsgp::execution::{execute, GripperSpec, Workspace};
 use pmsgp::grasp::GripperCommand;
-use pmsgp::physics::PhysicsWorld;
 use pmsgp::pile::{build_from_scene, Pile};
 use pmsgp::scene::Scene;
 
@@ -51,14 +50,7 @@ fn grasp(c: &mut Criterion) {
             || build_from_scene(&scene).expect("pile").0,
             |mut pile| {
                 let (cmd, id) = topmost_grasp(&pile);
-                let bodies: Vec<_> = pile.objects.iter().flat_map(|o| o.bodies.clone()).collect();
-                let heights = move |w: &PhysicsWorld| {
-                    bodies
-                        .iter()
-                        .map(|b| (b.object, w.bodies[b.handle].translation().z))
-                        .collect::<Vec<_>>()
-                };
-                execute(&mut pile.world, &cmd, Some(id), &heights, &ws, &spec)
+                execute(&mut pile.world, &cmd, Some(id), &ws, &spec)
             },
             BatchSize::PerIteration,
         )

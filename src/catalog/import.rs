@@ -45,23 +45,25 @@ pub struct MeshCache {
 impl MeshCache {
     /// The raw mesh of a file, reading it only the first time.
     pub fn raw(&mut self, path: &Path) -> Result<Arc<RawMesh>> {
+        self.raw_keyed(path).map(|(m, _)| m)
+    }
+
+    /// The raw mesh and its canonical path, so callers need not resolve the path again.
+    fn raw_keyed(&mut self, path: &Path) -> Result<(Arc<RawMesh>, PathBuf)> {
         let key = std::fs::canonicalize(path).map_err(|e| Error::io(path, e))?;
         if let Some(m) = self.raw.get(&key) {
-            return Ok(m.clone());
+            return Ok((m.clone(), key));
         }
         let mesh = Arc::new(read_mesh(path)?);
         self.files_read += 1;
-        self.raw.insert(key, mesh.clone());
-        Ok(mesh)
+        self.raw.insert(key.clone(), mesh.clone());
+        Ok((mesh, key))
     }
 
     /// Collision shape and visual mesh of a file at a scale, computed once.
     pub fn scaled(&mut self, path: &Path, scale: Vector3<f32>) -> Result<(SharedShape, Arc<VisualMesh>)> {
-        let raw = self.raw(path)?;
-        let key = (
-            std::fs::canonicalize(path).map_err(|e| Error::io(path, e))?,
-            scale.map(f32::to_bits).into(),
-        );
+        let (raw, canonical) = self.raw_keyed(path)?;
+        let key = (canonical, scale.map(f32::to_bits).into());
         if let Some(v) = self.shapes.get(&key) {
             return Ok(v.clone());
         }

@@ -291,12 +291,12 @@ fn touching_objects(world: &PhysicsWorld, c: ColliderHandle) -> Vec<u32> {
 }
 
 /// Executes `cmd` in `world`. `target` is the object under the grasp centre (bookkeeping, from
-/// ground truth); `heights` gives each object's current root height, used to tell what came up.
+/// ground truth). What came up is told from the heights of the objects' bodies before and after.
 pub fn execute(
     world: &mut PhysicsWorld,
     cmd: &GripperCommand,
     target: Option<u32>,
-    object_heights: &dyn Fn(&PhysicsWorld) -> Vec<(u32, f32)>,
+
     workspace: &Workspace,
     spec: &GripperSpec,
 ) -> Outcome {
@@ -313,7 +313,7 @@ pub fn execute(
     let tip = Vector3::new(x, y, (z - spec.insertion).max(spec.min_tip_height));
     let grasp_pose = palm_pose(&tip, cmd.yaw, spec);
     let above = palm_pose(&(tip + Vector3::new(0.0, 0.0, spec.approach)), cmd.yaw, spec);
-    let before: Vec<(u32, f32)> = object_heights(world);
+    let before: Vec<(u32, f32)> = world.object_heights();
     let softness = world.params.contact_softness;
     world.params.contact_softness.natural_frequency = spec.contact_hz;
     let g = build(world, above, opening, spec);
@@ -355,7 +355,7 @@ pub fn execute(
         world.bodies[g.palm].set_next_kinematic_position(lifted_pose);
         world.step();
     }
-    let after = object_heights(world);
+    let after = world.object_heights();
     remove(world, &g);
     world.params.contact_softness = softness;
 

@@ -1,6 +1,5 @@
 use super::*;
 use crate::catalog::{rigid, Appearance, Category, ObjectModel, Texture};
-use crate::physics::BodyInfo;
 use crate::scene::PhysicsSpec;
 use parry3d::shape::SharedShape;
 
@@ -40,26 +39,20 @@ const WS: Workspace = Workspace {
     max_z: 0.4,
 };
 
-fn run(w: &mut PhysicsWorld, bodies: Vec<BodyInfo>, cmd: GripperCommand, target: Option<u32>) -> Outcome {
-    let heights = move |w: &PhysicsWorld| -> Vec<(u32, f32)> {
-        bodies
-            .iter()
-            .map(|b| (b.object, w.bodies[b.handle].translation().z))
-            .collect()
-    };
-    execute(w, &cmd, target, &heights, &WS, &GripperSpec::default())
+fn run(w: &mut PhysicsWorld, cmd: GripperCommand, target: Option<u32>) -> Outcome {
+    execute(w, &cmd, target, &WS, &GripperSpec::default())
 }
 
 /// A settled box of half extents `h` (mass, friction) with its centre at `at`, id 1.
-fn box_on_table(h: [f32; 3], mass: f32, friction: f32, at: [f32; 2]) -> (PhysicsWorld, Vec<BodyInfo>) {
+fn box_on_table(h: [f32; 3], mass: f32, friction: f32, at: [f32; 2]) -> PhysicsWorld {
     let mut w = table_world();
-    let b = w.spawn(
+    w.spawn(
         &cuboid(h[0], h[1], h[2], mass, friction),
         1,
         Isometry3::translation(at[0], at[1], h[2]),
     );
     settle(&mut w);
-    (w, b)
+    w
 }
 
 fn command(x: f32, y: f32, z: f32, width: f32, yaw: f32) -> GripperCommand {
@@ -74,30 +67,30 @@ const ACROSS_Y: f32 = std::f32::consts::FRAC_PI_2;
 
 #[test]
 fn a_cuboid_grasped_across_its_short_side_at_its_centre_comes_up() {
-    let (mut w, b) = box_on_table([0.04, 0.02, 0.025], 0.15, 0.6, [0.0, 0.0]);
+    let mut w = box_on_table([0.04, 0.02, 0.025], 0.15, 0.6, [0.0, 0.0]);
     // Closing along world y, across the 4 cm side.
-    let outcome = run(&mut w, b, command(0.0, 0.0, 0.05, 0.04, ACROSS_Y), Some(1));
+    let outcome = run(&mut w, command(0.0, 0.0, 0.05, 0.04, ACROSS_Y), Some(1));
     assert_eq!(outcome, Outcome::Success { lifted: vec![1] });
 }
 
 #[test]
 fn a_side_wider_than_the_stroke_cannot_be_grasped() {
-    let (mut w, b) = box_on_table([0.06, 0.02, 0.025], 0.15, 0.6, [0.0, 0.0]);
+    let mut w = box_on_table([0.06, 0.02, 0.025], 0.15, 0.6, [0.0, 0.0]);
     // Closing along world x, across the 12 cm side.
-    assert!(!run(&mut w, b, command(0.0, 0.0, 0.05, 0.12, 0.0), Some(1)).is_success());
+    assert!(!run(&mut w, command(0.0, 0.0, 0.05, 0.12, 0.0), Some(1)).is_success());
 }
 
 #[test]
 fn a_grasp_on_bare_table_is_empty() {
-    let (mut w, b) = box_on_table([0.04, 0.02, 0.025], 0.15, 0.6, [0.2, 0.2]);
-    let outcome = run(&mut w, b, command(-0.2, -0.1, 0.0, 0.04, 0.0), None);
+    let mut w = box_on_table([0.04, 0.02, 0.025], 0.15, 0.6, [0.2, 0.2]);
+    let outcome = run(&mut w, command(-0.2, -0.1, 0.0, 0.04, 0.0), None);
     assert_eq!(outcome, Outcome::Failure(FailureCause::Empty));
 }
 
 #[test]
 fn a_heavy_smooth_object_slips() {
-    let (mut w, b) = box_on_table([0.04, 0.02, 0.025], 3.0, 0.02, [0.0, 0.0]);
-    let outcome = run(&mut w, b, command(0.0, 0.0, 0.05, 0.04, ACROSS_Y), Some(1));
+    let mut w = box_on_table([0.04, 0.02, 0.025], 3.0, 0.02, [0.0, 0.0]);
+    let outcome = run(&mut w, command(0.0, 0.0, 0.05, 0.04, ACROSS_Y), Some(1));
     assert_eq!(outcome, Outcome::Failure(FailureCause::Slipped));
 }
 
@@ -109,16 +102,13 @@ fn outside_the_workspace_is_unreachable() {
         width: 0.04,
         yaw: 0.0,
     };
-    assert_eq!(
-        run(&mut w, vec![], cmd, None),
-        Outcome::Failure(FailureCause::Unreachable)
-    );
+    assert_eq!(run(&mut w, cmd, None), Outcome::Failure(FailureCause::Unreachable));
 }
 
 #[test]
 fn a_finger_landing_on_a_neighbour_collides_or_pushes_it() {
     let mut w = table_world();
-    let mut bodies = w.spawn(
+    w.spawn(
         &cuboid(0.02, 0.04, 0.025, 0.15, 0.6),
         1,
         Isometry3::translation(0.0, 0.0, 0.025),
@@ -130,7 +120,6 @@ fn a_finger_landing_on_a_neighbour_collides_or_pushes_it() {
         Isometry3::translation(0.042, 0.0, 0.04),
     );
     let start = *w.bodies[neighbour[0].handle].translation();
-    bodies.extend(neighbour.iter().copied());
     settle(&mut w);
     let start_settled = *w.bodies[neighbour[0].handle].translation();
     let cmd = GripperCommand {
@@ -138,7 +127,7 @@ fn a_finger_landing_on_a_neighbour_collides_or_pushes_it() {
         width: 0.04,
         yaw: 0.0,
     };
-    let outcome = run(&mut w, bodies, cmd, Some(1));
+    let outcome = run(&mut w, cmd, Some(1));
     let moved = (w.bodies[neighbour[0].handle].translation() - start_settled).norm();
     assert!(
         outcome == Outcome::Failure(FailureCause::Collision) || moved > 0.005,

@@ -212,6 +212,16 @@ impl PhysicsWorld {
         impulse / self.params.dt
     }
 
+    /// Height of every enabled dynamic body that belongs to an object, as (object id, z).
+    pub fn object_heights(&self) -> Vec<(u32, f32)> {
+        self.bodies
+            .iter()
+            .filter(|(_, rb)| rb.is_dynamic() && rb.is_enabled())
+            .map(|(_, rb)| (rb.user_data as u32, rb.translation().z))
+            .filter(|&(id, _)| id != STATIC_ID && id != u32::MAX)
+            .collect()
+    }
+
     /// Upper bound on the speed of any point of `body`: |v| + |w| r.
     pub fn point_speed(&self, body: &BodyInfo) -> f32 {
         let rb = &self.bodies[body.handle];

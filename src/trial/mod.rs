@@ -87,20 +87,14 @@ pub fn attempt(
     let depth = view.depth[iy.min(view.region.height as usize - 1) * view.width() + ix.min(view.width() - 1)];
     let command = to_gripper(&g, depth, &view.camera, calibration, &WidthAngleMap::default());
     let t = Instant::now();
-    let bodies: Vec<_> = pile.objects.iter().flat_map(|o| o.bodies.iter().copied()).collect();
-    let heights = move |w: &crate::physics::PhysicsWorld| {
-        bodies
-            .iter()
-            .filter_map(|b| w.bodies.get(b.handle).map(|rb| (b.object, rb.translation().z)))
-            .collect::<Vec<_>>()
-    };
+
     let t_ws = &scene.spec.table;
     let workspace = Workspace {
         half_x: t_ws.size[0] / 2.0,
         half_y: t_ws.size[1] / 2.0,
         max_z: scene.spec.camera.home[2],
     };
-    let outcome = execute(&mut pile.world, &command, target, &heights, &workspace, gripper);
+    let outcome = execute(&mut pile.world, &command, target, &workspace, gripper);
     Ok(AttemptRecord {
         grasp: Some(g),
         command: Some(command),
