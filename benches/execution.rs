@@ -50,7 +50,7 @@ fn grasp(c: &mut Criterion) {
             || build_from_scene(&scene).expect("pile").0,
             |mut pile| {
                 let (cmd, id) = topmost_grasp(&pile);
-                execute(&mut pile.world, &cmd, Some(id), &ws, &spec)
+                execute(&mut pile.world, &cmd, Some(id), &ws, &spec).outcome
             },
             BatchSize::PerIteration,
         )

@@ -23,6 +23,10 @@ pub enum Stream {
     Sensor = 4,
     /// Camera-to-gripper calibration error of trial `index`.
     Calibration = 5,
+    /// The pile seed of trial `index` of an experiment.
+    Trial = 6,
+    /// Where the operator puts back strays after attempt `index` of a trial.
+    PutBack = 7,
 }
 
 /// SplitMix64 finaliser: a bijective mix with good avalanche, used to combine seed parts.

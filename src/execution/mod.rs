@@ -119,6 +119,14 @@ impl Outcome {
     }
 }
 
+/// An executed grasp: its outcome, and every object that came up (also when the outcome is
+/// `wrong_object`: those are in the gripper, and the protocol takes them away).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Execution {
+    pub outcome: Outcome,
+    pub lifted: Vec<u32>,
+}
+
 /// Where the gripper may go: the table's extent in x/y and a height ceiling.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Workspace {
@@ -299,7 +307,7 @@ pub fn execute(
 
     workspace: &Workspace,
     spec: &GripperSpec,
-) -> Outcome {
+) -> Execution {
     let [x, y, z] = cmd.position;
     if !(x.is_finite() && y.is_finite() && z.is_finite() && cmd.width.is_finite() && cmd.yaw.is_finite())
         || x.abs() > workspace.half_x
@@ -307,7 +315,10 @@ pub fn execute(
         || z < -0.01
         || z > workspace.max_z
     {
-        return Outcome::Failure(FailureCause::Unreachable);
+        return Execution {
+            outcome: Outcome::Failure(FailureCause::Unreachable),
+            lifted: vec![],
+        };
     }
     let opening = (cmd.width + 0.01).clamp(0.0, spec.stroke);
     let tip = Vector3::new(x, y, (z - spec.insertion).max(spec.min_tip_height));
@@ -364,14 +375,15 @@ pub fn execute(
         .filter(|(id, z)| before.iter().any(|(b, z0)| b == id && *z > z0 + spec.lift / 2.0))
         .map(|(id, _)| *id)
         .collect();
-    match (target, lifted.is_empty()) {
-        (Some(t), false) if lifted.contains(&t) => Outcome::Success { lifted },
-        (None, false) => Outcome::Success { lifted },
+    let outcome = match (target, lifted.is_empty()) {
+        (Some(t), false) if lifted.contains(&t) => Outcome::Success { lifted: lifted.clone() },
+        (None, false) => Outcome::Success { lifted: lifted.clone() },
         (_, false) => Outcome::Failure(FailureCause::WrongObject),
         (_, true) if !held.is_empty() => Outcome::Failure(FailureCause::Slipped),
         (_, true) if struck.iter().any(|&id| Some(id) != target) => Outcome::Failure(FailureCause::Collision),
         (_, true) => Outcome::Failure(FailureCause::Empty),
-    }
+    };
+    Execution { outcome, lifted }
 }
 
 #[cfg(test)]

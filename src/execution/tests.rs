@@ -40,7 +40,7 @@ const WS: Workspace = Workspace {
 };
 
 fn run(w: &mut PhysicsWorld, cmd: GripperCommand, target: Option<u32>) -> Outcome {
-    execute(w, &cmd, target, &WS, &GripperSpec::default())
+    execute(w, &cmd, target, &WS, &GripperSpec::default()).outcome
 }
 
 /// A settled box of half extents `h` (mass, friction) with its centre at `at`, id 1.

@@ -21,7 +21,7 @@ use crate::catalog::{ObjectModel, ObjectSource};
 use crate::error::Result;
 use crate::physics::{BodyInfo, PhysicsWorld};
 use crate::rng::{rng_for, Stream};
-use crate::scene::Scene;
+use crate::scene::{DropSpec, PhysicsSpec, Scene};
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use parry3d::bounding_volume::{Aabb, BoundingVolume};
 use rand::Rng as _;
@@ -43,6 +43,8 @@ pub struct Pile {
     pub settle_steps: u32,
     /// Ids of objects that left the table and were removed.
     pub fell_off: Vec<u32>,
+    /// Those objects, their bodies out of the world, kept so a trial can put them back.
+    pub off_table: Vec<PileObject>,
 }
 
 /// Length of a settle window: a quarter second of simulated time.
@@ -123,9 +125,10 @@ pub fn build(scene: &Scene, objects: Vec<ObjectModel>) -> Pile {
     // Phase 2: settle (inside the walls, when there are walls). Everything has landed (slower
     // than LAND_SPEED), so nothing can tunnel any more.
     world.set_ccd(false);
+    let all_bodies: Vec<BodyInfo> = pile_objects.iter().flat_map(|o| o.bodies.iter().copied()).collect();
     let mut settled = settle(
         &mut world,
-        &pile_objects,
+        &all_bodies,
         spec.physics.settle_speed,
         calm,
         cap,
@@ -140,7 +143,7 @@ pub fn build(scene: &Scene, objects: Vec<ObjectModel>) -> Pile {
         wake_all(&mut world, &pile_objects);
         settled = settle(
             &mut world,
-            &pile_objects,
+            &all_bodies,
             spec.physics.settle_speed,
             calm,
             cap,
@@ -150,22 +153,106 @@ pub fn build(scene: &Scene, objects: Vec<ObjectModel>) -> Pile {
 
     // Phase 4: count what left the table.
     let (tx, ty) = (t.size[0] / 2.0, t.size[1] / 2.0);
-    let mut fell_off = Vec::new();
-    pile_objects.retain(|o| {
+    let (on, off): (Vec<PileObject>, Vec<PileObject>) = pile_objects.into_iter().partition(|o| {
         let p = world.pose(&o.bodies[0]).translation.vector;
-        let on = p.x.abs() <= tx && p.y.abs() <= ty && p.z > -0.01;
-        if !on {
-            fell_off.push(o.id);
-            world.remove_bodies(&o.bodies);
-        }
-        on
+        p.x.abs() <= tx && p.y.abs() <= ty && p.z > -0.01
     });
+    for o in &off {
+        world.remove_bodies(&o.bodies);
+    }
     Pile {
         world,
-        objects: pile_objects,
+        objects: on,
         settled,
         settle_steps: steps,
-        fell_off,
+        fell_off: off.iter().map(|o| o.id).collect(),
+        off_table: off,
+    }
+}
+
+/// What the clearing protocol does to a pile between grasps: take objects away, put strays
+/// back, and let it settle again.
+impl Pile {
+    /// Whether object `o` is still in the world (not lifted away, not removed by hand).
+    pub fn is_present(&self, o: &PileObject) -> bool {
+        o.bodies
+            .first()
+            .is_some_and(|b| self.world.bodies.get(b.handle).is_some())
+    }
+
+    /// Ids of the objects still in the world.
+    pub fn present_ids(&self) -> Vec<u32> {
+        self.objects
+            .iter()
+            .filter(|o| self.is_present(o))
+            .map(|o| o.id)
+            .collect()
+    }
+
+    /// Position of object `id`'s first body, if it is in the world.
+    pub fn position(&self, id: u32) -> Option<Vector3<f32>> {
+        let o = self.objects.iter().find(|o| o.id == id)?;
+        let b = o.bodies.first()?;
+        self.world.bodies.get(b.handle).map(|rb| *rb.translation())
+    }
+
+    /// Takes objects out of the world (lifted away, or removed by hand). They stay in
+    /// `objects`, so a renderer prepared with the pile's geometry simply stops drawing them.
+    pub fn remove(&mut self, ids: &[u32]) {
+        for o in self.objects.iter().filter(|o| ids.contains(&o.id)) {
+            self.world.remove_bodies(&o.bodies);
+        }
+    }
+
+    /// Puts object `id` back over the drop region, as a person tidying up would: a random
+    /// orientation and position drawn from `rng`, `drop.height` above whatever lies beneath,
+    /// at rest. Objects that fell off while the pile was built (`off_table`) come back into
+    /// `objects` at the end, so prepare renderers after putting those back.
+    pub fn put_back(&mut self, id: u32, drop: &DropSpec, rng: &mut crate::rng::Rng) {
+        if let Some(k) = self.off_table.iter().position(|o| o.id == id) {
+            let o = self.off_table.remove(k);
+            self.objects.push(o);
+        }
+        let Some(k) = self.objects.iter().position(|o| o.id == id) else {
+            return;
+        };
+        let bodies = std::mem::take(&mut self.objects[k].bodies);
+        self.world.remove_bodies(&bodies);
+        let others: Vec<Aabb> = self
+            .objects
+            .iter()
+            .filter(|o| o.id != id && self.is_present(o))
+            .map(|o| world_aabb(&self.world, o))
+            .collect();
+        let model = &self.objects[k].model;
+        let (cx, cy) = (drop.center[0], drop.center[1]);
+        let half = [drop.size[0] / 2.0, drop.size[1] / 2.0];
+        // Never None with an empty batch: every position is clear of it.
+        let pose = drop_pose(model, rng, [cx, cy], half, drop.height, &others, &[])
+            .map(|(p, _)| p)
+            .unwrap_or_else(|| Isometry3::translation(cx, cy, drop.height));
+        self.objects[k].bodies = self.world.spawn(model, id, pose);
+    }
+
+    /// Steps until the pile is settled again (the criterion of phase 2), at most `max_steps`;
+    /// returns whether it settled and the steps taken.
+    pub fn resettle(&mut self, physics: &PhysicsSpec, max_steps: u32) -> (bool, u32) {
+        let bodies: Vec<BodyInfo> = self
+            .objects
+            .iter()
+            .filter(|o| self.is_present(o))
+            .flat_map(|o| o.bodies.iter().copied())
+            .collect();
+        let mut steps = 0;
+        let settled = settle(
+            &mut self.world,
+            &bodies,
+            physics.settle_speed,
+            window_steps(physics.step_hz),
+            max_steps,
+            &mut steps,
+        );
+        (settled, steps)
     }
 }
 
@@ -174,15 +261,7 @@ pub fn build(scene: &Scene, objects: Vec<ObjectModel>) -> Pile {
 /// on instantaneous velocity: rapier leaves light, high-friction bodies in a pile trembling in
 /// place at up to a few cm/s, which is solver noise, not motion; sliding and rolling are motion
 /// and fail the test.
-fn settle(
-    world: &mut PhysicsWorld,
-    objects: &[PileObject],
-    speed: f32,
-    window: u32,
-    cap: u32,
-    steps: &mut u32,
-) -> bool {
-    let bodies: Vec<BodyInfo> = objects.iter().flat_map(|o| o.bodies.iter().copied()).collect();
+fn settle(world: &mut PhysicsWorld, bodies: &[BodyInfo], speed: f32, window: u32, cap: u32, steps: &mut u32) -> bool {
     let snapshot = |w: &PhysicsWorld| -> Vec<Option<Isometry3<f32>>> {
         bodies
             .iter()
@@ -197,7 +276,7 @@ fn settle(
         if *steps % window != 0 {
             continue;
         }
-        freeze_fallen(world, &bodies);
+        freeze_fallen(world, bodies);
         let now = snapshot(world);
         let moved = bodies
             .iter()

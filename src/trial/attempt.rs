@@ -1,0 +1,215 @@
+//! One grasp attempt, end to end: the policy observes and plans, the grasp is converted by
+//! eq. 1-3 and executed in the pile's world, and the outcome is recorded with the time of each
+//! stage.
+
+use crate::camera::sensor::CalibrationError;
+use crate::camera::{Camera, Region};
+use crate::error::Result;
+use crate::execution::{execute, GripperSpec, Outcome, Workspace};
+use crate::grasp::{to_gripper, GripperCommand, ImageGrasp, WidthAngleMap};
+use crate::pile::Pile;
+use crate::policy::{Observation, Policy};
+use crate::render::{Renderer, SceneGeometry};
+use crate::scene::Scene;
+use std::time::{Duration, Instant};
+
+/// What one attempt did.
+#[derive(Debug, Clone)]
+pub struct AttemptRecord {
+    pub grasp: Option<ImageGrasp>,
+    pub command: Option<GripperCommand>,
+    /// The object under the planned grasp centre (ground truth, bookkeeping only).
+    pub target: Option<u32>,
+    pub outcome: Outcome,
+    /// Every object that came up, also on a `wrong_object` failure.
+    pub lifted: Vec<u32>,
+    /// Planning without rendering, all rendering, and the physics of execution.
+    pub plan: Duration,
+    pub render: Duration,
+    pub exec: Duration,
+}
+
+/// Runs one attempt on `pile`. `renderer` must have been prepared with the pile's geometry.
+#[allow(clippy::too_many_arguments)]
+pub fn attempt(
+    scene: &Scene,
+    pile: &mut Pile,
+    renderer: &mut dyn Renderer,
+    policy: &mut dyn Policy,
+    calibration: &CalibrationError,
+    gripper: &GripperSpec,
+    attempt_index: u64,
+) -> Result<AttemptRecord> {
+    let poses = SceneGeometry::poses(pile);
+    let home = Camera::home(&scene.spec.camera);
+    let oracle = policy.is_oracle();
+    let start = Instant::now();
+    let mut obs = Observation::new(
+        renderer,
+        &poses,
+        &scene.spec.sensor,
+        home,
+        scene.spec.seed,
+        attempt_index,
+        oracle,
+    );
+    let grasp = policy.plan(&mut obs)?;
+    let mut render = obs.render_time;
+    let plan = start.elapsed().saturating_sub(render);
+    let view = obs.last_view().cloned();
+    drop(obs);
+    let (Some(g), Some(view)) = (grasp, view) else {
+        return Ok(AttemptRecord {
+            grasp,
+            command: None,
+            target: None,
+            outcome: Outcome::Failure(crate::execution::FailureCause::NoGrasp),
+            lifted: vec![],
+            plan,
+            render,
+            exec: Duration::ZERO,
+        });
+    };
+    // Bookkeeping: the true instance under the grasp centre, from a one-pixel render.
+    let t = Instant::now();
+    let (px, py) = (g.x.max(0.0) as u32, g.y.max(0.0) as u32);
+    let k = &view.camera.intrinsics;
+    let pixel = Region {
+        x: px.min(k.width - 1),
+        y: py.min(k.height - 1),
+        width: 1,
+        height: 1,
+    };
+    let truth = renderer.render(&view.camera, &poses, pixel)?;
+    render += t.elapsed();
+    let target = truth.ids.first().copied().filter(|&id| id != 0);
+    let (ix, iy) = (
+        (g.x - view.region.x as f32) as usize,
+        (g.y - view.region.y as f32) as usize,
+    );
+    let depth = view.depth[iy.min(view.region.height as usize - 1) * view.width() + ix.min(view.width() - 1)];
+    let command = to_gripper(&g, depth, &view.camera, calibration, &WidthAngleMap::default());
+    let t = Instant::now();
+
+    let t_ws = &scene.spec.table;
+    let workspace = Workspace {
+        half_x: t_ws.size[0] / 2.0,
+        half_y: t_ws.size[1] / 2.0,
+        max_z: scene.spec.camera.home[2],
+    };
+    let done = execute(&mut pile.world, &command, target, &workspace, gripper);
+    Ok(AttemptRecord {
+        grasp: Some(g),
+        command: Some(command),
+        target,
+        outcome: done.outcome,
+        lifted: done.lifted,
+        plan,
+        render,
+        exec: t.elapsed(),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::pile::build_from_scene;
+    use crate::policy::policy_by_name;
+    use crate::render::cpu::CpuRenderer;
+    use crate::trial::test_piles::{default_scene, pile_of_boxes, BoxAt};
+    use std::path::Path;
+
+    fn lone_box(x: f32, y: f32, yaw: f32) -> (Scene, Pile) {
+        let scene = default_scene();
+        let pile = pile_of_boxes(&scene, &[BoxAt::small(x, y, yaw)]);
+        (scene, pile)
+    }
+
+    #[test]
+    fn the_oracle_lifts_a_lone_box_whatever_its_pose() {
+        for (k, (x, y, yaw)) in [
+            (0.0, 0.0, 0.0),
+            (0.1, -0.05, 0.7),
+            (-0.15, 0.08, 1.9),
+            (0.05, 0.12, -0.4),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            let (scene, mut pile) = lone_box(x, y, yaw);
+            let mut renderer = CpuRenderer::new();
+            renderer
+                .prepare(&SceneGeometry::of_pile(&pile, &scene.spec.table))
+                .unwrap();
+            let mut policy = policy_by_name("oracle").unwrap();
+            let cal = CalibrationError::sample(&scene.spec.sensor, 0, k as u64);
+            let rec = attempt(
+                &scene,
+                &mut pile,
+                &mut renderer,
+                policy.as_mut(),
+                &cal,
+                &GripperSpec::default(),
+                0,
+            )
+            .unwrap();
+            assert_eq!(
+                rec.target,
+                Some(1),
+                "pose {k}: the grasp centre is not on the box: {:?}",
+                rec.grasp
+            );
+            assert_eq!(
+                rec.outcome,
+                Outcome::Success { lifted: vec![1] },
+                "pose {k}: {:?} {:?}",
+                rec.grasp,
+                rec.command
+            );
+            // Across the 4 cm side, not the 8 cm one.
+            assert!(
+                (rec.command.unwrap().width - 0.04).abs() < 0.01,
+                "pose {k}: {:?}",
+                rec.command
+            );
+        }
+    }
+
+    #[test]
+    fn a_policy_that_is_not_an_oracle_cannot_read_ground_truth() {
+        struct Peeker;
+        impl Policy for Peeker {
+            fn name(&self) -> &'static str {
+                "peeker"
+            }
+            fn plan(&mut self, obs: &mut Observation) -> Result<Option<ImageGrasp>> {
+                obs.render_full()?;
+                obs.ground_truth_ids()?;
+                Ok(None)
+            }
+        }
+        let scene = Scene::from_toml(Path::new("lone.toml"), "[objects]\ncount = 1\n").unwrap();
+        let (mut pile, _) = build_from_scene(&scene).unwrap();
+        let mut renderer = CpuRenderer::new();
+        renderer
+            .prepare(&SceneGeometry::of_pile(&pile, &scene.spec.table))
+            .unwrap();
+        let cal = CalibrationError::sample(&scene.spec.sensor, 0, 0);
+        let r = attempt(
+            &scene,
+            &mut pile,
+            &mut renderer,
+            &mut Peeker,
+            &cal,
+            &GripperSpec::default(),
+            0,
+        );
+        assert!(r.is_err());
+    }
+
+    #[test]
+    fn unknown_policies_are_named_with_the_known_ones() {
+        let e = policy_by_name("gqcnn").err().unwrap().to_string();
+        assert!(e.contains("--policy") && e.contains("oracle"), "{e}");
+    }
+}

@@ -1,0 +1,232 @@
+use super::*;
+use crate::error::Result;
+use crate::grasp::ImageGrasp;
+use crate::policy::{policy_by_name, Observation};
+use crate::render::cpu::CpuRenderer;
+use crate::trial::metrics::Metrics;
+use crate::trial::test_piles::{default_scene, pile_of_boxes, BoxAt};
+
+/// Never plans a grasp.
+struct Blind;
+impl Policy for Blind {
+    fn name(&self) -> &'static str {
+        "blind"
+    }
+    fn plan(&mut self, obs: &mut crate::policy::Observation) -> Result<Option<ImageGrasp>> {
+        obs.render_full()?;
+        Ok(None)
+    }
+}
+
+/// Grasps the centroid of object 1's true mask, 8 cm open along the image x axis: on an object
+/// wider than the stroke every such grasp fails, with object 1 as its target.
+struct Stubborn;
+impl Policy for Stubborn {
+    fn name(&self) -> &'static str {
+        "stubborn-oracle"
+    }
+    fn is_oracle(&self) -> bool {
+        true
+    }
+    fn plan(&mut self, obs: &mut Observation) -> Result<Option<ImageGrasp>> {
+        obs.render_full()?;
+        let ids = obs.ground_truth_ids()?.to_vec();
+        let w = obs.camera().intrinsics.width as usize;
+        let px: Vec<(f32, f32)> = ids
+            .iter()
+            .enumerate()
+            .filter(|(_, &id)| id == 1)
+            .map(|(k, _)| ((k % w) as f32 + 0.5, (k / w) as f32 + 0.5))
+            .collect();
+        if px.is_empty() {
+            return Ok(None);
+        }
+        let n = px.len() as f32;
+        let (x, y) = px.iter().fold((0.0, 0.0), |a, p| (a.0 + p.0 / n, a.1 + p.1 / n));
+        Ok(Some(ImageGrasp {
+            x,
+            y,
+            w: 130.0,
+            h: 30.0,
+            theta: 0.0,
+            quality: 1.0,
+        }))
+    }
+}
+
+fn clear(pile: Pile, policy: &mut dyn Policy, protocol: &ProtocolSpec) -> TrialResult {
+    let scene = default_scene();
+    let mut renderer = CpuRenderer::new();
+    clear_pile(
+        &scene,
+        pile,
+        &GripperSpec::default(),
+        protocol,
+        0,
+        &mut renderer,
+        policy,
+        &mut |_| Ok(()),
+    )
+    .unwrap()
+}
+
+#[test]
+fn a_trial_ends_when_the_table_is_clear() {
+    let scene = default_scene();
+    let pile = pile_of_boxes(&scene, &[BoxAt::small(-0.1, 0.0, 0.3), BoxAt::small(0.12, 0.05, 1.2)]);
+    let mut oracle = policy_by_name("oracle").unwrap();
+    let t = clear(pile, oracle.as_mut(), &ProtocolSpec::default());
+    assert_eq!(t.end, TrialEnd::Cleared);
+    assert_eq!(t.objects, 2);
+    let left: Vec<usize> = t.rows.iter().map(|r| r.objects_left).collect();
+    assert_eq!(
+        left,
+        vec![1, 0],
+        "{:?}",
+        t.rows.iter().map(|r| &r.record.outcome).collect::<Vec<_>>()
+    );
+    let m = Metrics::of(&[t]);
+    assert_eq!((m.successes, m.failures, m.gsr_paper.value), (2, 0, 1.0));
+}
+
+#[test]
+fn an_object_failed_three_times_is_removed_by_hand() {
+    let scene = default_scene();
+    let wide = BoxAt {
+        half: [0.05, 0.05, 0.015],
+        x: 0.0,
+        y: 0.0,
+        yaw: 0.0,
+    };
+    let pile = pile_of_boxes(&scene, &[wide]);
+    let t = clear(pile, &mut Stubborn, &ProtocolSpec::default());
+    assert_eq!(t.end, TrialEnd::Cleared);
+    assert_eq!(t.rows.len(), 3);
+    assert!(t
+        .rows
+        .iter()
+        .all(|r| r.record.target == Some(1) && !r.record.outcome.is_success()));
+    let removals: Vec<Option<u32>> = t.rows.iter().map(|r| r.manual_removal).collect();
+    assert_eq!(removals, vec![None, None, Some(1)]);
+    let m = Metrics::of(&[t]);
+    // 1 object, 3 failures: 1 / (1 + 3); nothing taken away by the robot.
+    assert_eq!(m.gsr_paper.value, 0.25);
+    assert_eq!((m.manual_removals, m.declutter_rate.value), (1, 0.0));
+}
+
+#[test]
+fn failures_without_a_target_end_in_the_topmost_object_removed_by_hand() {
+    let scene = default_scene();
+    let tall = BoxAt {
+        half: [0.03, 0.03, 0.04],
+        x: 0.1,
+        y: 0.0,
+        yaw: 0.0,
+    };
+    let pile = pile_of_boxes(&scene, &[BoxAt::small(-0.1, 0.0, 0.0), tall]);
+    let t = clear(pile, &mut Blind, &ProtocolSpec::default());
+    assert_eq!(t.end, TrialEnd::Cleared);
+    let removals: Vec<Option<u32>> = t.rows.iter().map(|r| r.manual_removal).collect();
+    assert_eq!(removals, vec![None, None, Some(2), None, None, Some(1)]);
+    let m = Metrics::of(&[t]);
+    assert_eq!(m.failures_by_cause["no_grasp"], 6);
+}
+
+#[test]
+fn a_trial_that_reaches_the_cap_ends_capped() {
+    let scene = default_scene();
+    let pile = pile_of_boxes(&scene, &[BoxAt::small(0.0, 0.0, 0.0)]);
+    let protocol = ProtocolSpec {
+        failures_before_removal: 100,
+        cap_per_object: 1,
+        cap_extra: 2,
+        ..ProtocolSpec::default()
+    };
+    let t = clear(pile, &mut Blind, &protocol);
+    assert_eq!(t.end, TrialEnd::Capped);
+    assert_eq!(t.rows.len(), 3);
+    assert_eq!(t.rows.last().unwrap().objects_left, 1);
+    assert_eq!(Metrics::of(&[t]).capped_trials, 1);
+}
+
+#[test]
+fn an_object_outside_the_home_view_is_put_back_into_the_pile_area() {
+    let scene = default_scene();
+    // The home view reaches about 0.40 m either side of the centre at table height.
+    let pile = pile_of_boxes(&scene, &[BoxAt::small(0.0, 0.0, 0.0), BoxAt::small(0.5, 0.0, 0.0)]);
+    let protocol = ProtocolSpec {
+        cap_per_object: 0,
+        cap_extra: 1,
+        ..ProtocolSpec::default()
+    };
+    let scene2 = scene.clone();
+    let mut renderer = CpuRenderer::new();
+    let mut seen = None;
+    let t = clear_pile(
+        &scene2,
+        pile,
+        &GripperSpec::default(),
+        &protocol,
+        0,
+        &mut renderer,
+        &mut Blind,
+        &mut |r| {
+            seen = Some(r.put_back.clone());
+            Ok(())
+        },
+    )
+    .unwrap();
+    assert_eq!(seen, Some(vec![2]));
+    assert_eq!(t.rows[0].objects_left, 2);
+    assert_eq!(Metrics::of(&[t]).put_back, 1);
+}
+
+#[test]
+fn put_back_lands_inside_the_drop_region_at_rest() {
+    let scene = default_scene();
+    let mut pile = pile_of_boxes(&scene, &[BoxAt::small(0.0, 0.0, 0.0), BoxAt::small(0.5, 0.0, 0.0)]);
+    let mut rng = rng_for(7, Stream::PutBack, 0);
+    pile.put_back(2, &scene.spec.drop, &mut rng);
+    let (settled, _) = pile.resettle(&scene.spec.physics, 600);
+    assert!(settled);
+    let p = pile.position(2).unwrap();
+    let half = [scene.spec.drop.size[0] / 2.0, scene.spec.drop.size[1] / 2.0];
+    assert!(
+        p.x.abs() <= half[0] && p.y.abs() <= half[1] && p.z > 0.0 && p.z < 0.1,
+        "{p:?}"
+    );
+    assert!(strays(&pile, &scene).is_empty());
+}
+
+#[test]
+fn objects_that_fell_off_while_the_pile_was_built_are_put_back_before_the_first_attempt() {
+    let scene = default_scene();
+    let mut pile = pile_of_boxes(&scene, &[BoxAt::small(-0.1, 0.0, 0.0), BoxAt::small(0.1, 0.0, 0.0)]);
+    let gone = pile.objects.remove(1);
+    pile.world.remove_bodies(&gone.bodies);
+    pile.fell_off = vec![gone.id];
+    pile.off_table = vec![gone];
+    let protocol = ProtocolSpec {
+        cap_per_object: 0,
+        cap_extra: 1,
+        ..ProtocolSpec::default()
+    };
+    let t = clear(pile, &mut Blind, &protocol);
+    assert_eq!((t.objects, t.put_back_at_start), (2, 1));
+    assert_eq!(t.rows[0].objects_left, 2);
+}
+
+#[test]
+fn a_trial_is_the_same_for_the_same_seed() {
+    let scene = default_scene();
+    let run = || {
+        let pile = pile_of_boxes(&scene, &[BoxAt::small(-0.1, 0.0, 0.3), BoxAt::small(0.12, 0.05, 1.2)]);
+        let mut oracle = policy_by_name("oracle").unwrap();
+        let t = clear(pile, oracle.as_mut(), &ProtocolSpec::default());
+        t.rows
+            .iter()
+            .map(|r| (r.record.grasp, r.record.outcome.clone(), r.objects_left))
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(format!("{:?}", run()), format!("{:?}", run()));
+}
