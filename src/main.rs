@@ -5,6 +5,8 @@ use anyhow::Context as _;
 use clap::{Args, Parser, Subcommand};
 use pmsgp::commands::pile::{self, PileRequest};
 use pmsgp::commands::render::{self, RenderRequest, RendererChoice};
+use pmsgp::commands::run::{self, Progress, RunRequest};
+use std::io::IsTerminal as _;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -78,8 +80,32 @@ enum Command {
         #[arg(long)]
         raw: bool,
     },
+    /// Run trials of a policy on a scene by the clearing protocol and write DIR/attempts.csv (a
+    /// row per attempt), DIR/trials.csv (a row per trial), DIR/summary.json (the resolved
+    /// configuration and the pooled metrics with 95 % intervals) and DIR/scene.toml.
+    Run {
+        #[command(flatten)]
+        pile: PileArgs,
+        /// Policy by registry name (e.g. `oracle`).
+        #[arg(long, value_name = "NAME")]
+        policy: String,
+        /// Trials, each a fresh pile seeded from the experiment seed and the trial index.
+        #[arg(long, value_name = "N", default_value_t = 5)]
+        trials: u32,
+        /// `gpu` or `cpu`; default gpu, falling back to cpu with a note when no adapter exists.
+        #[arg(long, value_name = "NAME", value_parser = ["gpu", "cpu"])]
+        renderer: Option<String>,
+    },
     /// Print the default value of every scene key, as a scene file.
     Defaults,
+}
+
+fn renderer_choice(name: Option<&str>) -> RendererChoice {
+    match name {
+        Some("gpu") => RendererChoice::Gpu,
+        Some(_) => RendererChoice::Cpu,
+        None => RendererChoice::Auto,
+    }
 }
 
 fn main() -> ExitCode {
@@ -128,11 +154,7 @@ fn run() -> anyhow::Result<()> {
             no_noise,
             raw,
         } => {
-            let choice = match renderer.as_deref() {
-                Some("gpu") => RendererChoice::Gpu,
-                Some(_) => RendererChoice::Cpu,
-                None => RendererChoice::Auto,
-            };
+            let choice = renderer_choice(renderer.as_deref());
             let req = RenderRequest {
                 pile: args.into(),
                 renderer: choice,
@@ -151,6 +173,59 @@ fn run() -> anyhow::Result<()> {
                 done.out.display()
             );
         }
+        Command::Run {
+            pile: args,
+            policy,
+            trials,
+            renderer,
+        } => {
+            let req = RunRequest {
+                pile: args.into(),
+                policy,
+                trials,
+                renderer: renderer_choice(renderer.as_deref()),
+            };
+            let bar = progress_bar();
+            let done = run::run(&req, &mut |p| show_progress(&bar, p))?;
+            bar.finish_and_clear();
+            if let Some(note) = &done.fallback {
+                eprintln!("note: {note}");
+            }
+            let m = &done.metrics;
+            let causes: Vec<String> = m
+                .failures_by_cause
+                .iter()
+                .filter(|(_, &n)| n > 0)
+                .map(|(c, n)| format!("{c} {n}"))
+                .collect();
+            println!(
+                "{} on {}: paper GSR {:.1} % [{:.1}, {:.1}] ({} objects, {} failures{}{}), success rate {:.1} %, declutter {:.1} %",
+                done.policy,
+                done.scene,
+                100.0 * m.gsr_paper.value,
+                100.0 * m.gsr_paper.ci95[0],
+                100.0 * m.gsr_paper.ci95[1],
+                m.objects,
+                m.failures,
+                if causes.is_empty() { String::new() } else { format!(": {}", causes.join(", ")) },
+                if m.capped_trials > 0 { format!("; {} trial(s) CAPPED", m.capped_trials) } else { String::new() },
+                100.0 * m.success_rate.value,
+                100.0 * m.declutter_rate.value,
+            );
+            println!(
+                "{} trials, {} attempts, {} manual removals; median per attempt: render {:.0} ms, plan {:.0} ms, execution {:.0} ms, wall {:.0} ms [{} {}] -> {}",
+                m.trials,
+                m.attempts,
+                m.manual_removals,
+                m.time["render"].median_ms,
+                m.time["plan"].median_ms,
+                m.time["exec"].median_ms,
+                m.time["wall"].median_ms,
+                done.renderer,
+                done.device,
+                done.out.display()
+            );
+        }
         Command::Defaults => {
             let text = toml::to_string(&pmsgp::scene::SceneSpec::default()).context("serialising defaults")?;
             println!("# Every scene key at its default (documented in src/scene/spec.rs).");
@@ -159,4 +234,33 @@ fn run() -> anyhow::Result<()> {
         }
     }
     Ok(())
+}
+
+/// A bar over trials on stderr; hidden when stderr is not a terminal (CI logs, pipes).
+fn progress_bar() -> indicatif::ProgressBar {
+    if !std::io::stderr().is_terminal() {
+        return indicatif::ProgressBar::hidden();
+    }
+    let bar = indicatif::ProgressBar::new(0);
+    let style = indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:30}] trial {pos}/{len} {msg}")
+        .map(|s| s.progress_chars("=> "))
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar());
+    bar.set_style(style);
+    bar
+}
+
+fn show_progress(bar: &indicatif::ProgressBar, p: Progress) {
+    match p {
+        Progress::Started { trials } => bar.set_length(trials as u64),
+        Progress::Attempt { row, .. } => bar.set_message(format!(
+            "attempt {}: {}, {} objects left",
+            row.attempt + 1,
+            match &row.record.outcome {
+                pmsgp::execution::Outcome::Success { .. } => "success",
+                pmsgp::execution::Outcome::Failure(c) => c.name(),
+            },
+            row.objects_left
+        )),
+        Progress::TrialDone { .. } => bar.inc(1),
+    }
 }

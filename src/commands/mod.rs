@@ -3,3 +3,4 @@
 
 pub mod pile;
 pub mod render;
+pub mod run;

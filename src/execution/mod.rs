@@ -23,6 +23,9 @@ pub struct GripperSpec {
     pub pad_width: f32,
     /// Finger thickness along the closing direction, metres.
     pub finger_thickness: f32,
+    /// How much wider than the commanded width the jaws open, metres (half each side), so
+    /// that a grasp planned at an object's exact width does not land its fingers on it.
+    pub opening_margin: f32,
     /// Finger length below the palm, metres.
     pub finger_length: f32,
     /// Grip force limit per finger, newtons.
@@ -57,6 +60,7 @@ impl Default for GripperSpec {
             stroke: 0.086,
             pad_width: 0.020,
             finger_thickness: 0.010,
+            opening_margin: 0.010,
             finger_length: 0.050,
             force: 30.0,
             pad_friction: 1.0,
@@ -125,6 +129,11 @@ impl Outcome {
 pub struct Execution {
     pub outcome: Outcome,
     pub lifted: Vec<u32>,
+    /// What the fingers held between them when they had closed.
+    pub held: Vec<u32>,
+    /// How far above the planned grasp height the descent stopped (contact force over the
+    /// arm's limit), metres; 0 when it got there.
+    pub stopped_short: f32,
 }
 
 /// Where the gripper may go: the table's extent in x/y and a height ceiling.
@@ -318,9 +327,11 @@ pub fn execute(
         return Execution {
             outcome: Outcome::Failure(FailureCause::Unreachable),
             lifted: vec![],
+            held: vec![],
+            stopped_short: 0.0,
         };
     }
-    let opening = (cmd.width + 0.01).clamp(0.0, spec.stroke);
+    let opening = (cmd.width + spec.opening_margin).clamp(0.0, spec.stroke);
     let tip = Vector3::new(x, y, (z - spec.insertion).max(spec.min_tip_height));
     let grasp_pose = palm_pose(&tip, cmd.yaw, spec);
     let above = palm_pose(&(tip + Vector3::new(0.0, 0.0, spec.approach)), cmd.yaw, spec);
@@ -334,6 +345,7 @@ pub fn execute(
     // fingers through whatever is under them).
     let mut struck: Vec<u32> = Vec::new();
     let palm_collider = world.bodies[g.palm].colliders()[0];
+    let planned_z = grasp_pose.translation.z;
     let grasp_pose = move_palm(world, &g, grasp_pose, spec.speed, |w| {
         let colliders = [palm_collider, g.finger_colliders[0], g.finger_colliders[1]];
         for &c in &colliders {
@@ -383,7 +395,12 @@ pub fn execute(
         (_, true) if struck.iter().any(|&id| Some(id) != target) => Outcome::Failure(FailureCause::Collision),
         (_, true) => Outcome::Failure(FailureCause::Empty),
     };
-    Execution { outcome, lifted }
+    Execution {
+        outcome,
+        lifted,
+        held,
+        stopped_short: grasp_pose.translation.z - planned_z,
+    }
 }
 
 #[cfg(test)]

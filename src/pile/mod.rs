@@ -417,6 +417,12 @@ fn model_aabb(model: &ObjectModel, pose: &Isometry3<f32>) -> Aabb {
 /// Loads the scene's objects from its source and builds the pile.
 pub fn build_from_scene(scene: &Scene) -> Result<(Pile, &'static str)> {
     let source: Box<dyn ObjectSource> = crate::catalog::source_for(scene)?;
+    Ok((build_with(scene, source.as_ref())?, source.name()))
+}
+
+/// Builds the pile from an object source already loaded (a run loads a mesh folder once for
+/// all its trials).
+pub fn build_with(scene: &Scene, source: &dyn ObjectSource) -> Result<Pile> {
     let objects = source.objects(scene.spec.objects.count, scene.spec.seed)?;
-    Ok((build(scene, objects), source.name()))
+    Ok(build(scene, objects))
 }

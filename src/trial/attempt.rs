@@ -23,6 +23,10 @@ pub struct AttemptRecord {
     pub outcome: Outcome,
     /// Every object that came up, also on a `wrong_object` failure.
     pub lifted: Vec<u32>,
+    /// What the fingers held once closed, and how far above the planned height the descent
+    /// stopped (metres): why a grasp failed, in numbers.
+    pub held: Vec<u32>,
+    pub stopped_short: f32,
     /// Planning without rendering, all rendering, and the physics of execution.
     pub plan: Duration,
     pub render: Duration,
@@ -65,6 +69,8 @@ pub fn attempt(
             target: None,
             outcome: Outcome::Failure(crate::execution::FailureCause::NoGrasp),
             lifted: vec![],
+            held: vec![],
+            stopped_short: 0.0,
             plan,
             render,
             exec: Duration::ZERO,
@@ -104,6 +110,8 @@ pub fn attempt(
         target,
         outcome: done.outcome,
         lifted: done.lifted,
+        held: done.held,
+        stopped_short: done.stopped_short,
         plan,
         render,
         exec: t.elapsed(),

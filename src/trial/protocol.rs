@@ -18,9 +18,10 @@
 use super::attempt::{attempt, AttemptRecord};
 use crate::camera::sensor::CalibrationError;
 use crate::camera::Camera;
+use crate::catalog::ObjectSource;
 use crate::error::Result;
 use crate::execution::{GripperSpec, Outcome};
-use crate::pile::{build_from_scene, Pile};
+use crate::pile::{build_with, Pile};
 use crate::policy::Policy;
 use crate::render::{Renderer, SceneGeometry};
 use crate::rng::{derive_seed, rng_for, Stream};
@@ -117,10 +118,13 @@ pub fn trial_seed(seed: u64, trial: u32) -> u64 {
     derive_seed(seed, Stream::Trial, trial as u64)
 }
 
-/// Runs trial `trial` of `scene` (the experiment's scene and seed): builds its pile and clears
-/// it with `policy`. `on_attempt` sees every row as it is made (progress, streaming results).
+/// Runs trial `trial` of `scene` (the experiment's scene and seed): builds its pile from
+/// `source` and clears it with `policy`. `on_attempt` sees every row as it is made (progress,
+/// streaming results).
+#[allow(clippy::too_many_arguments)]
 pub fn run_trial(
     scene: &Scene,
+    source: &dyn ObjectSource,
     gripper: &GripperSpec,
     protocol: &ProtocolSpec,
     trial: u32,
@@ -129,7 +133,7 @@ pub fn run_trial(
     on_attempt: &mut dyn FnMut(&AttemptRow) -> Result<()>,
 ) -> Result<TrialResult> {
     let scene = scene.clone().with_seed(trial_seed(scene.spec.seed, trial));
-    let (pile, _) = build_from_scene(&scene)?;
+    let pile = build_with(&scene, source)?;
     clear_pile(&scene, pile, gripper, protocol, trial, renderer, policy, on_attempt)
 }
 
