@@ -48,6 +48,8 @@ pub struct GripperSpec {
     /// Contact force on palm and fingers at which the descent stops, newtons (the arm's
     /// collision detection).
     pub stop_force: f32,
+    /// How far the palm backs off after a descent stopped on contact, metres.
+    pub back_off: f32,
     /// Natural frequency of rapier's soft contacts during the grasp, Hz. Contact stiffness
     /// scales with its square: at the piles' 30 Hz a 30 N grip sank the fingers 14 mm into a
     /// 120 g box and rotated boxes slipped out; at 120 Hz the jaws stop at the surface.
@@ -71,8 +73,20 @@ impl Default for GripperSpec {
             hold_s: 0.5,
             speed: 0.15,
             stop_force: 10.0,
+            back_off: 0.004,
             contact_hz: 120.0,
         }
+    }
+}
+
+impl GripperSpec {
+    /// Half extents of the palm's footprint [along the closing direction, across it], metres:
+    /// it spans the full stroke and both fingers, with 4 mm of housing around them.
+    pub fn palm_half_extents(&self) -> [f32; 2] {
+        [
+            self.stroke / 2.0 + self.finger_thickness + 0.004,
+            self.pad_width / 2.0 + 0.004,
+        ]
     }
 }
 
@@ -186,8 +200,8 @@ fn build(world: &mut PhysicsWorld, palm_at: Isometry3<f32>, opening: f32, spec: 
     let palm = world
         .bodies
         .insert(RigidBodyBuilder::kinematic_position_based().pose(palm_at).build());
-    let half_span = spec.stroke / 2.0 + spec.finger_thickness + 0.004;
-    let palm_collider = ColliderBuilder::cuboid(half_span, spec.pad_width / 2.0 + 0.004, PALM_HALF_HEIGHT)
+    let [half_span, half_width] = spec.palm_half_extents();
+    let palm_collider = ColliderBuilder::cuboid(half_span, half_width, PALM_HALF_HEIGHT)
         .collision_groups(groups())
         .user_data(u32::MAX as u128)
         .build();
@@ -351,8 +365,22 @@ pub fn execute(
         for &c in &colliders {
             struck.extend(touching_objects(w, c));
         }
-        colliders.iter().map(|&c| w.contact_force(c)).sum::<f32>() < spec.stop_force
+        let go = colliders.iter().map(|&c| w.contact_force(c)).sum::<f32>() < spec.stop_force;
+        go
     });
+
+    // A guarded move that stopped on contact backs off until the contact is relieved: closing
+    // while a finger still presses on a neighbour drags the neighbour along and robs the grip
+    // (measured: nearly every slip in clutter followed such a stop).
+    let grasp_pose = if grasp_pose.translation.z > planned_z + 1e-4 {
+        let back = Isometry3::from_parts(
+            Translation3::from(grasp_pose.translation.vector + Vector3::new(0.0, 0.0, spec.back_off)),
+            grasp_pose.rotation,
+        );
+        move_palm(world, &g, back, spec.speed, |_| true)
+    } else {
+        grasp_pose
+    };
 
     // Close under the force limit until the fingers stop.
     set_fingers(world, &g, 0.0, spec);

@@ -6,9 +6,11 @@
 //! direction within a pad-wide band gives the width, and the grasp centre is the middle of that
 //! extent (not the centroid, or one finger would land on the object). Its two finger footprints,
 //! at the opening the gripper will use, are looked up in the depth image: the surface under
-//! each must lie `min_grip_depth` below the surface at the centre, or the fingers would stop on
+//! each must lie `min_grip_depth` below the surface at the centre, and the surface under the
+//! palm no higher than a finger length above the finger tips, or the descent would stop on
 //! whatever is there and pinch the object by its top edge (measured: most slips in clutter came
-//! from descents stopped 15-30 mm short).
+//! from descents stopped 15-30 mm short). Objects are tried topmost first, each from a camera
+//! moved straight above it.
 
 use super::{Observation, Policy, View};
 use crate::camera::Region;
@@ -23,7 +25,8 @@ pub struct OraclePolicy {
     pub gripper: GripperSpec,
     /// Smallest mask, in pixels, worth a grasp; smaller slivers are skipped.
     pub min_pixels: usize,
-    /// How far the fingers must reach below the surface at the grasp centre, metres.
+    /// How far the fingers must reach below the surface at the grasp centre, metres: the
+    /// executor's insertion (3.5 cm) less 5 mm.
     pub min_grip_depth: f32,
     /// Objects tried, topmost first, before settling for the best grasp found.
     pub max_objects: usize,
@@ -37,7 +40,7 @@ impl Default for OraclePolicy {
             angle_step_deg: 5.0,
             gripper: GripperSpec::default(),
             min_pixels: 30,
-            min_grip_depth: 0.015,
+            min_grip_depth: 0.03,
             max_objects: 4,
             aligned_view_px: 448,
         }
@@ -100,25 +103,35 @@ impl OraclePolicy {
             let half_open = (width + px(g.opening_margin, depth)) / 2.0;
             let thick = px(g.finger_thickness, depth);
             let half_pad = px(g.pad_width / 2.0, depth);
-            let mut nearest = f32::INFINITY;
-            for side in [-1.0f32, 1.0] {
-                let mut a = half_open;
-                while a <= half_open + thick {
-                    let mut b = -half_pad;
-                    while b <= half_pad {
-                        let (x, y) = (gx + side * a * c - b * sn, gy + side * a * sn + b * c);
-                        // Outside the image counts as far (the table beyond the view).
-                        if let Some(k) = at(x, y) {
+            // The nearest surface in a rectangle of the grasp frame (along, across), sampled
+            // every `step` pixels; outside the view counts as far (the table beyond it).
+            let nearest_in = |a0: f32, a1: f32, b: f32, step: f32| {
+                let mut nearest = f32::INFINITY;
+                let mut a = a0;
+                while a <= a1 {
+                    let mut bb = -b;
+                    while bb <= b {
+                        if let Some(k) = at(gx + a * c - bb * sn, gy + a * sn + bb * c) {
                             if view.depth[k] > 0.0 {
                                 nearest = nearest.min(view.depth[k]);
                             }
                         }
-                        b += 1.0;
+                        bb += step;
                     }
-                    a += 1.0;
+                    a += step;
                 }
-            }
-            let reach = (nearest - depth).min(g.insertion);
+                nearest
+            };
+            let fingers = nearest_in(half_open, half_open + thick, half_pad, 1.0).min(nearest_in(
+                -half_open - thick,
+                -half_open,
+                half_pad,
+                1.0,
+            ));
+            // The palm, a finger length above the tips, must clear everything under it too.
+            let [palm_a, palm_b] = g.palm_half_extents();
+            let palm = nearest_in(-px(palm_a, depth), px(palm_a, depth), px(palm_b, depth), 2.0);
+            let reach = (fingers - depth).min(palm + g.finger_length - depth).min(g.insertion);
             let candidate = Candidate {
                 // Image grasps are in full-image pixels.
                 grasp: ImageGrasp {
