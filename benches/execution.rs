@@ -1,12 +1,20 @@
-//! One grasp executed in a settled 50-object pile (high-clutter-household): the physics cost
-//! of an attempt. The grasp aims at the topmost object's bounding-box centre, closing across
-//! its narrower horizontal extent; the pile is rebuilt outside the timed part.
+//! In a settled 50-object pile (high-clutter-household), rebuilt outside the timed part:
+//! - `one_grasp_50_object_pile`: one grasp executed, the physics cost of an attempt. The grasp
+//!   aims at the topmost object's bounding-box centre, closing across its narrower horizontal
+//!   extent.
+//! - `oracle_attempt_50_object_pile`: a whole attempt with the oracle: home render, alignment
+//!   renders, planning, eq. 1-3, execution (GPU renderer, the CPU one where there is no adapter).
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
+use pmsgp::camera::sensor::CalibrationError;
+use pmsgp::commands::render::{choose, RendererChoice};
 use pmsgp::execution::{execute, GripperSpec, Workspace};
 use pmsgp::grasp::GripperCommand;
 use pmsgp::pile::{build_from_scene, Pile};
+use pmsgp::policy::policy_by_name;
+use pmsgp::render::SceneGeometry;
 use pmsgp::scene::Scene;
+use pmsgp::trial::attempt;
 
 fn topmost_grasp(pile: &Pile) -> (GripperCommand, u32) {
     let mut best: Option<(u32, parry3d::bounding_volume::Aabb)> = None;
@@ -51,6 +59,29 @@ fn grasp(c: &mut Criterion) {
             |mut pile| {
                 let (cmd, id) = topmost_grasp(&pile);
                 execute(&mut pile.world, &cmd, Some(id), &ws, &spec).outcome
+            },
+            BatchSize::PerIteration,
+        )
+    });
+    // Setup and timed part both need the renderer; they never run at the same time.
+    let renderer = std::cell::RefCell::new(choose(RendererChoice::Auto).expect("a renderer").0);
+    let mut policy = policy_by_name("oracle").expect("oracle is registered");
+    let cal = CalibrationError::sample(&scene.spec.sensor, 0, 0);
+    let mut k = 0;
+    group.bench_function("oracle_attempt_50_object_pile", |b| {
+        b.iter_batched(
+            || {
+                let pile = build_from_scene(&scene).expect("pile").0;
+                renderer
+                    .borrow_mut()
+                    .prepare(&SceneGeometry::of_pile(&pile, &scene.spec.table))
+                    .expect("prepared");
+                pile
+            },
+            |mut pile| {
+                k += 1;
+                let mut r = renderer.borrow_mut();
+                attempt(&scene, &mut pile, r.as_mut(), policy.as_mut(), &cal, &spec, k).expect("attempt")
             },
             BatchSize::PerIteration,
         )

@@ -1,37 +1,46 @@
-//! `oracle`: the upper bound of what the simulated gripper allows. It is allowed ground truth:
-//! it takes objects topmost first (by the nearest depth pixel of each true visible mask) and on
-//! the first that offers one, the narrowest grasp across its mask whose fingers land clear.
+//! `oracle`: the upper bound of what the simulated gripper allows. It is allowed ground truth
+//! (the true instance masks) and plans in world coordinates from the depth it sees.
 //!
-//! A candidate is an angle through the mask's centroid: the mask's extent along the closing
-//! direction within a pad-wide band gives the width, and the grasp centre is the middle of that
-//! extent (not the centroid, or one finger would land on the object). Its two finger footprints,
-//! at the opening the gripper will use, are looked up in the depth image: the surface under
-//! each must lie `min_grip_depth` below the surface at the centre, and the surface under the
-//! palm no higher than a finger length above the finger tips, or the descent would stop on
-//! whatever is there and pinch the object by its top edge (measured: most slips in clutter came
-//! from descents stopped 15-30 mm short). Objects are tried topmost first, each from a camera
-//! moved straight above it.
+//! Objects are tried topmost first (by the nearest depth pixel of each true visible mask), each
+//! from a camera moved straight above it: seen from 12 cm off the optical axis, a lying
+//! bottle's silhouette centre is ~1 cm off its axis (measured). In the aligned view every pixel
+//! is deprojected to the point it sees, and a height map of the scene is made of them.
+//!
+//! A candidate is a closing direction (5-degree steps) through a centre point: the object's
+//! visible centroid first, then rings of points 1, 2 and 3 cm around it (a lying mug's handle
+//! makes every line through its centroid too wide). Its width is the mask's metric extent along
+//! the closing direction within a pad-wide band, and the grasp centre the middle of that extent.
+//! The height map says where the fingers and the palm (a finger length above the tips) would
+//! stop; the candidate's shortfall is how far above the executor's aim (3.5 cm below the centre
+//! surface, or just above the table) that is. Stopping short pinches the object by its top edge:
+//! most slips in clutter came from descents stopped 15-30 mm short (measured). The first ring
+//! with a candidate short by at most `max_shortfall` gives the narrowest such grasp; failing
+//! every object tried, the grasp with the smallest shortfall.
 
 use super::{Observation, Policy, View};
 use crate::camera::Region;
 use crate::error::Result;
 use crate::execution::GripperSpec;
 use crate::grasp::ImageGrasp;
+use nalgebra::{Point2, Point3, Vector2, Vector3};
 
 #[derive(Debug, Clone)]
 pub struct OraclePolicy {
     pub angle_step_deg: f32,
-    /// The gripper it plans for: stroke, pads, fingers and opening margin.
+    /// The gripper it plans for: stroke, pads, fingers, palm, insertion and opening margin.
     pub gripper: GripperSpec,
-    /// Smallest mask, in pixels, worth a grasp; smaller slivers are skipped.
+    /// Smallest visible mask, in pixels, worth a grasp.
     pub min_pixels: usize,
-    /// How far the fingers must reach below the surface at the grasp centre, metres: the
-    /// executor's insertion (3.5 cm) less 5 mm.
-    pub min_grip_depth: f32,
+    /// How far above the executor's aim the fingers may stop, metres.
+    pub max_shortfall: f32,
     /// Objects tried, topmost first, before settling for the best grasp found.
     pub max_objects: usize,
     /// Side of the centre block rendered once the camera is above an object, pixels.
     pub aligned_view_px: u32,
+    /// Radii of the rings of candidate centres around the centroid, metres, and points per ring.
+    pub rings: Vec<(f32, u32)>,
+    /// Height map cell, metres.
+    pub cell: f32,
 }
 
 impl Default for OraclePolicy {
@@ -40,120 +49,212 @@ impl Default for OraclePolicy {
             angle_step_deg: 5.0,
             gripper: GripperSpec::default(),
             min_pixels: 30,
-            min_grip_depth: 0.03,
+            max_shortfall: 0.005,
             max_objects: 4,
             aligned_view_px: 448,
+            rings: vec![(0.0, 1), (0.01, 8), (0.02, 12), (0.03, 16)],
+            cell: 0.002,
         }
     }
 }
 
-/// A candidate grasp and how far its fingers reach below the centre surface (capped at the
-/// insertion depth: deeper is no better).
+/// A candidate grasp and how far above the executor's aim its fingers would stop, metres.
 struct Candidate {
     grasp: ImageGrasp,
-    reach: f32,
+    shortfall: f32,
+    width: f32,
+}
+
+impl Candidate {
+    fn better_than(&self, other: &Candidate) -> bool {
+        self.shortfall < other.shortfall - 1e-4
+            || ((self.shortfall - other.shortfall).abs() <= 1e-4 && self.width < other.width)
+    }
+}
+
+/// Highest point seen in each cell of a world-aligned grid; `-inf` where nothing was seen.
+struct HeightMap {
+    origin: Vector2<f32>,
+    cell: f32,
+    nx: usize,
+    ny: usize,
+    z: Vec<f32>,
+}
+
+impl HeightMap {
+    fn of(points: &[Point3<f32>], cell: f32) -> HeightMap {
+        let (mut lo, mut hi) = (Vector2::repeat(f32::INFINITY), Vector2::repeat(f32::NEG_INFINITY));
+        for p in points {
+            lo = lo.inf(&p.xy().coords);
+            hi = hi.sup(&p.xy().coords);
+        }
+        if !lo.x.is_finite() {
+            return HeightMap {
+                origin: Vector2::zeros(),
+                cell,
+                nx: 0,
+                ny: 0,
+                z: vec![],
+            };
+        }
+        let nx = ((hi.x - lo.x) / cell) as usize + 1;
+        let ny = ((hi.y - lo.y) / cell) as usize + 1;
+        let mut z = vec![f32::NEG_INFINITY; nx * ny];
+        for p in points {
+            let i = ((p.x - lo.x) / cell) as usize;
+            let j = ((p.y - lo.y) / cell) as usize;
+            let k = j.min(ny - 1) * nx + i.min(nx - 1);
+            z[k] = z[k].max(p.z);
+        }
+        HeightMap {
+            origin: lo,
+            cell,
+            nx,
+            ny,
+            z,
+        }
+    }
+
+    fn at(&self, p: Vector2<f32>) -> f32 {
+        let q = (p - self.origin) / self.cell;
+        if q.x < 0.0 || q.y < 0.0 || q.x as usize >= self.nx || q.y as usize >= self.ny {
+            return f32::NEG_INFINITY;
+        }
+        self.z[q.y as usize * self.nx + q.x as usize]
+    }
+
+    /// Highest point in the rectangle `a0..a1` along `u`, `-b..b` across it, around `centre`.
+    fn max_in(&self, centre: Vector2<f32>, u: Vector2<f32>, a: [f32; 2], b: f32) -> f32 {
+        let v = Vector2::new(-u.y, u.x);
+        let step = self.cell * 0.75;
+        let mut top = f32::NEG_INFINITY;
+        let mut s = a[0];
+        while s <= a[1] + 1e-6 {
+            let mut t = -b;
+            while t <= b + 1e-6 {
+                top = top.max(self.at(centre + u * s + v * t));
+                t += step;
+            }
+            s += step;
+        }
+        top
+    }
 }
 
 impl OraclePolicy {
-    /// The best candidate on the object whose visible pixels (in `view`'s region) are `pixels`.
-    fn best_on(&self, view: &View, ids: &[u32], id: u32, pixels: &[(f32, f32)]) -> Option<Candidate> {
+    /// The best candidate on object `id` in `view` (see the module documentation).
+    fn best_on(&self, view: &View, ids: &[u32], id: u32) -> Option<Candidate> {
         let w = view.width();
         let h = view.region.height as usize;
-        let n = pixels.len() as f32;
-        let (cx, cy) = pixels.iter().fold((0.0, 0.0), |(a, b), p| (a + p.0 / n, b + p.1 / n));
-        let at = |x: f32, y: f32| -> Option<usize> {
-            (x >= 0.0 && y >= 0.0 && (x as usize) < w && (y as usize) < h).then(|| y as usize * w + x as usize)
-        };
-        let k = at(cx, cy)?;
-        if ids[k] != id {
-            // The centroid is off the object (a ring, an L): no grasp through it.
+        let cam = &view.camera;
+        let points: Vec<Option<Point3<f32>>> = (0..ids.len())
+            .map(|k| {
+                let d = view.depth[k];
+                (d > 0.0).then(|| {
+                    let uv = Point2::new(
+                        (k % w) as f32 + 0.5 + view.region.x as f32,
+                        (k / w) as f32 + 0.5 + view.region.y as f32,
+                    );
+                    cam.deproject_world(&uv, d)
+                })
+            })
+            .collect();
+        let mask: Vec<Vector2<f32>> = (0..ids.len())
+            .filter(|&k| ids[k] == id)
+            .filter_map(|k| points[k].map(|p| p.xy().coords))
+            .collect();
+        if mask.len() < self.min_pixels {
             return None;
         }
-        let fx = view.camera.intrinsics.fx;
-        let px = |metres: f32, depth: f32| metres * fx / depth;
+        let seen: Vec<Point3<f32>> = points.iter().flatten().copied().collect();
+        let map = HeightMap::of(&seen, self.cell);
+        let n = mask.len() as f32;
+        let centroid = mask.iter().fold(Vector2::zeros(), |a, p| a + p / n);
         let g = &self.gripper;
-        let depth0 = view.depth[k];
-        let max_px = px(g.stroke - g.opening_margin, depth0);
-        let pad = px(g.pad_width / 2.0, depth0);
-        let mut best: Option<(Candidate, f32)> = None;
+        let [palm_a, palm_b] = g.palm_half_extents();
+        let to_image = cam.world_from_camera.rotation.inverse();
+        let table_z = 0.0;
         let steps = (180.0 / self.angle_step_deg) as u32;
-        for s in 0..steps {
-            let theta = (s as f32 * self.angle_step_deg).to_radians();
-            let (c, sn) = (theta.cos(), theta.sin());
-            let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
-            for &(x, y) in pixels {
-                let (dx, dy) = (x - cx, y - cy);
-                if (-dx * sn + dy * c).abs() <= pad {
-                    let along = dx * c + dy * sn;
-                    lo = lo.min(along);
-                    hi = hi.max(along);
-                }
-            }
-            let width = hi - lo;
-            if !width.is_finite() || width > max_px {
-                continue;
-            }
-            let mid = (lo + hi) / 2.0;
-            let (gx, gy) = (cx + mid * c, cy + mid * sn);
-            let Some(centre) = at(gx, gy).filter(|&k| ids[k] == id) else {
-                continue;
-            };
-            let depth = view.depth[centre];
-            // Inner finger faces at half the opening; footprints a finger thick beyond that.
-            let half_open = (width + px(g.opening_margin, depth)) / 2.0;
-            let thick = px(g.finger_thickness, depth);
-            let half_pad = px(g.pad_width / 2.0, depth);
-            // The nearest surface in a rectangle of the grasp frame (along, across), sampled
-            // every `step` pixels; outside the view counts as far (the table beyond it).
-            let nearest_in = |a0: f32, a1: f32, b: f32, step: f32| {
-                let mut nearest = f32::INFINITY;
-                let mut a = a0;
-                while a <= a1 {
-                    let mut bb = -b;
-                    while bb <= b {
-                        if let Some(k) = at(gx + a * c - bb * sn, gy + a * sn + bb * c) {
-                            if view.depth[k] > 0.0 {
-                                nearest = nearest.min(view.depth[k]);
-                            }
+        let mut fallback: Option<Candidate> = None;
+        for &(radius, count) in &self.rings {
+            let mut best: Option<Candidate> = None;
+            for j in 0..count {
+                let phi = std::f32::consts::TAU * j as f32 / count as f32;
+                let through = centroid + Vector2::new(phi.cos(), phi.sin()) * radius;
+                for s in 0..steps {
+                    let yaw = (s as f32 * self.angle_step_deg).to_radians();
+                    let u = Vector2::new(yaw.cos(), yaw.sin());
+                    let v = Vector2::new(-u.y, u.x);
+                    let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
+                    for p in &mask {
+                        let d = p - through;
+                        if d.dot(&v).abs() <= g.pad_width / 2.0 {
+                            lo = lo.min(d.dot(&u));
+                            hi = hi.max(d.dot(&u));
                         }
-                        bb += step;
                     }
-                    a += step;
+                    let width = hi - lo;
+                    if !width.is_finite() || width > g.stroke - g.opening_margin {
+                        continue;
+                    }
+                    let mid = through + u * (lo + hi) / 2.0;
+                    let centre_z = map.max_in(mid, u, [-0.003, 0.003], 0.003);
+                    if !centre_z.is_finite() {
+                        continue;
+                    }
+                    // The grasp centre as a pixel: the surface above `mid`, on the object.
+                    let Some((uv, depth)) = cam.project_world(&Point3::new(mid.x, mid.y, centre_z)) else {
+                        continue;
+                    };
+                    let (lx, ly) = (uv.x - view.region.x as f32, uv.y - view.region.y as f32);
+                    if lx < 0.0
+                        || ly < 0.0
+                        || lx as usize >= w
+                        || ly as usize >= h
+                        || ids[ly as usize * w + lx as usize] != id
+                    {
+                        continue;
+                    }
+                    let half_open = (width + g.opening_margin) / 2.0;
+                    let finger = [half_open, half_open + g.finger_thickness];
+                    let fingers = map.max_in(mid, u, finger, g.pad_width / 2.0).max(map.max_in(
+                        mid,
+                        -u,
+                        finger,
+                        g.pad_width / 2.0,
+                    ));
+                    let palm = map.max_in(mid, u, [-palm_a, palm_a], palm_b);
+                    // The executor aims the tips at the insertion depth, never lower than
+                    // min_tip_height; they stop on whatever is highest under a finger, or a
+                    // finger length below whatever is highest under the palm.
+                    let aim = (centre_z - g.insertion).max(table_z + g.min_tip_height);
+                    let stop = fingers.max(palm - g.finger_length).max(aim);
+                    let dir = to_image * Vector3::new(u.x, u.y, 0.0);
+                    let c = Candidate {
+                        // Full-image pixels; eq. 2 turns w back into `width` at the centre's depth.
+                        grasp: ImageGrasp {
+                            x: uv.x,
+                            y: uv.y,
+                            w: width * cam.intrinsics.fx / depth,
+                            h: g.pad_width * cam.intrinsics.fx / depth,
+                            theta: dir.y.atan2(dir.x),
+                            quality: 1.0,
+                        },
+                        shortfall: stop - aim,
+                        width,
+                    };
+                    if best.as_ref().is_none_or(|b| c.better_than(b)) {
+                        best = Some(c);
+                    }
                 }
-                nearest
-            };
-            let fingers = nearest_in(half_open, half_open + thick, half_pad, 1.0).min(nearest_in(
-                -half_open - thick,
-                -half_open,
-                half_pad,
-                1.0,
-            ));
-            // The palm, a finger length above the tips, must clear everything under it too.
-            let [palm_a, palm_b] = g.palm_half_extents();
-            let palm = nearest_in(-px(palm_a, depth), px(palm_a, depth), px(palm_b, depth), 2.0);
-            let reach = (fingers - depth).min(palm + g.finger_length - depth).min(g.insertion);
-            let candidate = Candidate {
-                // Image grasps are in full-image pixels.
-                grasp: ImageGrasp {
-                    x: gx + view.region.x as f32,
-                    y: gy + view.region.y as f32,
-                    w: width,
-                    h: 2.0 * half_pad,
-                    theta,
-                    quality: 1.0,
-                },
-                reach,
-            };
-            // Deepest reach first (up to the insertion depth), then the narrowest.
-            let better = match &best {
-                None => true,
-                Some((b, bw)) => reach > b.reach + 1e-4 || ((reach - b.reach).abs() <= 1e-4 && width < *bw),
-            };
-            if better {
-                best = Some((candidate, width));
+            }
+            match best {
+                Some(b) if b.shortfall <= self.max_shortfall => return Some(b),
+                Some(b) if fallback.as_ref().is_none_or(|f| b.better_than(f)) => fallback = Some(b),
+                _ => {}
             }
         }
-        best.map(|(c, _)| c)
+        fallback
     }
 }
 
@@ -171,17 +272,17 @@ impl Policy for OraclePolicy {
         obs.render_full()?;
         let order = topmost_first(obs)?;
         // Topmost first; the first object with a grasp that reaches deep enough wins; failing
-        // that, the deepest-reaching grasp of those tried.
+        // that, the grasp with the smallest shortfall of those tried.
         let mut fallback: Option<(u32, [f32; 2], f32)> = None;
         for &(id, above) in order.iter().take(self.max_objects) {
             let Some(c) = self.aligned(obs, id, above)? else {
                 continue;
             };
-            if c.reach >= self.min_grip_depth {
+            if c.shortfall <= self.max_shortfall {
                 return Ok(Some(c.grasp));
             }
-            if fallback.is_none_or(|f| c.reach > f.2) {
-                fallback = Some((id, above, c.reach));
+            if fallback.is_none_or(|f| c.shortfall < f.2) {
+                fallback = Some((id, above, c.shortfall));
             }
         }
         let Some((id, above, _)) = fallback else {
@@ -194,26 +295,14 @@ impl Policy for OraclePolicy {
 
 impl OraclePolicy {
     /// Moves the camera above object `id` (at world x/y `above`), renders the centre block, and
-    /// plans on the object there. Looking straight down removes the perspective offset between
-    /// a round object's silhouette and its axis (about 1 cm at 12 cm off the optical axis,
-    /// measured), which put fingers on lying bottles.
+    /// plans on the object there.
     fn aligned(&self, obs: &mut Observation, id: u32, above: [f32; 2]) -> Result<Option<Candidate>> {
         obs.move_camera_to(above[0], above[1]);
         let region = Region::centred(&obs.camera().intrinsics, self.aligned_view_px);
         obs.render(region)?;
         let ids = obs.ground_truth_ids()?.to_vec();
         let Some(view) = obs.last_view() else { return Ok(None) };
-        let w = view.width();
-        let pixels: Vec<(f32, f32)> = ids
-            .iter()
-            .enumerate()
-            .filter(|(k, &i)| i == id && view.depth[*k] > 0.0)
-            .map(|(k, _)| ((k % w) as f32 + 0.5, (k / w) as f32 + 0.5))
-            .collect();
-        if pixels.len() < self.min_pixels {
-            return Ok(None);
-        }
-        Ok(self.best_on(view, &ids, id, &pixels))
+        Ok(self.best_on(view, &ids, id))
     }
 }
 
@@ -240,7 +329,7 @@ fn topmost_first(obs: &Observation) -> Result<Vec<(u32, [f32; 2])>> {
         .into_iter()
         .map(|(id, (near, sx, sy, sd, n))| {
             let n = n as f64;
-            let uv = nalgebra::Point2::new(
+            let uv = Point2::new(
                 (sx / n) as f32 + view.region.x as f32,
                 (sy / n) as f32 + view.region.y as f32,
             );

@@ -1,0 +1,167 @@
+//! `pmsgp run` through the real binary: the result files, determinism, and bad input.
+
+mod common;
+use common::*;
+use std::path::Path;
+
+/// A 4-object mid-clutter run of 2 trials with the oracle on the CPU renderer.
+fn small_run(out: &Path, seed: &str) {
+    let o = pmsgp(
+        &[
+            "run",
+            "--scene",
+            scene("mid-clutter").to_str().unwrap(),
+            "--policy",
+            "oracle",
+            "--objects",
+            "4",
+            "--trials",
+            "2",
+            "--seed",
+            seed,
+            "--renderer",
+            "cpu",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        &[],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+}
+
+fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
+    let mut r = csv::Reader::from_path(path).unwrap();
+    let header = r.headers().unwrap().iter().map(String::from).collect();
+    let rows = r
+        .records()
+        .map(|rec| rec.unwrap().iter().map(String::from).collect())
+        .collect();
+    (header, rows)
+}
+
+#[test]
+fn a_run_writes_attempts_trials_and_a_summary_that_agree() {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("run");
+    small_run(&out, "3");
+
+    let (h, attempts) = read_csv(&out.join("attempts.csv"));
+    for col in [
+        "policy",
+        "scene",
+        "trial",
+        "attempt",
+        "seed",
+        "target_id",
+        "outcome",
+        "success",
+        "failure_cause",
+        "objects_left",
+        "plan_ms",
+        "render_ms",
+        "exec_ms",
+        "wall_ms",
+    ] {
+        assert!(h.iter().any(|c| c == col), "attempts.csv lacks {col}: {h:?}");
+    }
+    let col = |name: &str| h.iter().position(|c| c == name).unwrap();
+    assert!(!attempts.is_empty());
+    for row in &attempts {
+        assert_eq!(row[col("policy")], "oracle");
+        assert_eq!(row[col("scene")], "mid-clutter");
+        let success = &row[col("success")];
+        assert!(success == "true" || success == "false");
+        // The cause is empty exactly on success.
+        assert_eq!(success == "true", row[col("failure_cause")].is_empty(), "{row:?}");
+    }
+    // Each trial ends with the table clear (the oracle on 4 objects does not hit the cap).
+    for trial in ["0", "1"] {
+        let last = attempts.iter().rfind(|r| r[col("trial")] == trial).unwrap();
+        assert_eq!(last[col("objects_left")], "0", "{last:?}");
+    }
+
+    let (th, trials) = read_csv(&out.join("trials.csv"));
+    assert_eq!(trials.len(), 2);
+    let tcol = |name: &str| th.iter().position(|c| c == name).unwrap();
+    let mut failures = 0;
+    for t in &trials {
+        let n: u64 = t[tcol("attempts")].parse().unwrap();
+        let s: u64 = t[tcol("successes")].parse().unwrap();
+        let f: u64 = t[tcol("failures")].parse().unwrap();
+        assert_eq!(s + f, n);
+        assert_eq!(t[tcol("objects")], "4");
+        let gsr: f64 = t[tcol("gsr_paper")].parse().unwrap();
+        assert!((gsr - 4.0 / (4.0 + f as f64)).abs() < 1e-4, "{t:?}");
+        failures += f;
+    }
+    assert_eq!(
+        attempts.iter().filter(|r| r[col("success")] == "false").count() as u64,
+        failures
+    );
+
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["policy"]["name"], "oracle");
+    assert_eq!(s["trials"], 2);
+    assert_eq!(s["seed"], 3);
+    assert_eq!(s["scene"]["objects"]["count"], 4);
+    let m = &s["metrics"];
+    assert_eq!(m["objects"], 8);
+    assert_eq!(m["failures"].as_u64().unwrap(), failures);
+    for rate in ["gsr_paper", "success_rate", "declutter_rate"] {
+        let v = m[rate]["value"].as_f64().unwrap();
+        let ci = m[rate]["ci95"].as_array().unwrap();
+        let (lo, hi) = (ci[0].as_f64().unwrap(), ci[1].as_f64().unwrap());
+        assert!(
+            lo <= v && v <= hi && (0.0..=1.0).contains(&lo) && hi <= 1.0,
+            "{rate}: {v} {lo} {hi}"
+        );
+    }
+    assert!(out.join("scene.toml").exists());
+}
+
+#[test]
+fn the_same_seed_gives_the_same_rows_apart_from_timings() {
+    let d = tempfile::tempdir().unwrap();
+    let (a, b) = (d.path().join("a"), d.path().join("b"));
+    small_run(&a, "5");
+    small_run(&b, "5");
+    for file in ["attempts.csv", "trials.csv"] {
+        let (h, ra) = read_csv(&a.join(file));
+        let (_, rb) = read_csv(&b.join(file));
+        let keep: Vec<usize> = (0..h.len()).filter(|&i| !h[i].ends_with("_ms")).collect();
+        let strip = |rows: &[Vec<String>]| -> Vec<Vec<String>> {
+            rows.iter()
+                .map(|r| keep.iter().map(|&i| r[i].clone()).collect())
+                .collect()
+        };
+        assert_eq!(strip(&ra), strip(&rb), "{file} differs between identical runs");
+    }
+}
+
+fn expect_run_rejected(extra: &[&str], names: &[&str]) {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("out");
+    let scene_path = scene("mid-clutter");
+    let mut args = vec!["run", "--scene", scene_path.to_str().unwrap()];
+    args.extend_from_slice(extra);
+    args.extend_from_slice(&["--out", out.to_str().unwrap()]);
+    let o = pmsgp(&args, &[]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "not one line: {err}");
+    for n in names {
+        assert!(err.contains(n), "{err:?} does not name {n:?}");
+    }
+    assert!(!out.exists(), "output written despite the error");
+}
+
+#[test]
+fn an_unknown_policy_is_rejected_with_the_known_ones() {
+    expect_run_rejected(&["--policy", "gqcnn"], &["--policy", "gqcnn", "oracle"]);
+}
+
+#[test]
+fn zero_trials_is_rejected() {
+    expect_run_rejected(&["--policy", "oracle", "--trials", "0"], &["--trials"]);
+}
