@@ -4,8 +4,9 @@ mod common;
 use common::*;
 use std::path::Path;
 
-/// A 4-object mid-clutter run of 2 trials with the oracle on the CPU renderer.
-fn small_run(out: &Path, seed: &str) {
+/// A 4-object mid-clutter run of 2 trials with the oracle on the CPU renderer, on `threads`
+/// rayon threads.
+fn small_run(out: &Path, seed: &str, threads: &str) {
     let o = pmsgp(
         &[
             "run",
@@ -24,7 +25,7 @@ fn small_run(out: &Path, seed: &str) {
             "--out",
             out.to_str().unwrap(),
         ],
-        &[],
+        &[("RAYON_NUM_THREADS", threads)],
     );
     assert!(o.status.success(), "{}", stderr(&o));
 }
@@ -43,7 +44,7 @@ fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
 fn a_run_writes_attempts_trials_and_a_summary_that_agree() {
     let d = tempfile::tempdir().unwrap();
     let out = d.path().join("run");
-    small_run(&out, "3");
+    small_run(&out, "3", "2");
 
     let (h, attempts) = read_csv(&out.join("attempts.csv"));
     for col in [
@@ -121,11 +122,11 @@ fn a_run_writes_attempts_trials_and_a_summary_that_agree() {
 }
 
 #[test]
-fn the_same_seed_gives_the_same_rows_apart_from_timings() {
+fn the_same_seed_gives_the_same_rows_apart_from_timings_whatever_the_thread_count() {
     let d = tempfile::tempdir().unwrap();
     let (a, b) = (d.path().join("a"), d.path().join("b"));
-    small_run(&a, "5");
-    small_run(&b, "5");
+    small_run(&a, "5", "1");
+    small_run(&b, "5", "2");
     for file in ["attempts.csv", "trials.csv"] {
         let (h, ra) = read_csv(&a.join(file));
         let (_, rb) = read_csv(&b.join(file));
