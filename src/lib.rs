@@ -28,6 +28,7 @@ pub mod policy;
 pub mod render;
 pub mod rng;
 pub mod scene;
+pub mod segment;
 pub mod trial;
 
 pub use error::{Error, Result};
