@@ -12,6 +12,7 @@
 //! 5. M_d: depth region growing from the centre pixel within 8 mm of its depth, dilated 3x3.
 
 use super::mask::{grow_depth, Mask};
+use super::Pixel;
 use imageproc::point::Point;
 
 /// CPS parameters; defaults are the reference implementation's.
@@ -26,8 +27,6 @@ impl Default for CpsSpec {
         CpsSpec { depth_tolerance: 0.008 }
     }
 }
-
-pub type Pixel = (u32, u32);
 
 fn dist2(a: Point<i64>, b: Point<i64>) -> i64 {
     (a.x - b.x).pow(2) + (a.y - b.y).pow(2)
