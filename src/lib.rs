@@ -22,6 +22,7 @@ pub mod detect;
 pub mod error;
 pub mod execution;
 pub mod grasp;
+pub mod msp;
 pub mod output;
 pub mod physics;
 pub mod pile;

@@ -12,7 +12,10 @@
 //! - a mild preference for narrow grasps, 1 - width / (2 x stroke): of two graspable sides the
 //!   shorter holds with less torque.
 //!
-//! The width map is the distance between the edges in pixels; the angle map the direction.
+//! The width map is the gripper opening in pixels: the distance between the edges plus
+//! `opening_margin`, as a labelled grasp rectangle is wider than the object, so that the
+//! rectangle's short sides (where MGA looks for the fingers) lie beside the object; the angle
+//! map is the closing direction.
 
 use super::{DetectorInput, GraspDetector, GraspMaps, PeakSpec};
 use crate::error::Result;
@@ -31,6 +34,8 @@ pub struct Antipodal {
     pub finger_thickness: f32,
     /// Friction coefficient of the cone an edge normal must lie in. Default 0.5.
     pub friction: f32,
+    /// Opening beyond the object's width, metres, half each side. Default 0.02.
+    pub opening_margin: f32,
 }
 
 impl Default for Antipodal {
@@ -42,6 +47,7 @@ impl Default for Antipodal {
             stroke: 0.086,
             finger_thickness: 0.01,
             friction: 0.5,
+            opening_margin: 0.02,
         }
     }
 }
@@ -121,7 +127,10 @@ impl Antipodal {
         let width = edges[0] + edges[1];
         let symmetry = 1.0 - (edges[0] - edges[1]).abs() / width;
         let narrow = 1.0 - width / (4.0 * max_half);
-        (symmetry * symmetry * clear * narrow, width)
+        (
+            symmetry * symmetry * clear * narrow,
+            width + self.opening_margin * px_per_m,
+        )
     }
 }
 
@@ -229,7 +238,8 @@ mod tests {
         let best = c.first().expect("a grasp on the bar");
         assert!((best.y - 112.0).abs() <= 1.5, "{best:?}");
         assert!((best.theta.abs() - std::f32::consts::FRAC_PI_2).abs() < 0.1, "{best:?}");
-        assert!((best.w - 30.0).abs() <= 2.0, "{best:?}");
+        // 30 px of bar and 2 cm of opening margin (40 px at 0.32 m).
+        assert!((best.w - 70.0).abs() <= 2.0, "{best:?}");
         // Every candidate closes across the bar, nowhere across its ends' corners.
         assert!(
             c.iter()

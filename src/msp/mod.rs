@@ -1,0 +1,219 @@
+//! The Monozone Sampling Policy (paper section IV-C, DESIGN.md "MSP"): from the detector's
+//! candidates on the crop and the refined mask M_r, one grasp g*.
+//!
+//! 1. **GAC** ([`gac`]): each candidate is turned about its centre in 2-degree steps through
+//!    360 degrees; where its two long sides cross the mask's edge (p_tl, p_tr on one, p_bl, p_br
+//!    on the other) the angles theta' between p_tl - p_bl and the side, and theta'' between
+//!    p_tr - p_br and the side, measure how squarely the fingers meet the object's edges; the
+//!    turn minimising |theta' - 90| + |theta'' - 90| is kept.
+//! 2. **MGA** ([`mask_test`], [`depth_test`]): a candidate survives when its centre is inside
+//!    M_r and no pixel of its two short sides (where the fingers land) is; then the depth test
+//!    of the reference implementation: every finger-landing pixel must lie more than T_d = 9 mm
+//!    deeper than the centre, i.e. the fingers need free space beside the object. (The paper's
+//!    eq. 9 prints the opposite inequality; the reference and the text's intent agree on this
+//!    one.) g* is the survivor with the smallest centre depth.
+//! 3. **OGR** ([`ogr`]): the bounding rectangle, in the grasp's own frame, of the grasp box
+//!    intersected with M_r gives the new centre and width, plus the calibration margin e_c.
+//!
+//! The rotated-view fallback of MGA (detect again on the crop turned by 30, 97.5, 165, 232.5
+//! and 300 degrees, mapping back with eq. 8) needs the detector and lives with the policy.
+
+use crate::grasp::ImageGrasp;
+use crate::segment::Mask;
+use serde::Serialize;
+
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct MspSpec {
+    /// GAC's turn step, degrees. Default 2.
+    pub gac_step_deg: f32,
+    /// MGA's depth threshold T_d, metres. Default 0.009 (the reference's).
+    pub depth_threshold: f32,
+    /// OGR's calibration margin e_c, metres, added to the width. Default 0.008: twice the
+    /// standard deviation of the calibration error on each side.
+    pub calibration_margin: f32,
+    /// The rotated views of the MGA fallback, degrees, and their peak threshold.
+    pub fallback_rotations_deg: Vec<f32>,
+    pub fallback_threshold: f32,
+}
+
+impl Default for MspSpec {
+    fn default() -> Self {
+        MspSpec {
+            gac_step_deg: 2.0,
+            depth_threshold: 0.009,
+            calibration_margin: 0.008,
+            fallback_rotations_deg: vec![30.0, 97.5, 165.0, 232.5, 300.0],
+            fallback_threshold: 0.1,
+        }
+    }
+}
+
+/// A grasp's rectangle frame: centre, closing axis u and the axis v across it.
+struct Frame {
+    cx: f32,
+    cy: f32,
+    u: (f32, f32),
+    v: (f32, f32),
+}
+
+impl Frame {
+    fn of(g: &ImageGrasp, theta: f32) -> Frame {
+        Frame {
+            cx: g.x,
+            cy: g.y,
+            u: (theta.cos(), theta.sin()),
+            v: (-theta.sin(), theta.cos()),
+        }
+    }
+
+    /// The image point at (a along u, b along v).
+    fn point(&self, a: f32, b: f32) -> (f32, f32) {
+        (
+            self.cx + a * self.u.0 + b * self.v.0,
+            self.cy + a * self.u.1 + b * self.v.1,
+        )
+    }
+}
+
+fn inside(mask: &Mask, p: (f32, f32)) -> bool {
+    mask.get(p.0.floor() as i64, p.1.floor() as i64)
+}
+
+/// Where the line at offset `b` across the grasp leaves the mask going each way along u, as
+/// the last points inside (`None` when the line's start is not inside).
+fn crossings(mask: &Mask, f: &Frame, b: f32, reach: f32) -> Option<((f32, f32), (f32, f32))> {
+    if !inside(mask, f.point(0.0, b)) {
+        return None;
+    }
+    let walk = |dir: f32| {
+        let mut a = 0.0;
+        while a + 0.5 <= reach && inside(mask, f.point(dir * (a + 0.5), b)) {
+            a += 0.5;
+        }
+        f.point(dir * a, b)
+    };
+    Some((walk(-1.0), walk(1.0)))
+}
+
+fn angle_deg(a: (f32, f32), b: (f32, f32)) -> f32 {
+    let dot = a.0 * b.0 + a.1 * b.1;
+    let n = a.0.hypot(a.1) * b.0.hypot(b.1);
+    if n == 0.0 {
+        return 0.0;
+    }
+    (dot / n).clamp(-1.0, 1.0).acos().to_degrees()
+}
+
+/// GAC: `g` turned to meet the mask's edges most squarely (see the module documentation).
+/// Unchanged when no turn has all four crossings.
+pub fn gac(g: &ImageGrasp, mask: &Mask, spec: &MspSpec) -> ImageGrasp {
+    let reach = (mask.width + mask.height) as f32;
+    let steps = (360.0 / spec.gac_step_deg).round() as u32;
+    let half_h = g.h / 2.0;
+    let mut best: Option<(f32, f32)> = None;
+    for s in 0..steps {
+        let theta = g.theta + (s as f32 * spec.gac_step_deg).to_radians();
+        let f = Frame::of(g, theta);
+        let (Some((tl, tr)), Some((bl, br))) =
+            (crossings(mask, &f, -half_h, reach), crossings(mask, &f, half_h, reach))
+        else {
+            continue;
+        };
+        let side = f.u;
+        let t1 = angle_deg((tl.0 - bl.0, tl.1 - bl.1), side);
+        let t2 = angle_deg((tr.0 - br.0, tr.1 - br.1), side);
+        let cost = (t1 - 90.0).abs() + (t2 - 90.0).abs();
+        if best.is_none_or(|b| cost < b.1 - 1e-4) {
+            best = Some((theta, cost));
+        }
+    }
+    match best {
+        Some((theta, _)) => ImageGrasp {
+            theta: crate::grasp::wrap_half_turn(theta),
+            ..*g
+        },
+        None => *g,
+    }
+}
+
+/// Pixels of the grasp's two short sides (where the fingers land), one sample per pixel.
+fn finger_pixels(g: &ImageGrasp) -> Vec<(f32, f32)> {
+    let f = Frame::of(g, g.theta);
+    let n = g.h.ceil().max(1.0) as u32;
+    let mut out = Vec::new();
+    for side in [-1.0f32, 1.0] {
+        for k in 0..=n {
+            let b = -g.h / 2.0 + g.h * k as f32 / n as f32;
+            out.push(f.point(side * g.w / 2.0, b));
+        }
+    }
+    out
+}
+
+/// MGA's mask test: the centre inside M_r, no finger-landing pixel inside it.
+pub fn mask_test(g: &ImageGrasp, mask: &Mask) -> bool {
+    inside(mask, (g.x, g.y)) && !finger_pixels(g).into_iter().any(|p| inside(mask, p))
+}
+
+/// Depth at an image point of a `width`-wide depth image; 0 outside.
+fn depth_at(depth: &[f32], width: u32, p: (f32, f32)) -> f32 {
+    let (x, y) = (p.0.floor() as i64, p.1.floor() as i64);
+    let h = depth.len() as i64 / width.max(1) as i64;
+    if x < 0 || y < 0 || x >= width as i64 || y >= h {
+        return 0.0;
+    }
+    depth[(y * width as i64 + x) as usize]
+}
+
+/// MGA's depth test (the reference's rule): every finger-landing pixel with depth lies more
+/// than `depth_threshold` deeper than the centre.
+pub fn depth_test(g: &ImageGrasp, depth: &[f32], width: u32, spec: &MspSpec) -> bool {
+    let d0 = depth_at(depth, width, (g.x, g.y));
+    d0 > 0.0
+        && finger_pixels(g)
+            .into_iter()
+            .map(|p| depth_at(depth, width, p))
+            .filter(|&d| d > 0.0)
+            .all(|d| d > d0 + spec.depth_threshold)
+}
+
+/// MGA: the survivors of both tests, and g*, the one whose centre is nearest the camera.
+pub fn select(candidates: &[ImageGrasp], mask: &Mask, depth: &[f32], spec: &MspSpec) -> Option<ImageGrasp> {
+    candidates
+        .iter()
+        .filter(|g| mask_test(g, mask) && depth_test(g, depth, mask.width, spec))
+        .min_by(|a, b| depth_at(depth, mask.width, (a.x, a.y)).total_cmp(&depth_at(depth, mask.width, (b.x, b.y))))
+        .copied()
+}
+
+/// OGR: centre and width from the bounding rectangle, in the grasp's frame, of the grasp box
+/// intersected with M_r; the width gains `margin_px` (e_c at the grasp's depth). Unchanged when
+/// the box holds no mask pixel.
+pub fn ogr(g: &ImageGrasp, mask: &Mask, margin_px: f32) -> ImageGrasp {
+    let f = Frame::of(g, g.theta);
+    let (mut a0, mut a1, mut b0, mut b1) = (f32::INFINITY, f32::NEG_INFINITY, f32::INFINITY, f32::NEG_INFINITY);
+    for (x, y) in mask.pixels() {
+        let (dx, dy) = (x as f32 + 0.5 - g.x, y as f32 + 0.5 - g.y);
+        let a = dx * f.u.0 + dy * f.u.1;
+        let b = dx * f.v.0 + dy * f.v.1;
+        if a.abs() <= g.w / 2.0 && b.abs() <= g.h / 2.0 {
+            a0 = a0.min(a - 0.5);
+            a1 = a1.max(a + 0.5);
+            b0 = b0.min(b - 0.5);
+            b1 = b1.max(b + 0.5);
+        }
+    }
+    if !a0.is_finite() {
+        return *g;
+    }
+    let (x, y) = f.point((a0 + a1) / 2.0, (b0 + b1) / 2.0);
+    ImageGrasp {
+        x,
+        y,
+        w: a1 - a0 + margin_px,
+        ..*g
+    }
+}
+
+#[cfg(test)]
+mod tests;

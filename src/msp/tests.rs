@@ -1,0 +1,116 @@
+use super::*;
+
+/// A `w x h` mask of the rectangle centred at (cx, cy) with half sides (a, b), turned by `deg`.
+fn rect(w: u32, h: u32, c: (f32, f32), half: (f32, f32), deg: f32) -> Mask {
+    let (s, co) = deg.to_radians().sin_cos();
+    Mask::from_fn(w, h, |x, y| {
+        let (dx, dy) = (x as f32 + 0.5 - c.0, y as f32 + 0.5 - c.1);
+        let (a, b) = (dx * co + dy * s, -dx * s + dy * co);
+        a.abs() <= half.0 && b.abs() <= half.1
+    })
+}
+
+fn grasp(x: f32, y: f32, w: f32, h: f32, deg: f32) -> ImageGrasp {
+    ImageGrasp {
+        x,
+        y,
+        w,
+        h,
+        theta: deg.to_radians(),
+        quality: 1.0,
+    }
+}
+
+fn deg_mod_180(rad: f32) -> f32 {
+    rad.to_degrees().rem_euclid(180.0)
+}
+
+#[test]
+fn gac_turns_a_candidate_square_to_the_edges_of_a_turned_box() {
+    // A 60 x 24 px box turned by 30 degrees; a candidate at 45 degrees, a little too turned.
+    let m = rect(120, 120, (60.0, 60.0), (30.0, 12.0), 30.0);
+    let g = gac(&grasp(60.0, 60.0, 40.0, 10.0, 45.0), &m, &MspSpec::default());
+    let a = deg_mod_180(g.theta);
+    // Closing across either pair of sides is square to the edges: 30 or 120 degrees.
+    assert!((a - 30.0).abs() <= 2.0 || (a - 120.0).abs() <= 2.0, "{a}");
+    assert_eq!((g.x, g.y, g.w), (60.0, 60.0, 40.0));
+}
+
+#[test]
+fn gac_leaves_a_candidate_off_the_mask_alone() {
+    let m = rect(60, 60, (30.0, 30.0), (10.0, 5.0), 0.0);
+    let g = grasp(5.0, 5.0, 20.0, 10.0, 17.0);
+    assert_eq!(gac(&g, &m, &MspSpec::default()), g);
+}
+
+#[test]
+fn the_mask_test_wants_the_centre_on_the_object_and_the_fingers_off_it() {
+    let m = rect(80, 80, (40.0, 40.0), (20.0, 8.0), 0.0);
+    // Across the 16 px side with 30 px opening: fingers land 7 px beyond each edge.
+    assert!(mask_test(&grasp(40.0, 40.0, 30.0, 10.0, 90.0), &m));
+    // Too narrow: the fingers land on the object.
+    assert!(!mask_test(&grasp(40.0, 40.0, 12.0, 10.0, 90.0), &m));
+    // Along the 40 px side with a 30 px opening: on the object.
+    assert!(!mask_test(&grasp(40.0, 40.0, 30.0, 10.0, 0.0), &m));
+    // Centre off the object.
+    assert!(!mask_test(&grasp(40.0, 60.0, 30.0, 10.0, 90.0), &m));
+}
+
+/// Depth of an 80 x 80 view: table 0.40, the box of `rect` at 0.30, and optionally a neighbour
+/// block at `neighbour` depth just above the box.
+fn depth_view(neighbour: Option<f32>) -> Vec<f32> {
+    (0..6400)
+        .map(|k| {
+            let (x, y) = ((k % 80) as f32 + 0.5, (k / 80) as f32 + 0.5);
+            if (x - 40.0).abs() <= 20.0 && (y - 40.0).abs() <= 8.0 {
+                0.30
+            } else if let (Some(d), true) = (neighbour, (x - 40.0).abs() <= 20.0 && (49.0..62.0).contains(&y)) {
+                d
+            } else {
+                0.40
+            }
+        })
+        .collect()
+}
+
+#[test]
+fn the_depth_test_wants_free_space_beside_the_object() {
+    let g = grasp(40.0, 40.0, 30.0, 10.0, 90.0);
+    let spec = MspSpec::default();
+    assert!(depth_test(&g, &depth_view(None), 80, &spec));
+    // A neighbour as tall as the object under one finger: no room.
+    assert!(!depth_test(&g, &depth_view(Some(0.305)), 80, &spec));
+    // A neighbour 2 cm lower leaves room (more than T_d = 9 mm).
+    assert!(depth_test(&g, &depth_view(Some(0.32)), 80, &spec));
+}
+
+#[test]
+fn g_star_is_the_survivor_nearest_the_camera() {
+    let m = rect(80, 80, (40.0, 40.0), (20.0, 8.0), 0.0);
+    let mut depth = depth_view(None);
+    // The object's right half stands 1 cm higher.
+    for k in 0..6400 {
+        if k % 80 >= 40 && depth[k] < 0.35 {
+            depth[k] = 0.29;
+        }
+    }
+    let a = grasp(30.0, 40.0, 30.0, 10.0, 90.0);
+    let b = grasp(50.0, 40.0, 30.0, 10.0, 90.0);
+    let off = grasp(40.0, 70.0, 30.0, 10.0, 90.0);
+    let best = select(&[off, a, b], &m, &depth, &MspSpec::default()).unwrap();
+    assert_eq!((best.x, best.y), (50.0, 40.0));
+    assert_eq!(select(&[off], &m, &depth, &MspSpec::default()), None);
+}
+
+#[test]
+fn ogr_recentres_on_the_object_and_fits_the_width_to_it() {
+    // The object spans y 32..48 (16 px); a candidate 3 px off centre, 40 px open.
+    let m = rect(80, 80, (40.0, 40.0), (20.0, 8.0), 0.0);
+    let g = ogr(&grasp(40.0, 43.0, 40.0, 10.0, 90.0), &m, 4.0);
+    assert!((g.y - 40.0).abs() < 0.51, "{g:?}");
+    assert!((g.x - 40.0).abs() < 0.51, "{g:?}");
+    assert!((g.w - 20.0).abs() < 1.01, "{g:?}");
+    // A box over no mask pixel stays as it was.
+    let far = grasp(5.0, 5.0, 4.0, 4.0, 0.0);
+    assert_eq!(ogr(&far, &m, 4.0), far);
+}
