@@ -89,9 +89,9 @@ fn g_star_is_the_survivor_nearest_the_camera() {
     let m = rect(80, 80, (40.0, 40.0), (20.0, 8.0), 0.0);
     let mut depth = depth_view(None);
     // The object's right half stands 1 cm higher.
-    for k in 0..6400 {
-        if k % 80 >= 40 && depth[k] < 0.35 {
-            depth[k] = 0.29;
+    for (k, d) in depth.iter_mut().enumerate() {
+        if k % 80 >= 40 && *d < 0.35 {
+            *d = 0.29;
         }
     }
     let a = grasp(30.0, 40.0, 30.0, 10.0, 90.0);

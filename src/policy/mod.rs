@@ -9,6 +9,8 @@
 //! the CLI and result files use.
 
 pub mod oracle;
+pub mod pmsgp;
+pub mod tva;
 
 use crate::camera::{sensor, Camera, Region};
 use crate::error::{Error, Result};
@@ -149,16 +151,54 @@ pub trait Policy {
     fn plan(&mut self, obs: &mut Observation) -> Result<Option<ImageGrasp>>;
 }
 
-/// Names of the registered policies.
-pub const POLICIES: [&str; 1] = ["oracle"];
+/// What a policy is built with besides its name: the segmenter and detector it uses (where it
+/// uses them), by registry name.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
+pub struct PolicyConfig {
+    pub segmenter: String,
+    pub detector: String,
+}
 
-/// A policy by its registry name.
-pub fn policy_by_name(name: &str) -> Result<Box<dyn Policy>> {
-    match name {
-        "oracle" => Ok(Box::new(oracle::OraclePolicy::default())),
-        _ => Err(Error::Argument {
-            flag: "--policy".into(),
-            message: format!("unknown policy `{name}`; known: {}", POLICIES.join(", ")),
-        }),
+impl Default for PolicyConfig {
+    fn default() -> Self {
+        PolicyConfig {
+            segmenter: "rgbd-grow".into(),
+            detector: "antipodal".into(),
+        }
     }
+}
+
+/// Names of the registered policies.
+pub const POLICIES: [&str; 7] = [
+    "oracle",
+    "pmsgp",
+    "pmsgp-no-tva",
+    "pmsgp-no-cps",
+    "pmsgp-no-msp",
+    "pmsgp-no-gac",
+    "pmsgp-no-ogr",
+];
+
+/// A policy by its registry name, with the default segmenter and detector.
+pub fn policy_by_name(name: &str) -> Result<Box<dyn Policy>> {
+    build_policy(name, &PolicyConfig::default())
+}
+
+/// A policy by its registry name, built with `config`.
+pub fn build_policy(name: &str, config: &PolicyConfig) -> Result<Box<dyn Policy>> {
+    if name == "oracle" {
+        return Ok(Box::new(oracle::OraclePolicy::default()));
+    }
+    if let Some(&(n, stages)) = pmsgp::VARIANTS.iter().find(|(n, _)| *n == name) {
+        return Ok(Box::new(pmsgp::PmsgpPolicy::new(
+            n,
+            stages,
+            crate::segment::segmenter_by_name(&config.segmenter)?,
+            crate::detect::detector_by_name(&config.detector)?,
+        )));
+    }
+    Err(Error::Argument {
+        flag: "--policy".into(),
+        message: format!("unknown policy `{name}`; known: {}", POLICIES.join(", ")),
+    })
 }

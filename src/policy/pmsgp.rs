@@ -1,0 +1,338 @@
+//! `pmsgp`: the paper's policy, and its ablations by name.
+//!
+//! One plan is the paper's sequence (DESIGN.md "PSP", "GD", "MSP"):
+//! 1. TVA ([`super::tva`]) to V''' (the central 224 block above the topmost point);
+//! 2. segmentation prompted at the block's centre, M_f;
+//! 3. CPS: contour prompts, a second segmentation M_s, and M_r = M_s union the depth mask;
+//! 4. grasp detection on the block with the RGB outside M_r painted white;
+//! 5. MSP: GAC on every candidate, MGA's mask and depth tests, g* nearest the camera, OGR.
+//!
+//! Ablations: `pmsgp-no-tva` (no camera moves; the prompt is the best-quality pixel of the home
+//! view's central block), `pmsgp-no-cps` (M_r = M_f), `pmsgp-no-msp` (the best-quality
+//! candidate, no GAC, MGA or OGR), `pmsgp-no-gac`, `pmsgp-no-ogr`.
+
+use super::tva::{align, TvaSpec};
+use super::{Observation, Policy, View};
+use crate::camera::Region;
+use crate::detect::{candidates, DetectorInput, GraspDetector};
+use crate::error::Result;
+use crate::grasp::ImageGrasp;
+use crate::msp::{gac, ogr, select, MspSpec};
+use crate::segment::cps::{prompts, refine, CpsSpec};
+use crate::segment::{Mask, SegmentInput, Segmenter};
+
+/// Which stages run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Stages {
+    pub tva: bool,
+    pub cps: bool,
+    pub msp: bool,
+    pub gac: bool,
+    pub ogr: bool,
+}
+
+impl Stages {
+    pub const ALL: Stages = Stages {
+        tva: true,
+        cps: true,
+        msp: true,
+        gac: true,
+        ogr: true,
+    };
+}
+
+/// The policy names this module answers to, with their stages.
+pub const VARIANTS: [(&str, Stages); 6] = [
+    ("pmsgp", Stages::ALL),
+    (
+        "pmsgp-no-tva",
+        Stages {
+            tva: false,
+            ..Stages::ALL
+        },
+    ),
+    (
+        "pmsgp-no-cps",
+        Stages {
+            cps: false,
+            ..Stages::ALL
+        },
+    ),
+    (
+        "pmsgp-no-msp",
+        Stages {
+            msp: false,
+            gac: false,
+            ogr: false,
+            ..Stages::ALL
+        },
+    ),
+    (
+        "pmsgp-no-gac",
+        Stages {
+            gac: false,
+            ..Stages::ALL
+        },
+    ),
+    (
+        "pmsgp-no-ogr",
+        Stages {
+            ogr: false,
+            ..Stages::ALL
+        },
+    ),
+];
+
+pub struct PmsgpPolicy {
+    pub name: &'static str,
+    pub stages: Stages,
+    pub tva: TvaSpec,
+    pub cps: CpsSpec,
+    pub msp: MspSpec,
+    pub segmenter: Box<dyn Segmenter>,
+    pub detector: Box<dyn GraspDetector>,
+}
+
+impl PmsgpPolicy {
+    pub fn new(
+        name: &'static str,
+        stages: Stages,
+        segmenter: Box<dyn Segmenter>,
+        detector: Box<dyn GraspDetector>,
+    ) -> Self {
+        PmsgpPolicy {
+            name,
+            stages,
+            tva: TvaSpec::default(),
+            cps: CpsSpec::default(),
+            msp: MspSpec::default(),
+            segmenter,
+            detector,
+        }
+    }
+
+    fn detector_input<'a>(&self, view: &'a View, rgb: &'a [[u8; 3]]) -> DetectorInput<'a> {
+        DetectorInput {
+            size: view.region.width,
+            rgb,
+            depth: &view.depth,
+            fx: view.camera.intrinsics.fx,
+        }
+    }
+
+    /// Plans on the block `view` with the prompt `centre` (block pixels); the grasp is in
+    /// block pixels.
+    fn plan_block(&mut self, view: &View, ids: Option<&[u32]>, centre: (u32, u32)) -> Result<Option<ImageGrasp>> {
+        let (w, h) = (view.region.width, view.region.height);
+        let input = SegmentInput {
+            width: w,
+            height: h,
+            rgb: &view.rgb,
+            depth: &view.depth,
+            ids,
+        };
+        let first = self.segmenter.segment(&input, &[centre])?;
+        let refined = if self.stages.cps {
+            let second = self.segmenter.segment(&input, &prompts(&first, centre))?;
+            refine(&second, &view.depth, centre, &self.cps)
+        } else {
+            first
+        };
+        if refined.count() == 0 {
+            return Ok(None);
+        }
+        let painted: Vec<[u8; 3]> = view
+            .rgb
+            .iter()
+            .zip(&refined.data)
+            .map(|(&c, &inside)| if inside { c } else { [255, 255, 255] })
+            .collect();
+        let maps = self.detector.detect(&self.detector_input(view, &painted))?;
+        let found = candidates(&maps, &self.detector.peak_spec());
+        if !self.stages.msp {
+            return Ok(found.first().copied());
+        }
+        let turned: Vec<ImageGrasp> = if self.stages.gac {
+            found.iter().map(|g| gac(g, &refined, &self.msp)).collect()
+        } else {
+            found
+        };
+        let best = match select(&turned, &refined, &view.depth, &self.msp) {
+            Some(g) => Some(g),
+            None => self.rotated_views(view, &painted, &refined)?,
+        };
+        let Some(best) = best else { return Ok(None) };
+        Ok(Some(if self.stages.ogr {
+            self.regrasp(&best, &refined, view)
+        } else {
+            best
+        }))
+    }
+
+    /// MGA's fallback: detect again on the block turned by each of the fallback angles (a lower
+    /// peak threshold), map the candidates back (eq. 8), and select among them.
+    fn rotated_views(&mut self, view: &View, painted: &[[u8; 3]], mask: &Mask) -> Result<Option<ImageGrasp>> {
+        let n = view.region.width;
+        let spec = crate::detect::PeakSpec {
+            threshold: self.msp.fallback_threshold,
+            ..self.detector.peak_spec()
+        };
+        for &deg in &self.msp.fallback_rotations_deg {
+            let a = deg.to_radians();
+            let rgb = rotate(painted, n, a, [255, 255, 255]);
+            let depth = rotate(&view.depth, n, a, 0.0);
+            let maps = self.detector.detect(&DetectorInput {
+                size: n,
+                rgb: &rgb,
+                depth: &depth,
+                fx: view.camera.intrinsics.fx,
+            })?;
+            let back: Vec<ImageGrasp> = candidates(&maps, &spec)
+                .iter()
+                .map(|g| unrotate(g, n, a))
+                .map(|g| if self.stages.gac { gac(&g, mask, &self.msp) } else { g })
+                .collect();
+            if let Some(g) = select(&back, mask, &view.depth, &self.msp) {
+                return Ok(Some(g));
+            }
+        }
+        Ok(None)
+    }
+
+    fn regrasp(&self, g: &ImageGrasp, mask: &Mask, view: &View) -> ImageGrasp {
+        let w = view.width();
+        let k = (g.y as usize).min(view.region.height as usize - 1) * w + (g.x as usize).min(w - 1);
+        let depth = view.depth[k].max(0.05);
+        ogr(g, mask, self.msp.calibration_margin * view.camera.intrinsics.fx / depth)
+    }
+}
+
+/// The `n x n` image turned by `a` radians about its centre (image axes: x right, y down, so a
+/// positive angle turns x towards y), nearest neighbour, `fill` where nothing maps.
+fn rotate<T: Copy>(img: &[T], n: u32, a: f32, fill: T) -> Vec<T> {
+    let c = n as f32 / 2.0;
+    let (s, co) = a.sin_cos();
+    (0..n * n)
+        .map(|k| {
+            // The source of output pixel p is R(-a) (p - c) + c.
+            let (dx, dy) = ((k % n) as f32 + 0.5 - c, (k / n) as f32 + 0.5 - c);
+            let (x, y) = (co * dx + s * dy + c, -s * dx + co * dy + c);
+            if x >= 0.0 && y >= 0.0 && (x as u32) < n && (y as u32) < n {
+                img[(y as u32 * n + x as u32) as usize]
+            } else {
+                fill
+            }
+        })
+        .collect()
+}
+
+/// Eq. 8: a grasp found in the block turned by `a`, in the unturned block.
+fn unrotate(g: &ImageGrasp, n: u32, a: f32) -> ImageGrasp {
+    let c = n as f32 / 2.0;
+    let (s, co) = a.sin_cos();
+    let (dx, dy) = (g.x - c, g.y - c);
+    ImageGrasp {
+        x: co * dx + s * dy + c,
+        y: -s * dx + co * dy + c,
+        theta: crate::grasp::wrap_half_turn(g.theta - a),
+        ..*g
+    }
+}
+
+impl Policy for PmsgpPolicy {
+    fn name(&self) -> &'static str {
+        self.name
+    }
+
+    fn is_oracle(&self) -> bool {
+        self.segmenter.is_oracle()
+    }
+
+    fn plan(&mut self, obs: &mut Observation) -> Result<Option<ImageGrasp>> {
+        let (view, centre) = if self.stages.tva {
+            let Some(view) = align(obs, &self.tva)? else {
+                return Ok(None);
+            };
+            let c = (view.region.width / 2, view.region.height / 2);
+            (view, c)
+        } else {
+            let region = Region::centred(&obs.camera().intrinsics, self.tva.block);
+            let view = obs.render(region)?.clone();
+            // The prompt: the best-quality pixel of the unmasked block.
+            let maps = self.detector.detect(&self.detector_input(&view, &view.rgb))?;
+            let Some(k) = maps
+                .quality
+                .iter()
+                .enumerate()
+                .filter(|(_, &q)| q > 0.0)
+                .max_by(|a, b| a.1.total_cmp(b.1).then(b.0.cmp(&a.0)))
+                .map(|(k, _)| k)
+            else {
+                return Ok(None);
+            };
+            let c = ((k % view.width()) as u32, (k / view.width()) as u32);
+            (view, c)
+        };
+        let ids = if self.is_oracle() {
+            Some(obs.ground_truth_ids()?.to_vec())
+        } else {
+            None
+        };
+        let g = self.plan_block(&view, ids.as_deref(), centre)?;
+        Ok(g.map(|g| ImageGrasp {
+            x: g.x + view.region.x as f32,
+            y: g.y + view.region.y as f32,
+            ..g
+        }))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_grasp_found_in_a_turned_block_maps_back_onto_the_same_pixels_and_direction() {
+        // Two markers in the block; in each turned block, a grasp on the first closing towards
+        // the second must come back on the first, closing towards the second.
+        let n = 64;
+        // 3 x 3 markers: nearest-neighbour turning may skip a single pixel.
+        let mut img = vec![0u8; (n * n) as usize];
+        for (cx, cy, v) in [(40, 20, 1u8), (30, 45, 2)] {
+            for y in cy - 1..=cy + 1 {
+                for x in cx - 1..=cx + 1 {
+                    img[(y * n + x) as usize] = v;
+                }
+            }
+        }
+        let phi = (45.0f32 - 20.0).atan2(30.0 - 40.0);
+        let find = |img: &[u8], v: u8| {
+            let ks: Vec<u32> = (0..n * n).filter(|&k| img[k as usize] == v).collect();
+            assert!(!ks.is_empty(), "the marker survives the turn");
+            let m = ks.len() as f32;
+            let x = ks.iter().map(|k| (k % n) as f32 + 0.5).sum::<f32>() / m;
+            let y = ks.iter().map(|k| (k / n) as f32 + 0.5).sum::<f32>() / m;
+            (x, y)
+        };
+        for deg in [30.0f32, 97.5, 165.0, 232.5, 300.0] {
+            let a = deg.to_radians();
+            let turned = rotate(&img, n, a, 0);
+            let (p, q) = (find(&turned, 1), find(&turned, 2));
+            let g = ImageGrasp {
+                x: p.0,
+                y: p.1,
+                w: 10.0,
+                h: 5.0,
+                theta: (q.1 - p.1).atan2(q.0 - p.0),
+                quality: 1.0,
+            };
+            let back = unrotate(&g, n, a);
+            assert!(
+                (back.x - 40.5).abs() <= 1.0 && (back.y - 20.5).abs() <= 1.0,
+                "{deg}: {back:?}"
+            );
+            let diff = crate::grasp::wrap_half_turn(back.theta - phi);
+            assert!(diff.abs() < 0.06, "{deg}: {} vs {phi}", back.theta);
+        }
+    }
+}
