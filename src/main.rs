@@ -86,9 +86,16 @@ enum Command {
     Run {
         #[command(flatten)]
         pile: PileArgs,
-        /// Policy by registry name (e.g. `oracle`).
+        /// Policy by registry name: oracle, pmsgp, pmsgp-no-tva, pmsgp-no-cps, pmsgp-no-msp,
+        /// pmsgp-no-gac, pmsgp-no-ogr.
         #[arg(long, value_name = "NAME")]
         policy: String,
+        /// Segmenter of the policies that segment: rgbd-grow (classical) or oracle (true masks).
+        #[arg(long, value_name = "NAME", default_value = "rgbd-grow")]
+        segmenter: String,
+        /// Grasp detector of the policies that detect: antipodal (model-free).
+        #[arg(long, value_name = "NAME", default_value = "antipodal")]
+        detector: String,
         /// Trials, each a fresh pile seeded from the experiment seed and the trial index.
         #[arg(long, value_name = "N", default_value_t = 5)]
         trials: u32,
@@ -176,12 +183,15 @@ fn run() -> anyhow::Result<()> {
         Command::Run {
             pile: args,
             policy,
+            segmenter,
+            detector,
             trials,
             renderer,
         } => {
             let req = RunRequest {
                 pile: args.into(),
                 policy,
+                policy_config: pmsgp::policy::PolicyConfig { segmenter, detector },
                 trials,
                 renderer: renderer_choice(renderer.as_deref()),
             };

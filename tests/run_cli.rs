@@ -4,30 +4,34 @@ mod common;
 use common::*;
 use std::path::Path;
 
-/// A 4-object mid-clutter run of 2 trials with the oracle on the CPU renderer, on `threads`
-/// rayon threads.
-fn small_run(out: &Path, seed: &str, threads: &str) {
-    let o = pmsgp(
-        &[
-            "run",
-            "--scene",
-            scene("mid-clutter").to_str().unwrap(),
-            "--policy",
-            "oracle",
-            "--objects",
-            "4",
-            "--trials",
-            "2",
-            "--seed",
-            seed,
-            "--renderer",
-            "cpu",
-            "--out",
-            out.to_str().unwrap(),
-        ],
-        &[("RAYON_NUM_THREADS", threads)],
-    );
+/// A mid-clutter run of `policy` on the CPU renderer, on `threads` rayon threads.
+fn run_policy(out: &Path, policy: &str, objects: &str, trials: &str, seed: &str, threads: &str, extra: &[&str]) {
+    let scene_path = scene("mid-clutter");
+    let mut args = vec![
+        "run",
+        "--scene",
+        scene_path.to_str().unwrap(),
+        "--policy",
+        policy,
+        "--objects",
+        objects,
+        "--trials",
+        trials,
+        "--seed",
+        seed,
+        "--renderer",
+        "cpu",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    let o = pmsgp(&args, &[("RAYON_NUM_THREADS", threads)]);
     assert!(o.status.success(), "{}", stderr(&o));
+}
+
+/// A 4-object mid-clutter run of 2 trials with the oracle.
+fn small_run(out: &Path, seed: &str, threads: &str) {
+    run_policy(out, "oracle", "4", "2", seed, threads, &[]);
 }
 
 fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
@@ -165,4 +169,40 @@ fn an_unknown_policy_is_rejected_with_the_known_ones() {
 #[test]
 fn zero_trials_is_rejected() {
     expect_run_rejected(&["--policy", "oracle", "--trials", "0"], &["--trials"]);
+}
+
+#[test]
+fn pmsgp_and_its_ablations_run_and_record_their_segmenter_and_detector() {
+    let d = tempfile::tempdir().unwrap();
+    for policy in ["pmsgp", "pmsgp-no-tva", "pmsgp-no-msp"] {
+        let out = d.path().join(policy);
+        run_policy(&out, policy, "2", "1", "0", "2", &[]);
+        let s: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+        assert_eq!(s["policy"]["name"], policy);
+        assert_eq!(s["policy"]["oracle"], false);
+        assert_eq!(s["policy"]["parameters"]["segmenter"], "rgbd-grow");
+        assert_eq!(s["policy"]["parameters"]["detector"], "antipodal");
+        let (_, rows) = read_csv(&out.join("attempts.csv"));
+        assert!(!rows.is_empty());
+    }
+    // With the oracle segmenter the policy reads ground truth, and says so.
+    let out = d.path().join("oracle-seg");
+    run_policy(&out, "pmsgp", "2", "1", "0", "2", &["--segmenter", "oracle"]);
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["policy"]["oracle"], true);
+    assert_eq!(s["policy"]["parameters"]["segmenter"], "oracle");
+}
+
+#[test]
+fn an_unknown_segmenter_or_detector_is_rejected_with_the_known_ones() {
+    expect_run_rejected(
+        &["--policy", "pmsgp", "--segmenter", "sam2"],
+        &["--segmenter", "rgbd-grow"],
+    );
+    expect_run_rejected(
+        &["--policy", "pmsgp", "--detector", "ggcnn"],
+        &["--detector", "antipodal"],
+    );
 }

@@ -8,7 +8,7 @@ use crate::catalog::source_for;
 use crate::error::{Error, Result};
 use crate::execution::{GripperSpec, Outcome};
 use crate::output::{ensure_dir, write_atomic};
-use crate::policy::policy_by_name;
+use crate::policy::{build_policy, PolicyConfig};
 use crate::scene::SceneSpec;
 use crate::trial::metrics::CAUSES;
 use crate::trial::{run_trial, AttemptRow, Metrics, ProtocolSpec, TrialResult};
@@ -21,6 +21,8 @@ pub struct RunRequest {
     /// Scene, seed, object count, mesh folder and output folder, as for `pmsgp pile`.
     pub pile: PileRequest,
     pub policy: String,
+    /// The segmenter and detector of policies that use them.
+    pub policy_config: PolicyConfig,
     pub trials: u32,
     pub renderer: RendererChoice,
 }
@@ -53,7 +55,7 @@ pub fn run(req: &RunRequest, progress: &mut dyn FnMut(Progress)) -> Result<RunOu
             message: "0 trials: give at least 1".into(),
         });
     }
-    let mut policy = policy_by_name(&req.policy)?;
+    let mut policy = build_policy(&req.policy, &req.policy_config)?;
     let scene = resolve(&req.pile)?;
     let source = source_for(&scene)?;
     let (mut renderer, fallback) = choose(req.renderer)?;
@@ -105,6 +107,7 @@ pub fn run(req: &RunRequest, progress: &mut dyn FnMut(Progress)) -> Result<RunOu
         policy: PolicyJson {
             name: policy.name(),
             oracle: policy.is_oracle(),
+            parameters: policy.parameters(),
         },
         scene_name: &scene.name,
         scene_file: &scene.file,
@@ -341,6 +344,8 @@ fn trial_csv<'a>(names: &Names<'a>, t: &TrialResult) -> TrialCsv<'a> {
 struct PolicyJson {
     name: &'static str,
     oracle: bool,
+    /// Resolved parameters (segmenter, detector, stage settings), where the policy has them.
+    parameters: serde_json::Value,
 }
 
 #[derive(Serialize)]

@@ -149,6 +149,10 @@ pub trait Policy {
     }
     /// Plans one grasp in the last view the policy renders, or none.
     fn plan(&mut self, obs: &mut Observation) -> Result<Option<ImageGrasp>>;
+    /// The resolved parameters, for summary.json.
+    fn parameters(&self) -> serde_json::Value {
+        serde_json::Value::Null
+    }
 }
 
 /// What a policy is built with besides its name: the segmenter and detector it uses (where it

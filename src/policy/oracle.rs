@@ -24,7 +24,7 @@ use crate::execution::GripperSpec;
 use crate::grasp::ImageGrasp;
 use nalgebra::{Point2, Point3, Vector2, Vector3};
 
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize)]
 pub struct OraclePolicy {
     pub angle_step_deg: f32,
     /// The gripper it plans for: stroke, pads, fingers, palm, insertion and opening margin.
@@ -265,6 +265,10 @@ impl Policy for OraclePolicy {
 
     fn is_oracle(&self) -> bool {
         true
+    }
+
+    fn parameters(&self) -> serde_json::Value {
+        serde_json::to_value(self).unwrap_or_default()
     }
 
     fn plan(&mut self, obs: &mut Observation) -> Result<Option<ImageGrasp>> {

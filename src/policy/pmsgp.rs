@@ -22,7 +22,7 @@ use crate::segment::cps::{prompts, refine, CpsSpec};
 use crate::segment::{Mask, SegmentInput, Segmenter};
 
 /// Which stages run.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 pub struct Stages {
     pub tva: bool,
     pub cps: bool,
@@ -246,6 +246,17 @@ impl Policy for PmsgpPolicy {
 
     fn is_oracle(&self) -> bool {
         self.segmenter.is_oracle()
+    }
+
+    fn parameters(&self) -> serde_json::Value {
+        serde_json::json!({
+            "segmenter": self.segmenter.name(),
+            "detector": self.detector.name(),
+            "stages": self.stages,
+            "tva": self.tva,
+            "cps": self.cps,
+            "msp": self.msp,
+        })
     }
 
     fn plan(&mut self, obs: &mut Observation) -> Result<Option<ImageGrasp>> {
