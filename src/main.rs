@@ -102,6 +102,10 @@ enum Command {
         /// `gpu` or `cpu`; default gpu, falling back to cpu with a note when no adapter exists.
         #[arg(long, value_name = "NAME", value_parser = ["gpu", "cpu"])]
         renderer: Option<String>,
+        /// Write a picture of every plan here (pmsgp and its ablations): the aligned view with
+        /// M_f and M_r outlined and the CPS prompts; the candidates, MGA's survivors and g*.
+        #[arg(long, value_name = "DIR")]
+        debug_dir: Option<PathBuf>,
     },
     /// Print the default value of every scene key, as a scene file.
     Defaults,
@@ -187,6 +191,7 @@ fn run() -> anyhow::Result<()> {
             detector,
             trials,
             renderer,
+            debug_dir,
         } => {
             let req = RunRequest {
                 pile: args.into(),
@@ -194,6 +199,7 @@ fn run() -> anyhow::Result<()> {
                 policy_config: pmsgp::policy::PolicyConfig { segmenter, detector },
                 trials,
                 renderer: renderer_choice(renderer.as_deref()),
+                debug_dir,
             };
             let bar = progress_bar();
             let done = run::run(&req, &mut |p| show_progress(&bar, p))?;

@@ -186,9 +186,26 @@ fn pmsgp_and_its_ablations_run_and_record_their_segmenter_and_detector() {
         let (_, rows) = read_csv(&out.join("attempts.csv"));
         assert!(!rows.is_empty());
     }
-    // With the oracle segmenter the policy reads ground truth, and says so.
+    // With the oracle segmenter the policy reads ground truth, and says so; --debug-dir gets a
+    // picture per attempt.
     let out = d.path().join("oracle-seg");
-    run_policy(&out, "pmsgp", "2", "1", "0", "2", &["--segmenter", "oracle"]);
+    let debug = d.path().join("debug");
+    run_policy(
+        &out,
+        "pmsgp",
+        "2",
+        "1",
+        "0",
+        "2",
+        &["--segmenter", "oracle", "--debug-dir", debug.to_str().unwrap()],
+    );
+    let (_, rows) = read_csv(&out.join("attempts.csv"));
+    let pngs = std::fs::read_dir(&debug).unwrap().count();
+    assert!(
+        pngs >= 1 && pngs <= rows.len(),
+        "{pngs} pictures for {} attempts",
+        rows.len()
+    );
     let s: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert_eq!(s["policy"]["oracle"], true);

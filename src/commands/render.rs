@@ -120,7 +120,7 @@ pub fn run(req: &RenderRequest) -> Result<RenderOutcome> {
     })
 }
 
-fn encode_png<P: image::Pixel<Subpixel = S>, S: image::Primitive>(
+pub(crate) fn encode_png<P: image::Pixel<Subpixel = S>, S: image::Primitive>(
     path: &std::path::Path,
     img: image::ImageBuffer<P, Vec<S>>,
 ) -> Result<()>

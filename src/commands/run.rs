@@ -25,6 +25,8 @@ pub struct RunRequest {
     pub policy_config: PolicyConfig,
     pub trials: u32,
     pub renderer: RendererChoice,
+    /// Where to write a picture of every plan (policies that draw one: pmsgp and its ablations).
+    pub debug_dir: Option<PathBuf>,
 }
 
 /// What a run reports while it goes, for a progress display.
@@ -65,6 +67,10 @@ pub fn run(req: &RunRequest, progress: &mut dyn FnMut(Progress)) -> Result<RunOu
 
     let out = &req.pile.out;
     ensure_dir(out)?;
+    if let Some(dir) = &req.debug_dir {
+        ensure_dir(dir)?;
+        policy.set_debug(true);
+    }
     write_atomic(&out.join("scene.toml"), resolved.as_bytes())?;
     let mut attempts_csv = CsvFile::create(&out.join("attempts.csv"))?;
     let mut trials_csv = CsvFile::create(&out.join("trials.csv"))?;
@@ -85,6 +91,10 @@ pub fn run(req: &RunRequest, progress: &mut dyn FnMut(Progress)) -> Result<RunOu
             policy.as_mut(),
             &mut |row| {
                 attempts_csv.row(&attempt_csv(&names, row))?;
+                if let (Some(dir), Some(img)) = (&req.debug_dir, &row.record.debug_image) {
+                    let path = dir.join(format!("trial{:02}-attempt{:03}.png", row.trial, row.attempt));
+                    super::render::encode_png(&path, img.clone())?;
+                }
                 progress(Progress::Attempt {
                     row,
                     trials: req.trials,

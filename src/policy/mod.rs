@@ -8,6 +8,7 @@
 //! accident. Policies are chosen by name through [`policy_by_name`]; that name is what configs,
 //! the CLI and result files use.
 
+pub mod debug;
 pub mod oracle;
 pub mod pmsgp;
 pub mod tva;
@@ -152,6 +153,12 @@ pub trait Policy {
     /// The resolved parameters, for summary.json.
     fn parameters(&self) -> serde_json::Value {
         serde_json::Value::Null
+    }
+    /// Asks the policy to keep what its next plans see, for [`Policy::debug_image`].
+    fn set_debug(&mut self, _on: bool) {}
+    /// A picture of the last plan (`--debug-dir`), where the policy draws one.
+    fn debug_image(&self) -> Option<image::RgbImage> {
+        None
     }
 }
 

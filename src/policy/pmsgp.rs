@@ -11,13 +11,14 @@
 //! view's central block), `pmsgp-no-cps` (M_r = M_f), `pmsgp-no-msp` (the best-quality
 //! candidate, no GAC, MGA or OGR), `pmsgp-no-gac`, `pmsgp-no-ogr`.
 
+use super::debug::{render as render_trace, PlanTrace};
 use super::tva::{align, TvaSpec};
 use super::{Observation, Policy, View};
 use crate::camera::Region;
 use crate::detect::{candidates, DetectorInput, GraspDetector};
 use crate::error::Result;
 use crate::grasp::ImageGrasp;
-use crate::msp::{gac, ogr, select, MspSpec};
+use crate::msp::{depth_test, gac, mask_test, ogr, select, MspSpec};
 use crate::segment::cps::{prompts, refine, CpsSpec};
 use crate::segment::{Mask, SegmentInput, Segmenter};
 
@@ -91,6 +92,9 @@ pub struct PmsgpPolicy {
     pub msp: MspSpec,
     pub segmenter: Box<dyn Segmenter>,
     pub detector: Box<dyn GraspDetector>,
+    /// What the last plan saw, when debugging.
+    trace: Option<PlanTrace>,
+    debug: bool,
 }
 
 impl PmsgpPolicy {
@@ -108,6 +112,8 @@ impl PmsgpPolicy {
             msp: MspSpec::default(),
             segmenter,
             detector,
+            trace: None,
+            debug: false,
         }
     }
 
@@ -132,12 +138,24 @@ impl PmsgpPolicy {
             ids,
         };
         let first = self.segmenter.segment(&input, &[centre])?;
+        let mut prompted = vec![centre];
         let refined = if self.stages.cps {
-            let second = self.segmenter.segment(&input, &prompts(&first, centre))?;
+            prompted = prompts(&first, centre);
+            let second = self.segmenter.segment(&input, &prompted)?;
             refine(&second, &view.depth, centre, &self.cps)
         } else {
-            first
+            first.clone()
         };
+        if self.debug {
+            self.trace = Some(PlanTrace {
+                size: w,
+                rgb: view.rgb.clone(),
+                first: Some(first),
+                refined: Some(refined.clone()),
+                prompts: prompted,
+                ..PlanTrace::default()
+            });
+        }
         if refined.count() == 0 {
             return Ok(None);
         }
@@ -150,23 +168,49 @@ impl PmsgpPolicy {
         let maps = self.detector.detect(&self.detector_input(view, &painted))?;
         let found = candidates(&maps, &self.detector.peak_spec());
         if !self.stages.msp {
-            return Ok(found.first().copied());
+            let best = found.first().copied();
+            self.record(|t| {
+                t.candidates = found.clone();
+                t.chosen = best;
+            });
+            return Ok(best);
         }
         let turned: Vec<ImageGrasp> = if self.stages.gac {
             found.iter().map(|g| gac(g, &refined, &self.msp)).collect()
         } else {
             found
         };
+        if self.debug {
+            let masked: Vec<ImageGrasp> = turned.iter().filter(|g| mask_test(g, &refined)).copied().collect();
+            let deep: Vec<ImageGrasp> = masked
+                .iter()
+                .filter(|g| depth_test(g, &view.depth, w, &self.msp))
+                .copied()
+                .collect();
+            self.record(|t| {
+                t.candidates = turned.clone();
+                t.mask_survivors = masked;
+                t.depth_survivors = deep;
+            });
+        }
         let best = match select(&turned, &refined, &view.depth, &self.msp) {
             Some(g) => Some(g),
             None => self.rotated_views(view, &painted, &refined)?,
         };
         let Some(best) = best else { return Ok(None) };
-        Ok(Some(if self.stages.ogr {
+        let best = if self.stages.ogr {
             self.regrasp(&best, &refined, view)
         } else {
             best
-        }))
+        };
+        self.record(|t| t.chosen = Some(best));
+        Ok(Some(best))
+    }
+
+    fn record(&mut self, f: impl FnOnce(&mut PlanTrace)) {
+        if let Some(t) = self.trace.as_mut() {
+            f(t);
+        }
     }
 
     /// MGA's fallback: detect again on the block turned by each of the fallback angles (a lower
@@ -259,7 +303,16 @@ impl Policy for PmsgpPolicy {
         })
     }
 
+    fn set_debug(&mut self, on: bool) {
+        self.debug = on;
+    }
+
+    fn debug_image(&self) -> Option<image::RgbImage> {
+        self.trace.as_ref().map(render_trace)
+    }
+
     fn plan(&mut self, obs: &mut Observation) -> Result<Option<ImageGrasp>> {
+        self.trace = None;
         let (view, centre) = if self.stages.tva {
             let Some(view) = align(obs, &self.tva)? else {
                 return Ok(None);

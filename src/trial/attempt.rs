@@ -27,6 +27,8 @@ pub struct AttemptRecord {
     /// stopped (metres): why a grasp failed, in numbers.
     pub held: Vec<u32>,
     pub stopped_short: f32,
+    /// The policy's picture of its plan, when it was asked for one.
+    pub debug_image: Option<image::RgbImage>,
     /// Planning without rendering, all rendering, and the physics of execution.
     pub plan: Duration,
     pub render: Duration,
@@ -62,6 +64,7 @@ pub fn attempt(
     let plan = start.elapsed().saturating_sub(render);
     let view = obs.last_view().cloned();
     drop(obs);
+    let debug_image = policy.debug_image();
     let (Some(g), Some(view)) = (grasp, view) else {
         return Ok(AttemptRecord {
             grasp,
@@ -71,6 +74,7 @@ pub fn attempt(
             lifted: vec![],
             held: vec![],
             stopped_short: 0.0,
+            debug_image,
             plan,
             render,
             exec: Duration::ZERO,
@@ -112,6 +116,7 @@ pub fn attempt(
         lifted: done.lifted,
         held: done.held,
         stopped_short: done.stopped_short,
+        debug_image,
         plan,
         render,
         exec: t.elapsed(),
