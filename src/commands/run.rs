@@ -11,7 +11,7 @@ use crate::output::{ensure_dir, write_atomic};
 use crate::policy::{build_policy, PolicyConfig};
 use crate::scene::SceneSpec;
 use crate::trial::metrics::CAUSES;
-use crate::trial::{run_trial, AttemptRow, Metrics, ProtocolSpec, TrialResult};
+use crate::trial::{run_trial, AttemptRow, Clearing, Metrics, ProtocolSpec, TrialResult};
 use serde::Serialize;
 use std::fs::File;
 use std::path::{Path, PathBuf};
@@ -81,27 +81,24 @@ pub fn run(req: &RunRequest, progress: &mut dyn FnMut(Progress)) -> Result<RunOu
     };
     let mut results = Vec::new();
     for trial in 0..req.trials {
-        let result = run_trial(
-            &scene,
-            source.as_ref(),
-            &gripper,
-            &protocol,
-            trial,
-            renderer.as_mut(),
-            policy.as_mut(),
-            &mut |row| {
-                attempts_csv.row(&attempt_csv(&names, row))?;
-                if let (Some(dir), Some(img)) = (&req.debug_dir, &row.record.debug_image) {
-                    let path = dir.join(format!("trial{:02}-attempt{:03}.png", row.trial, row.attempt));
-                    super::render::encode_png(&path, img.clone())?;
-                }
-                progress(Progress::Attempt {
-                    row,
-                    trials: req.trials,
-                });
-                Ok(())
-            },
-        )?;
+        let mut with = Clearing {
+            gripper: &gripper,
+            protocol: &protocol,
+            renderer: renderer.as_mut(),
+            policy: policy.as_mut(),
+        };
+        let result = run_trial(&scene, source.as_ref(), trial, &mut with, &mut |row| {
+            attempts_csv.row(&attempt_csv(&names, row))?;
+            if let (Some(dir), Some(img)) = (&req.debug_dir, &row.record.debug_image) {
+                let path = dir.join(format!("trial{:02}-attempt{:03}.png", row.trial, row.attempt));
+                super::render::encode_png(&path, img.clone())?;
+            }
+            progress(Progress::Attempt {
+                row,
+                trials: req.trials,
+            });
+            Ok(())
+        })?;
         // Flushed per trial, so a killed run keeps every finished trial.
         attempts_csv.flush()?;
         trials_csv.row(&trial_csv(&names, &result))?;

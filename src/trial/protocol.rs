@@ -118,37 +118,39 @@ pub fn trial_seed(seed: u64, trial: u32) -> u64 {
     derive_seed(seed, Stream::Trial, trial as u64)
 }
 
+/// What clears a pile: the gripper and the protocol's rules, and the renderer and policy that
+/// see and plan.
+pub struct Clearing<'a> {
+    pub gripper: &'a GripperSpec,
+    pub protocol: &'a ProtocolSpec,
+    pub renderer: &'a mut dyn Renderer,
+    pub policy: &'a mut dyn Policy,
+}
+
 /// Runs trial `trial` of `scene` (the experiment's scene and seed): builds its pile from
-/// `source` and clears it with `policy`. `on_attempt` sees every row as it is made (progress,
-/// streaming results).
-#[allow(clippy::too_many_arguments)]
+/// `source` and clears it. `on_attempt` sees every row as it is made (progress, streaming
+/// results).
 pub fn run_trial(
     scene: &Scene,
     source: &dyn ObjectSource,
-    gripper: &GripperSpec,
-    protocol: &ProtocolSpec,
     trial: u32,
-    renderer: &mut dyn Renderer,
-    policy: &mut dyn Policy,
+    with: &mut Clearing,
     on_attempt: &mut dyn FnMut(&AttemptRow) -> Result<()>,
 ) -> Result<TrialResult> {
     let scene = scene.clone().with_seed(trial_seed(scene.spec.seed, trial));
     let pile = build_with(&scene, source)?;
-    clear_pile(&scene, pile, gripper, protocol, trial, renderer, policy, on_attempt)
+    clear_pile(&scene, pile, trial, with, on_attempt)
 }
 
 /// Clears `pile` by the protocol. `scene` carries the trial's seed.
-#[allow(clippy::too_many_arguments)]
 pub fn clear_pile(
     scene: &Scene,
     mut pile: Pile,
-    gripper: &GripperSpec,
-    protocol: &ProtocolSpec,
     trial: u32,
-    renderer: &mut dyn Renderer,
-    policy: &mut dyn Policy,
+    with: &mut Clearing,
     on_attempt: &mut dyn FnMut(&AttemptRow) -> Result<()>,
 ) -> Result<TrialResult> {
+    let (gripper, protocol) = (with.gripper, with.protocol);
     let spec = &scene.spec;
     let seed = spec.seed;
     let settle_steps = (protocol.settle_s * spec.physics.step_hz).ceil() as u32;
@@ -163,7 +165,7 @@ pub fn clear_pile(
         pile.resettle(&spec.physics, settle_steps);
     }
     pile.objects.sort_by_key(|o| o.id);
-    renderer.prepare(&SceneGeometry::of_pile(&pile, &spec.table))?;
+    with.renderer.prepare(&SceneGeometry::of_pile(&pile, &spec.table))?;
     let objects = pile.objects.len();
     let calibration = CalibrationError::sample(&spec.sensor, seed, 0);
 
@@ -181,7 +183,15 @@ pub fn clear_pile(
         }
         let index = rows.len() as u32;
         let start = Instant::now();
-        let record = attempt(scene, &mut pile, renderer, policy, &calibration, gripper, index as u64)?;
+        let record = attempt(
+            scene,
+            &mut pile,
+            with.renderer,
+            with.policy,
+            &calibration,
+            gripper,
+            index as u64,
+        )?;
         let t = Instant::now();
         pile.remove(&record.lifted);
 

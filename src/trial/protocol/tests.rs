@@ -54,20 +54,25 @@ impl Policy for Stubborn {
     }
 }
 
-fn clear(pile: Pile, policy: &mut dyn Policy, protocol: &ProtocolSpec) -> TrialResult {
+fn clear_with(
+    pile: Pile,
+    policy: &mut dyn Policy,
+    protocol: &ProtocolSpec,
+    on: &mut dyn FnMut(&AttemptRow) -> Result<()>,
+) -> TrialResult {
     let scene = default_scene();
     let mut renderer = CpuRenderer::new();
-    clear_pile(
-        &scene,
-        pile,
-        &GripperSpec::default(),
+    let mut with = Clearing {
+        gripper: &GripperSpec::default(),
         protocol,
-        0,
-        &mut renderer,
+        renderer: &mut renderer,
         policy,
-        &mut |_| Ok(()),
-    )
-    .unwrap()
+    };
+    clear_pile(&scene, pile, 0, &mut with, on).unwrap()
+}
+
+fn clear(pile: Pile, policy: &mut dyn Policy, protocol: &ProtocolSpec) -> TrialResult {
+    clear_with(pile, policy, protocol, &mut |_| Ok(()))
 }
 
 #[test]
@@ -159,23 +164,11 @@ fn an_object_outside_the_home_view_is_put_back_into_the_pile_area() {
         cap_extra: 1,
         ..ProtocolSpec::default()
     };
-    let scene2 = scene.clone();
-    let mut renderer = CpuRenderer::new();
     let mut seen = None;
-    let t = clear_pile(
-        &scene2,
-        pile,
-        &GripperSpec::default(),
-        &protocol,
-        0,
-        &mut renderer,
-        &mut Blind,
-        &mut |r| {
-            seen = Some(r.put_back.clone());
-            Ok(())
-        },
-    )
-    .unwrap();
+    let t = clear_with(pile, &mut Blind, &protocol, &mut |r| {
+        seen = Some(r.put_back.clone());
+        Ok(())
+    });
     assert_eq!(seen, Some(vec![2]));
     assert_eq!(t.rows[0].objects_left, 2);
     assert_eq!(Metrics::of(&[t]).put_back, 1);
