@@ -19,6 +19,7 @@
 
 use super::{DetectorInput, GraspDetector, GraspMaps, PeakSpec};
 use crate::error::Result;
+use rayon::prelude::*;
 use serde::Serialize;
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -163,20 +164,33 @@ impl GraspDetector for Antipodal {
             })
             .collect();
         let gradient = gradient(input.depth, n);
-        for y in 0..n {
-            for x in 0..n {
+        // Rows in parallel: every pixel is independent, so the maps are the same on any number
+        // of threads.
+        let this = *self;
+        let rows: Vec<Vec<(f32, f32, f32)>> = (0..n)
+            .into_par_iter()
+            .map(|y| {
+                (0..n)
+                    .map(|x| {
+                        let mut best = (0.0f32, 0.0f32, 0.0f32);
+                        for &(a, c, s) in &dirs {
+                            let (q, w) = this.grasp_at(input, &gradient, x, y, c, s);
+                            // Ties keep the narrower grasp.
+                            if q > best.0 + 1e-6 || (q > 0.0 && (q - best.0).abs() <= 1e-6 && w < best.2) {
+                                best = (q, a, w);
+                            }
+                        }
+                        best
+                    })
+                    .collect()
+            })
+            .collect();
+        for (y, row) in rows.into_iter().enumerate() {
+            for (x, (q, a, w)) in row.into_iter().enumerate() {
                 let k = y * n + x;
-                for &(a, c, s) in &dirs {
-                    let (q, w) = self.grasp_at(input, &gradient, x, y, c, s);
-                    // Ties keep the narrower grasp.
-                    if q > maps.quality[k] + 1e-6
-                        || (q > 0.0 && (q - maps.quality[k]).abs() <= 1e-6 && w < maps.width[k])
-                    {
-                        maps.quality[k] = q;
-                        maps.angle[k] = a;
-                        maps.width[k] = w;
-                    }
-                }
+                maps.quality[k] = q;
+                maps.angle[k] = a;
+                maps.width[k] = w;
             }
         }
         Ok(maps)
@@ -256,6 +270,16 @@ mod tests {
         assert!((best.x - 32.0).abs() <= 1.5 && (best.y - 32.0).abs() <= 1.5, "{best:?}");
         // Within one 15-degree bin of closing along y (the 40 px side would be along x).
         assert!((best.theta.abs() - std::f32::consts::FRAC_PI_2).abs() < 0.3, "{best:?}");
+    }
+
+    #[test]
+    fn the_maps_are_the_same_on_one_thread_and_two() {
+        let depth = boxed(64, 12..52, 22..42);
+        let on = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            pool.install(|| Antipodal::default().detect(&input(&depth, 64)).unwrap())
+        };
+        assert_eq!(on(1), on(2));
     }
 
     #[test]
