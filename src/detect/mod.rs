@@ -77,14 +77,25 @@ fn blur(values: &[f32], size: u32, sigma: f32) -> Vec<f32> {
     if sigma <= 0.0 {
         return values.to_vec();
     }
-    let img: ImageBuffer<Luma<f32>, Vec<f32>> = ImageBuffer::from_raw(size, size, values.to_vec()).expect("square map");
-    imageproc::filter::gaussian_blur_f32(&img, sigma).into_raw()
+    // A map that is not size x size (a detector's bug) is passed on unsmoothed, not a panic.
+    match ImageBuffer::<Luma<f32>, Vec<f32>>::from_raw(size, size, values.to_vec()) {
+        Some(img) => imageproc::filter::gaussian_blur_f32(&img, sigma).into_raw(),
+        None => values.to_vec(),
+    }
 }
 
 /// Candidates from the maps, best quality first, in crop pixels; `h` is half the width, the
 /// usual rectangle aspect (the finger pads are drawn by MGA from the gripper, not from h).
 pub fn candidates(maps: &GraspMaps, spec: &PeakSpec) -> Vec<ImageGrasp> {
     let n = maps.size;
+    let cells = (n * n) as usize;
+    if [&maps.quality, &maps.angle, &maps.width]
+        .iter()
+        .any(|m| m.len() != cells)
+    {
+        // Maps of the wrong size (a detector's bug) offer no candidates rather than a panic.
+        return vec![];
+    }
     let q = blur(&maps.quality, n, spec.sigma_quality);
     // The angle is smoothed through its double-angle components, which wrap correctly at pi,
     // and angle and width are weighted by quality: pixels without a grasp carry no angle, and
