@@ -6,7 +6,6 @@
 # - mesa-vulkan-drivers, libvulkan1: the Vulkan loader and Mesa's software rasteriser (llvmpipe),
 #   so the wgpu renderer runs headless on machines without a GPU (and on CI); where a real GPU
 #   and its driver exist, wgpu picks that instead.
-# Later stages add the ONNX Runtime library for learned models here.
 set -euo pipefail
 
 need() { command -v "$1" >/dev/null 2>&1; }
@@ -27,4 +26,47 @@ if [ ${#missing[@]} -gt 0 ]; then
     [ "$(id -u)" -ne 0 ] && SUDO="sudo"
     $SUDO apt-get update -qq
     DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq "${missing[@]}" >/dev/null
+fi
+
+# - ONNX Runtime's shared library, for the learned back-ends (sam-onnx, grconvnet-onnx). pmsgp
+#   loads it at run time (ort's load-dynamic), so nothing is linked at build time and nothing is
+#   downloaded from outside the package registries: the library comes out of the official
+#   `onnxruntime` wheel on PyPI (pip download + unzip; no Python package is installed). The binary
+#   looks for it in .cache/onnxruntime/ (or wherever ORT_DYLIB_PATH points).
+ORT_VERSION=1.32.0
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+ORT_DIR="$ROOT/.cache/onnxruntime"
+ORT_LIB="$ORT_DIR/libonnxruntime.so.$ORT_VERSION"
+if [ ! -s "$ORT_LIB" ]; then
+    PIP=""
+    if need pip3; then PIP="pip3"; elif need pip; then PIP="pip"; elif need python3; then PIP="python3 -m pip"; fi
+    if [ -z "$PIP" ]; then
+        echo "setup: pip not found; install python3-pip, or set ORT_DYLIB_PATH to a libonnxruntime.so >= 1.31" >&2
+        exit 1
+    fi
+    tmp="$(mktemp -d)"
+    trap 'rm -rf "$tmp"' EXIT
+    $PIP download --quiet --no-deps --only-binary :all: "onnxruntime==$ORT_VERSION" -d "$tmp" >&2
+    wheel="$(ls "$tmp"/onnxruntime-*.whl | head -n1)"
+    python3 - "$wheel" "$tmp/lib" <<'PY'
+import sys, zipfile
+with zipfile.ZipFile(sys.argv[1]) as z:
+    for name in z.namelist():
+        if name.startswith("onnxruntime/capi/libonnxruntime.so"):
+            z.extract(name, sys.argv[2])
+PY
+    mkdir -p "$ORT_DIR"
+    # Written under a temporary name and moved, so an interrupted setup leaves no half library.
+    cp "$tmp/lib/onnxruntime/capi/libonnxruntime.so.$ORT_VERSION" "$ORT_LIB.part"
+    mv "$ORT_LIB.part" "$ORT_LIB"
+fi
+
+# - Small ONNX models with the signatures of SAM's encoder and decoder and of GR-ConvNet (and a
+#   full-size GR-ConvNet with random weights for the inference benchmark), for the tests of the
+#   learned back-ends: no such weights can be downloaded here. Standard-library Python only;
+#   remade when the script changes.
+MODELS="$ROOT/.cache/models"
+if [ ! -f "$MODELS/.stamp" ] || [ "$ROOT/scripts/make_onnx_models.py" -nt "$MODELS/.stamp" ]; then
+    python3 "$ROOT/scripts/make_onnx_models.py" "$MODELS"
+    touch "$MODELS/.stamp"
 fi

@@ -48,6 +48,12 @@ pub enum Error {
         "{0}; install a Vulkan driver (scripts/setup.sh installs mesa-vulkan-drivers and libvulkan1) or use --renderer cpu"
     )]
     NoAdapter(String),
+    /// A model file (ONNX) that cannot be used: missing, not a model, the wrong inputs.
+    #[error("{}: {message}", file.display())]
+    Model { file: PathBuf, message: String },
+    /// The ONNX Runtime library is missing or cannot be loaded; the message names the fix.
+    #[error("{0}")]
+    Runtime(String),
     /// A bug or an impossible state inside the harness, not the user's input.
     #[error("internal error: {0}")]
     Internal(String),
@@ -78,6 +84,13 @@ impl Error {
         Error::Mesh {
             file: file.as_ref().to_path_buf(),
             location: location.into(),
+            message: message.into(),
+        }
+    }
+
+    pub(crate) fn model(file: impl AsRef<Path>, message: impl Into<String>) -> Self {
+        Error::Model {
+            file: file.as_ref().to_path_buf(),
             message: message.into(),
         }
     }

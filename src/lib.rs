@@ -23,6 +23,7 @@ pub mod error;
 pub mod execution;
 pub mod grasp;
 pub mod msp;
+pub mod onnx;
 pub mod output;
 pub mod physics;
 pub mod pile;

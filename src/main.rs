@@ -90,12 +90,23 @@ enum Command {
         /// pmsgp-no-gac, pmsgp-no-ogr.
         #[arg(long, value_name = "NAME")]
         policy: String,
-        /// Segmenter of the policies that segment: rgbd-grow (classical) or oracle (true masks).
-        #[arg(long, value_name = "NAME", default_value = "rgbd-grow")]
-        segmenter: String,
-        /// Grasp detector of the policies that detect: antipodal (model-free).
-        #[arg(long, value_name = "NAME", default_value = "antipodal")]
-        detector: String,
+        /// Segmenter of the policies that segment: rgbd-grow (classical, the default), oracle
+        /// (true masks) or sam-onnx (the default when --sam-encoder is given).
+        #[arg(long, value_name = "NAME")]
+        segmenter: Option<String>,
+        /// SAM's image encoder, ONNX (input 1x3x1024x1024, SAM-normalised), for sam-onnx.
+        #[arg(long, value_name = "FILE")]
+        sam_encoder: Option<PathBuf>,
+        /// SAM's prompt decoder, ONNX, as SAM's own export writes it, for sam-onnx.
+        #[arg(long, value_name = "FILE")]
+        sam_decoder: Option<PathBuf>,
+        /// Grasp detector of the policies that detect: antipodal (model-free, the default) or
+        /// grconvnet-onnx (the default when --detector-model is given).
+        #[arg(long, value_name = "NAME")]
+        detector: Option<String>,
+        /// A GR-ConvNet-format ONNX model (1x4x224x224 -> quality, cos, sin, width).
+        #[arg(long, value_name = "FILE")]
+        detector_model: Option<PathBuf>,
         /// Trials, each a fresh pile seeded from the experiment seed and the trial index.
         #[arg(long, value_name = "N", default_value_t = 5)]
         trials: u32,
@@ -188,7 +199,10 @@ fn run() -> anyhow::Result<()> {
             pile: args,
             policy,
             segmenter,
+            sam_encoder,
+            sam_decoder,
             detector,
+            detector_model,
             trials,
             renderer,
             debug_dir,
@@ -196,7 +210,23 @@ fn run() -> anyhow::Result<()> {
             let req = RunRequest {
                 pile: args.into(),
                 policy,
-                policy_config: pmsgp::policy::PolicyConfig { segmenter, detector },
+                policy_config: pmsgp::policy::PolicyConfig {
+                    segmenter: segmenter
+                        .unwrap_or_else(|| if sam_encoder.is_some() { "sam-onnx" } else { "rgbd-grow" }.into()),
+                    detector: detector.unwrap_or_else(|| {
+                        if detector_model.is_some() {
+                            "grconvnet-onnx"
+                        } else {
+                            "antipodal"
+                        }
+                        .into()
+                    }),
+                    models: pmsgp::onnx::ModelFiles {
+                        sam_encoder,
+                        sam_decoder,
+                        detector_model,
+                    },
+                },
                 trials,
                 renderer: renderer_choice(renderer.as_deref()),
                 debug_dir,

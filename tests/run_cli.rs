@@ -223,3 +223,93 @@ fn an_unknown_segmenter_or_detector_is_rejected_with_the_known_ones() {
         &["--detector", "antipodal"],
     );
 }
+
+#[test]
+fn the_learned_back_ends_without_their_files_or_with_bad_ones_are_rejected() {
+    expect_run_rejected(
+        &[
+            "--policy",
+            "pmsgp",
+            "--segmenter",
+            "sam-onnx",
+            "--sam-decoder",
+            "x.onnx",
+        ],
+        &["sam-onnx", "--sam-encoder"],
+    );
+    expect_run_rejected(
+        &["--policy", "pmsgp", "--detector", "grconvnet-onnx"],
+        &["grconvnet-onnx", "--detector-model"],
+    );
+    let d = tempfile::tempdir().unwrap();
+    let bad = d.path().join("corrupt.onnx");
+    std::fs::write(&bad, [0xffu8; 64]).unwrap();
+    expect_run_rejected(
+        &["--policy", "pmsgp", "--detector-model", bad.to_str().unwrap()],
+        &["corrupt.onnx", "ONNX"],
+    );
+}
+
+#[test]
+fn a_missing_onnx_runtime_library_is_rejected_with_the_fix() {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("out");
+    let scene_path = scene("mid-clutter");
+    let model = onnx_model("grconvnet-tiny.onnx");
+    let args = [
+        "run",
+        "--scene",
+        scene_path.to_str().unwrap(),
+        "--policy",
+        "pmsgp",
+        "--detector-model",
+        model.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    let o = pmsgp(&args, &[("ORT_DYLIB_PATH", "/nonexistent/libonnxruntime.so")]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    assert!(
+        err.contains("ORT_DYLIB_PATH") && err.contains("scripts/setup.sh"),
+        "{err}"
+    );
+    assert!(!out.exists());
+}
+
+#[test]
+fn pmsgp_runs_end_to_end_on_sam_onnx_and_grconvnet_onnx() {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("onnx");
+    let (enc, dec, det) = (
+        onnx_model("sam-tiny-encoder.onnx"),
+        onnx_model("sam-tiny-decoder.onnx"),
+        onnx_model("grconvnet-tiny.onnx"),
+    );
+    run_policy(
+        &out,
+        "pmsgp",
+        "2",
+        "1",
+        "0",
+        "2",
+        &[
+            "--sam-encoder",
+            enc.to_str().unwrap(),
+            "--sam-decoder",
+            dec.to_str().unwrap(),
+            "--detector-model",
+            det.to_str().unwrap(),
+        ],
+    );
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let p = &s["policy"]["parameters"];
+    assert_eq!(p["segmenter"], "sam-onnx");
+    assert_eq!(p["detector"], "grconvnet-onnx");
+    assert_eq!(p["detector_models"][0], det.to_str().unwrap());
+    assert_eq!(p["segmenter_models"][1], dec.to_str().unwrap());
+    let (_, rows) = read_csv(&out.join("attempts.csv"));
+    assert!(!rows.is_empty());
+}

@@ -53,75 +53,242 @@ impl Default for Antipodal {
     }
 }
 
-impl Antipodal {
-    /// Quality and width (pixels) of the grasp at (x, y) closing along (c, s); `gradient` is
-    /// the depth gradient of the crop.
-    fn grasp_at(
-        &self,
-        input: &DetectorInput,
-        gradient: &[(f32, f32)],
-        x: usize,
-        y: usize,
-        c: f32,
-        s: f32,
-    ) -> (f32, f32) {
-        let cone = 1.0 / (1.0 + self.friction * self.friction).sqrt();
-        let n = input.size as i64;
-        let index = |t: f32, side: f32| -> Option<usize> {
-            let (px, py) = (x as f32 + 0.5 + side * t * c, y as f32 + 0.5 + side * t * s);
-            let (ix, iy) = (px.floor() as i64, py.floor() as i64);
-            (ix >= 0 && iy >= 0 && ix < n && iy < n).then_some((iy * n + ix) as usize)
+/// The crop's depth and gradient with a border of NaN depth around it, wide enough for the
+/// longest march: a step off the crop reads NaN instead of needing four bounds checks.
+///
+/// `windows` holds, for square windows of radius 1, 2, 4, 8 and 16 px around every pixel, the
+/// least and the greatest depth in it (holes left out; a window reaching off the crop fails
+/// every test). A march whose next pixel's window lies entirely within the edge drop of the
+/// centre's depth can skip the window's radius in one go: no pixel within it stops the march,
+/// and a ray moves at most one pixel per step along each axis. The result is exactly that of
+/// stepping pixel by pixel, in a fraction of the steps on flat tops.
+struct Padded {
+    width: usize,
+    pad: usize,
+    depth: Vec<f32>,
+    gradient: Vec<(f32, f32)>,
+    windows: Vec<Window>,
+}
+
+struct Window {
+    radius: usize,
+    lo: Vec<f32>,
+    hi: Vec<f32>,
+}
+
+impl Window {
+    fn base(depth: &[f32]) -> Window {
+        let lo = depth
+            .iter()
+            .map(|&d| {
+                if d.is_nan() {
+                    f32::NEG_INFINITY
+                } else if d <= 0.0 {
+                    f32::INFINITY
+                } else {
+                    d
+                }
+            })
+            .collect();
+        let hi = depth
+            .iter()
+            .map(|&d| {
+                if d.is_nan() {
+                    f32::INFINITY
+                } else if d <= 0.0 {
+                    f32::NEG_INFINITY
+                } else {
+                    d
+                }
+            })
+            .collect();
+        Window { radius: 0, lo, hi }
+    }
+
+    /// The window of radius `radius` from this one's, as the union of shifted copies along x,
+    /// then along y. Only the crop's own pixels (`n` from `pad`) are computed; every window
+    /// around a border pixel reaches off the crop and keeps the failing values.
+    fn grown(&self, width: usize, pad: usize, n: usize, radius: usize) -> Window {
+        let shifts: &[isize] = if self.radius == 0 {
+            &[-1, 0, 1]
+        } else {
+            &[-(self.radius as isize), self.radius as isize]
         };
-        let depth = |t: f32, side: f32| index(t, side).map(|k| input.depth[k]);
-        let d0 = input.depth[y * input.size as usize + x];
-        if d0 <= 0.0 {
+        // `fail` fills what is not computed; `identity` starts each fold.
+        let pass = |src: &[f32], stride: isize, fail: f32, identity: f32, pick: fn(f32, f32) -> f32| -> Vec<f32> {
+            let mut out = vec![fail; src.len()];
+            for y in pad..pad + n {
+                for x in pad..pad + n {
+                    let k = (y * width + x) as isize;
+                    out[k as usize] = shifts
+                        .iter()
+                        .fold(identity, |acc, &s| pick(acc, src[(k + s * stride) as usize]));
+                }
+            }
+            out
+        };
+        let w = width as isize;
+        let (inf, ninf) = (f32::INFINITY, f32::NEG_INFINITY);
+        // A failing window has least depth -inf and greatest +inf.
+        let lo = pass(&pass(&self.lo, 1, ninf, inf, f32::min), w, ninf, inf, f32::min);
+        let hi = pass(&pass(&self.hi, 1, inf, ninf, f32::max), w, inf, ninf, f32::max);
+        Window { radius, lo, hi }
+    }
+}
+
+impl Padded {
+    fn new(depth: &[f32], n: usize, pad: usize) -> Self {
+        let width = n + 2 * pad;
+        let g = gradient(depth, n);
+        let mut out = Padded {
+            width,
+            pad,
+            depth: vec![f32::NAN; width * width],
+            gradient: vec![(0.0, 0.0); width * width],
+            windows: Vec::new(),
+        };
+        for y in 0..n {
+            let row = (y + pad) * width + pad;
+            out.depth[row..row + n].copy_from_slice(&depth[y * n..(y + 1) * n]);
+            out.gradient[row..row + n].copy_from_slice(&g[y * n..(y + 1) * n]);
+        }
+        let mut w = Window::base(&out.depth);
+        for radius in [1, 2, 4, 8, 16] {
+            w = w.grown(width, pad, n, radius);
+            out.windows.push(Window {
+                radius: w.radius,
+                lo: w.lo.clone(),
+                hi: w.hi.clone(),
+            });
+        }
+        out
+    }
+
+    fn index(&self, x: usize, y: usize) -> usize {
+        (y + self.pad) * self.width + x + self.pad
+    }
+}
+
+/// One closing direction's pixel offsets, step `t` (1, 2, ...) at index `t - 1`:
+/// `floor(0.5 + t (c, s))` each way, the pixel the continuous ray from a pixel centre crosses,
+/// as offsets into the padded crop. They do not depend on the pixel, so they are computed once
+/// per direction.
+struct Ray {
+    angle: f32,
+    c: f32,
+    s: f32,
+    steps: [Vec<isize>; 2],
+}
+
+impl Ray {
+    fn new(angle: f32, max_steps: usize, width: usize) -> Self {
+        let (c, s) = (angle.cos(), angle.sin());
+        let along = |side: f32| -> Vec<isize> {
+            (1..=max_steps)
+                .map(|t| {
+                    let t = t as f32;
+                    let (dx, dy) = (
+                        (0.5 + side * t * c).floor() as isize,
+                        (0.5 + side * t * s).floor() as isize,
+                    );
+                    dy * width as isize + dx
+                })
+                .collect()
+        };
+        Ray {
+            angle,
+            c,
+            s,
+            steps: [along(1.0), along(-1.0)],
+        }
+    }
+}
+
+impl Antipodal {
+    /// Quality and width (pixels) of the grasp at padded index `at0` (focal length `fx`)
+    /// closing along `ray`.
+    fn grasp_at(&self, crop: &Padded, fx: f32, at0: usize, ray: &Ray) -> (f32, f32) {
+        let cone = 1.0 / (1.0 + self.friction * self.friction).sqrt();
+        // Pixel at step t (1-based; 0 is the centre) on `side`; None past the ray's length.
+        let index = |t: usize, side: usize| -> Option<usize> {
+            if t == 0 {
+                return Some(at0);
+            }
+            let dk = *ray.steps[side].get(t - 1)?;
+            Some((at0 as isize + dk) as usize)
+        };
+        // None off the crop.
+        let depth = |t: usize, side: usize| index(t, side).map(|k| crop.depth[k]).filter(|d| !d.is_nan());
+        let d0 = crop.depth[at0];
+        if d0.is_nan() || d0 <= 0.0 {
             return (0.0, 0.0);
         }
-        let px_per_m = input.fx / d0;
+        let px_per_m = fx / d0;
         let max_half = self.stroke / 2.0 * px_per_m;
         let finger = (self.finger_thickness * px_per_m).max(1.0);
         let mut edges = [0.0f32; 2];
         let mut clear = 0.0;
-        for (i, side) in [1.0f32, -1.0].into_iter().enumerate() {
-            let mut t = 1.0;
+        for (i, sign) in [1.0f32, -1.0].into_iter().enumerate() {
+            let mut t = 1usize;
+            // The window level to try first: up after a skip, down after a miss.
+            let mut level = 0usize;
+            let (low, high) = (d0 - self.edge_drop, d0 + self.edge_drop);
             let edge = loop {
-                if t > max_half {
+                if t as f32 > max_half {
                     break None;
                 }
-                match depth(t, side) {
+                if let Some(k) = index(t, i).filter(|_| !crop.windows.is_empty()) {
+                    let mut skipped = false;
+                    let mut l = level as isize;
+                    while l >= 0 {
+                        let w = &crop.windows[l as usize];
+                        if w.lo[k] >= low && w.hi[k] <= high {
+                            t += w.radius + 1;
+                            level = (l as usize + 1).min(crop.windows.len() - 1);
+                            skipped = true;
+                            break;
+                        }
+                        l -= 1;
+                    }
+                    if skipped {
+                        continue;
+                    }
+                    level = 0;
+                }
+                match depth(t, i) {
                     None => break None,
                     Some(d) if d <= 0.0 => {}
                     Some(d) if d > d0 + self.edge_drop => break Some(t),
                     Some(d) if d < d0 - self.edge_drop => break None,
                     Some(_) => {}
                 }
-                t += 1.0;
+                t += 1;
             };
             let Some(e) = edge else { return (0.0, 0.0) };
             // The edge normal, pointing away from the object, inside the friction cone.
-            let (gx, gy) = index(e - 1.0, side)
-                .zip(index(e, side))
+            let (gx, gy) = index(e - 1, i)
+                .zip(index(e, i))
                 .map(|(a, b)| {
-                    let (ga, gb) = (gradient[a], gradient[b]);
+                    let (ga, gb) = (crop.gradient[a], crop.gradient[b]);
                     (ga.0 + gb.0, ga.1 + gb.1)
                 })
                 .unwrap_or((0.0, 0.0));
             let g = gx.hypot(gy);
-            if g == 0.0 || (gx * c + gy * s) * side / g < cone {
+            if g == 0.0 || (gx * ray.c + gy * ray.s) * sign / g < cone {
                 return (0.0, 0.0);
             }
-            edges[i] = e;
+            edges[i] = e as f32;
             // The finger footprint beyond the edge, sampled along the line.
             let (mut free, mut total) = (0, 0);
             let mut u = e;
-            while u <= e + finger {
-                if let Some(d) = depth(u, side) {
+            while u as f32 <= e as f32 + finger {
+                if let Some(d) = depth(u, i) {
                     total += 1;
                     if d <= 0.0 || d >= d0 + self.clearance {
                         free += 1;
                     }
                 }
-                u += 1.0;
+                u += 1;
             }
             clear += if total == 0 { 0.0 } else { free as f32 / total as f32 } / 2.0;
         }
@@ -150,6 +317,14 @@ impl GraspDetector for Antipodal {
     }
 
     fn detect(&mut self, input: &DetectorInput) -> Result<GraspMaps> {
+        self.maps(input, true)
+    }
+}
+
+impl Antipodal {
+    /// The maps; `skip` lets marches jump over flat windows (false only to test that the jumps
+    /// change nothing).
+    fn maps(&self, input: &DetectorInput, skip: bool) -> Result<GraspMaps> {
         let n = input.size as usize;
         let mut maps = GraspMaps {
             size: input.size,
@@ -157,13 +332,33 @@ impl GraspDetector for Antipodal {
             angle: vec![0.0; n * n],
             width: vec![0.0; n * n],
         };
-        let dirs: Vec<(f32, f32, f32)> = (0..self.angle_bins)
+        if input.depth.len() != n * n {
+            return Err(crate::error::Error::Internal(format!(
+                "antipodal: a {n} x {n} crop with {} depth values",
+                input.depth.len()
+            )));
+        }
+        let valid = || input.depth.iter().copied().filter(|d| *d > 0.0);
+        let (nearest, farthest) = valid().fold((f32::INFINITY, 0.0f32), |(a, b), d| (a.min(d), b.max(d)));
+        if farthest == 0.0 {
+            return Ok(maps);
+        }
+        // The longest march: half the stroke plus a finger, in pixels at the nearest depth.
+        let max_steps = ((self.stroke / 2.0 + self.finger_thickness) * input.fx / nearest).ceil() as usize + 2;
+        // The border is at least as wide as the largest window.
+        let mut crop = Padded::new(input.depth, n, (max_steps + 1).max(17));
+        if !skip {
+            crop.windows.clear();
+        }
+        let rays: Vec<Ray> = (0..self.angle_bins)
             .map(|b| {
-                let a = std::f32::consts::PI * b as f32 / self.angle_bins as f32;
-                (a, a.cos(), a.sin())
+                Ray::new(
+                    std::f32::consts::PI * b as f32 / self.angle_bins as f32,
+                    max_steps,
+                    crop.width,
+                )
             })
             .collect();
-        let gradient = gradient(input.depth, n);
         // Rows in parallel: every pixel is independent, so the maps are the same on any number
         // of threads.
         let this = *self;
@@ -173,8 +368,16 @@ impl GraspDetector for Antipodal {
                 (0..n)
                     .map(|x| {
                         let mut best = (0.0f32, 0.0f32, 0.0f32);
-                        for &(a, c, s) in &dirs {
-                            let (q, w) = this.grasp_at(input, &gradient, x, y, c, s);
+                        // No edge can be found from a pixel that nothing in the crop lies
+                        // below by the edge drop: the table, mostly.
+                        if input.depth[y * n + x] + this.edge_drop >= farthest
+                            || input.focus.is_some_and(|f| f.get(y * n + x) != Some(&true))
+                        {
+                            return best;
+                        }
+                        for ray in &rays {
+                            let (q, w) = this.grasp_at(&crop, input.fx, crop.index(x, y), ray);
+                            let a = ray.angle;
                             // Ties keep the narrower grasp.
                             if q > best.0 + 1e-6 || (q > 0.0 && (q - best.0).abs() <= 1e-6 && w < best.2) {
                                 best = (q, a, w);
@@ -240,7 +443,43 @@ mod tests {
             rgb: &[],
             depth,
             fx: 645.0,
+            focus: None,
         }
+    }
+
+    #[test]
+    fn skipping_flat_windows_gives_exactly_the_maps_of_stepping_pixel_by_pixel() {
+        // Boxes of several heights, a tilted plank, a sphere-like dome, holes, and a crop edge
+        // cutting through an object: every way a march can end.
+        let n = 160usize;
+        let depth: Vec<f32> = (0..n * n)
+            .map(|k| {
+                let (x, y) = ((k % n) as f32, (k / n) as f32);
+                let dome = 0.30 + ((x - 110.0).powi(2) + (y - 40.0).powi(2)) / 20000.0;
+                if (k * 7919) % 97 == 0 {
+                    0.0
+                } else if (x + 2.0 * y) as usize % 37 == 0 && x < 100.0 {
+                    // One-pixel grooves: an edge just past a flat window.
+                    0.35
+                } else if (20.0..60.0).contains(&x) && (20.0..140.0).contains(&y) {
+                    0.31
+                } else if (70.0..150.0).contains(&x) && (90.0..110.0).contains(&y) {
+                    0.30 + 0.0004 * (x - 70.0)
+                } else if dome < 0.33 {
+                    dome
+                } else if x > 150.0 {
+                    0.32
+                } else {
+                    0.35
+                }
+            })
+            .collect();
+        let input = input(&depth, n as u32);
+        let a = Antipodal::default();
+        let skipped = a.maps(&input, true).unwrap();
+        let stepped = a.maps(&input, false).unwrap();
+        assert!(skipped.quality.iter().filter(|&&q| q > 0.0).count() > 500);
+        assert_eq!(skipped, stepped);
     }
 
     #[test]

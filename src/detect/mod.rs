@@ -7,9 +7,11 @@
 //! maps are exact per pixel (the model-free one) asks for no angle or width smoothing through
 //! [`GraspDetector::peak_spec`]: where two grasp axes compete, as on a box's two sides, blurring
 //! the angle map blends them into a direction that is neither. Detectors are
-//! chosen by name through [`detector_by_name`]: `antipodal` (model-free, the default).
+//! chosen by name through [`detector_by_name`]: `antipodal` (model-free, the default) and
+//! `grconvnet-onnx` (any GR-ConvNet-format network, from the user's model file).
 
 pub mod antipodal;
+pub mod grconvnet;
 
 use crate::error::{Error, Result};
 use crate::grasp::ImageGrasp;
@@ -26,6 +28,10 @@ pub struct DetectorInput<'a> {
     pub depth: &'a [f32],
     /// Focal length in pixels, so model-free detectors can size the gripper in pixels.
     pub fx: f32,
+    /// Where the caller will look for grasp centres (row-major), if it knows: a detector may
+    /// leave quality 0 elsewhere. The model-free detector, whose cost is per pixel, skips
+    /// the rest; a network computes every pixel anyway and ignores it.
+    pub focus: Option<&'a [bool]>,
 }
 
 /// Per-pixel grasp quality in [0, 1], closing angle (radians, image frame, modulo pi) and
@@ -42,6 +48,10 @@ pub struct GraspMaps {
 pub trait GraspDetector {
     fn name(&self) -> &'static str;
     fn detect(&mut self, input: &DetectorInput) -> Result<GraspMaps>;
+    /// The model files it runs, recorded beside its name in summary.json.
+    fn model_files(&self) -> Vec<std::path::PathBuf> {
+        Vec::new()
+    }
     /// How candidates are taken from this detector's maps: the reference's smoothing by default.
     fn peak_spec(&self) -> PeakSpec {
         PeakSpec::default()
@@ -158,12 +168,19 @@ pub fn candidates(maps: &GraspMaps, spec: &PeakSpec) -> Vec<ImageGrasp> {
 }
 
 /// Names of the registered detectors.
-pub const DETECTORS: [&str; 1] = ["antipodal"];
+pub const DETECTORS: [&str; 2] = ["antipodal", "grconvnet-onnx"];
 
-/// A detector by its registry name.
-pub fn detector_by_name(name: &str) -> Result<Box<dyn GraspDetector>> {
+/// A detector by its registry name; `models` holds the file of the learned one.
+pub fn detector_by_name(name: &str, models: &crate::onnx::ModelFiles) -> Result<Box<dyn GraspDetector>> {
     match name {
         "antipodal" => Ok(Box::new(antipodal::Antipodal::default())),
+        "grconvnet-onnx" => match &models.detector_model {
+            Some(file) => Ok(Box::new(grconvnet::GrConvNetOnnx::load(file)?)),
+            None => Err(Error::Argument {
+                flag: "--detector".into(),
+                message: "grconvnet-onnx needs the model file: --detector-model FILE".into(),
+            }),
+        },
         _ => Err(Error::Argument {
             flag: "--detector".into(),
             message: format!("unknown detector `{name}`; known: {}", DETECTORS.join(", ")),

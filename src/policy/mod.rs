@@ -163,11 +163,13 @@ pub trait Policy {
 }
 
 /// What a policy is built with besides its name: the segmenter and detector it uses (where it
-/// uses them), by registry name.
+/// uses them), by registry name, and the model files of learned ones.
 #[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
 pub struct PolicyConfig {
     pub segmenter: String,
     pub detector: String,
+    #[serde(flatten)]
+    pub models: crate::onnx::ModelFiles,
 }
 
 impl Default for PolicyConfig {
@@ -175,6 +177,7 @@ impl Default for PolicyConfig {
         PolicyConfig {
             segmenter: "rgbd-grow".into(),
             detector: "antipodal".into(),
+            models: Default::default(),
         }
     }
 }
@@ -204,8 +207,8 @@ pub fn build_policy(name: &str, config: &PolicyConfig) -> Result<Box<dyn Policy>
         return Ok(Box::new(pmsgp::PmsgpPolicy::new(
             n,
             stages,
-            crate::segment::segmenter_by_name(&config.segmenter)?,
-            crate::detect::detector_by_name(&config.detector)?,
+            crate::segment::segmenter_by_name(&config.segmenter, &config.models)?,
+            crate::detect::detector_by_name(&config.detector, &config.models)?,
         )));
     }
     Err(Error::Argument {

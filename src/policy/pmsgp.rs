@@ -117,12 +117,13 @@ impl PmsgpPolicy {
         }
     }
 
-    fn detector_input<'a>(&self, view: &'a View, rgb: &'a [[u8; 3]]) -> DetectorInput<'a> {
+    fn detector_input<'a>(&self, view: &'a View, rgb: &'a [[u8; 3]], focus: Option<&'a [bool]>) -> DetectorInput<'a> {
         DetectorInput {
             size: view.region.width,
             rgb,
             depth: &view.depth,
             fx: view.camera.intrinsics.fx,
+            focus,
         }
     }
 
@@ -165,7 +166,12 @@ impl PmsgpPolicy {
             .zip(&refined.data)
             .map(|(&c, &inside)| if inside { c } else { [255, 255, 255] })
             .collect();
-        let maps = self.detector.detect(&self.detector_input(view, &painted))?;
+        // MGA keeps only grasps centred in M_r, so the detector need not look elsewhere; the
+        // margin keeps the quality smoothing at M_r's border as if it had.
+        let focus = focus_of(&refined);
+        let maps = self
+            .detector
+            .detect(&self.detector_input(view, &painted, Some(&focus.data)))?;
         let found = candidates(&maps, &self.detector.peak_spec());
         if !self.stages.msp {
             let best = found.first().copied();
@@ -195,7 +201,7 @@ impl PmsgpPolicy {
         }
         let best = match select(&turned, &refined, &view.depth, &self.msp) {
             Some(g) => Some(g),
-            None => self.rotated_views(view, &painted, &refined)?,
+            None => self.rotated_views(view, &painted, &refined, &focus)?,
         };
         let Some(best) = best else { return Ok(None) };
         let best = if self.stages.ogr {
@@ -215,7 +221,13 @@ impl PmsgpPolicy {
 
     /// MGA's fallback: detect again on the block turned by each of the fallback angles (a lower
     /// peak threshold), map the candidates back (eq. 8), and select among them.
-    fn rotated_views(&mut self, view: &View, painted: &[[u8; 3]], mask: &Mask) -> Result<Option<ImageGrasp>> {
+    fn rotated_views(
+        &mut self,
+        view: &View,
+        painted: &[[u8; 3]],
+        mask: &Mask,
+        focus: &Mask,
+    ) -> Result<Option<ImageGrasp>> {
         let n = view.region.width;
         let spec = crate::detect::PeakSpec {
             threshold: self.msp.fallback_threshold,
@@ -225,11 +237,13 @@ impl PmsgpPolicy {
             let a = deg.to_radians();
             let rgb = rotate(painted, n, a, [255, 255, 255]);
             let depth = rotate(&view.depth, n, a, 0.0);
+            let turned_focus = rotate(&focus.data, n, a, false);
             let maps = self.detector.detect(&DetectorInput {
                 size: n,
                 rgb: &rgb,
                 depth: &depth,
                 fx: view.camera.intrinsics.fx,
+                focus: Some(&turned_focus),
             })?;
             let back: Vec<ImageGrasp> = candidates(&maps, &spec)
                 .iter()
@@ -253,6 +267,13 @@ impl PmsgpPolicy {
 
 /// The `n x n` image turned by `a` radians about its centre (image axes: x right, y down, so a
 /// positive angle turns x towards y), nearest neighbour, `fill` where nothing maps.
+/// Where the detector looks: M_r and `FOCUS_MARGIN` pixels around it.
+const FOCUS_MARGIN: usize = 4;
+
+fn focus_of(mask: &Mask) -> Mask {
+    (0..FOCUS_MARGIN).fold(mask.clone(), |m, _| m.dilate3())
+}
+
 fn rotate<T: Copy>(img: &[T], n: u32, a: f32, fill: T) -> Vec<T> {
     let c = n as f32 / 2.0;
     let (s, co) = a.sin_cos();
@@ -295,7 +316,9 @@ impl Policy for PmsgpPolicy {
     fn parameters(&self) -> serde_json::Value {
         serde_json::json!({
             "segmenter": self.segmenter.name(),
+            "segmenter_models": self.segmenter.model_files(),
             "detector": self.detector.name(),
+            "detector_models": self.detector.model_files(),
             "stages": self.stages,
             "tva": self.tva,
             "cps": self.cps,
@@ -323,7 +346,7 @@ impl Policy for PmsgpPolicy {
             let region = Region::centred(&obs.camera().intrinsics, self.tva.block);
             let view = obs.render(region)?.clone();
             // The prompt: the best-quality pixel of the unmasked block.
-            let maps = self.detector.detect(&self.detector_input(&view, &view.rgb))?;
+            let maps = self.detector.detect(&self.detector_input(&view, &view.rgb, None))?;
             let Some(k) = maps
                 .quality
                 .iter()

@@ -4,11 +4,13 @@
 //! A [`Segmenter`] takes a view (colour, depth, and for oracles the instance ids) and prompt
 //! points and returns a mask. Segmenters are chosen by name through [`segmenter_by_name`]; the
 //! name is what configs, the CLI and result files use: `rgbd-grow` (classical, the default) and
-//! `oracle` (the true visible mask of the prompted instance; a policy using it is an oracle).
+//! `oracle` (the true visible mask of the prompted instance; a policy using it is an oracle) and
+//! `sam-onnx` (Segment Anything through ONNX Runtime, from the user's encoder and decoder files).
 
 pub mod cps;
 pub mod grow;
 pub mod mask;
+pub mod sam;
 
 pub use mask::Mask;
 
@@ -36,6 +38,10 @@ pub trait Segmenter {
     /// True for segmenters that read ground truth; a policy using one is an oracle.
     fn is_oracle(&self) -> bool {
         false
+    }
+    /// The model files it runs, recorded beside its name in summary.json.
+    fn model_files(&self) -> Vec<std::path::PathBuf> {
+        Vec::new()
     }
     /// The mask of the object under `prompts` (positive points).
     fn segment(&mut self, image: &SegmentInput, prompts: &[Pixel]) -> Result<Mask>;
@@ -74,13 +80,23 @@ impl Segmenter for OracleSegmenter {
 }
 
 /// Names of the registered segmenters.
-pub const SEGMENTERS: [&str; 2] = ["rgbd-grow", "oracle"];
+pub const SEGMENTERS: [&str; 3] = ["rgbd-grow", "oracle", "sam-onnx"];
 
-/// A segmenter by its registry name.
-pub fn segmenter_by_name(name: &str) -> Result<Box<dyn Segmenter>> {
+/// A segmenter by its registry name; `models` holds the files of the learned ones.
+pub fn segmenter_by_name(name: &str, models: &crate::onnx::ModelFiles) -> Result<Box<dyn Segmenter>> {
     match name {
         "rgbd-grow" => Ok(Box::new(grow::RgbdGrow::default())),
         "oracle" => Ok(Box::new(OracleSegmenter)),
+        "sam-onnx" => match (&models.sam_encoder, &models.sam_decoder) {
+            (Some(e), Some(d)) => Ok(Box::new(sam::SamOnnx::load(e, d)?)),
+            (e, _) => Err(Error::Argument {
+                flag: "--segmenter".into(),
+                message: format!(
+                    "sam-onnx needs the model files --sam-encoder FILE and --sam-decoder FILE; missing: {}",
+                    if e.is_none() { "--sam-encoder" } else { "--sam-decoder" }
+                ),
+            }),
+        },
         _ => Err(Error::Argument {
             flag: "--segmenter".into(),
             message: format!("unknown segmenter `{name}`; known: {}", SEGMENTERS.join(", ")),
@@ -112,7 +128,10 @@ mod tests {
 
     #[test]
     fn unknown_segmenters_are_named_with_the_known_ones() {
-        let e = segmenter_by_name("sam2").err().unwrap().to_string();
+        let e = segmenter_by_name("sam2", &Default::default())
+            .err()
+            .unwrap()
+            .to_string();
         assert!(
             e.contains("--segmenter") && e.contains("rgbd-grow") && e.contains("oracle"),
             "{e}"

@@ -101,3 +101,14 @@ pub fn mesh_dir(dir: &Path, files: &[(&str, &str)]) -> PathBuf {
     }
     m
 }
+
+/// A model `scripts/setup.sh` made (scripts/make_onnx_models.py) in `.cache/models/`.
+pub fn onnx_model(name: &str) -> PathBuf {
+    let p = repo().join(".cache").join("models").join(name);
+    assert!(
+        p.is_file(),
+        "{} is missing: run scripts/setup.sh (the README's test command does)",
+        p.display()
+    );
+    p
+}

@@ -1,0 +1,108 @@
+//! Planning time per attempt, rendering excluded (the renders a policy asks for are timed by
+//! the observation and subtracted), on the home views of four settled 50-object piles
+//! (high-clutter-household, seeds 0-3, one benchmark each: a view whose top object is an
+//! ungraspable box runs MGA's five-view fallback and costs several times a usual plan, so a
+//! mean over mixed views would say little), and the inference time of a GR-ConvNet-size network:
+//! - `plan/pmsgp/seedN`: PMSGP with its defaults (rgbd-grow, antipodal): TVA's arithmetic,
+//!   segmentation, CPS, detection, MSP. Target <= 50 ms.
+//! - `plan/pmsgp-no-msp/seedN`, `plan/pmsgp-no-tva/seedN`: the ablations' planning.
+//! - `onnx/grconvnet_random_224`: one 224 x 224 forward of GR-ConvNet's full architecture
+//!   (1.9 M parameters, random weights, made by scripts/setup.sh) on one intra-op thread, as
+//!   the harness runs it.
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use pmsgp::camera::Camera;
+use pmsgp::commands::render::{choose, RendererChoice};
+use pmsgp::detect::{detector_by_name, DetectorInput};
+use pmsgp::onnx::ModelFiles;
+use pmsgp::pile::build_from_scene;
+use pmsgp::policy::{policy_by_name, Observation};
+use pmsgp::render::SceneGeometry;
+use pmsgp::scene::Scene;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+fn planning(c: &mut Criterion) {
+    let scene = Scene::load("scenes/high-clutter-household.toml").expect("committed scene loads");
+    let piles: Vec<_> = (0..4)
+        .map(|seed| build_from_scene(&scene.clone().with_seed(seed)).expect("pile").0)
+        .collect();
+    let poses: Vec<_> = piles.iter().map(SceneGeometry::poses).collect();
+    let (mut renderer, _) = choose(RendererChoice::Auto).expect("a renderer");
+    let mut group = c.benchmark_group("plan");
+    group.sample_size(10);
+    for name in ["pmsgp", "pmsgp-no-msp", "pmsgp-no-tva"] {
+        let mut policy = policy_by_name(name).expect("registered");
+        let mut attempt = 0u64;
+        for k in 0..piles.len() {
+            renderer
+                .prepare(&SceneGeometry::of_pile(&piles[k], &scene.spec.table))
+                .expect("prepared");
+            group.bench_function(format!("{name}/seed{k}"), |b| {
+                b.iter_custom(|iters| {
+                    let mut planning = Duration::ZERO;
+                    for _ in 0..iters {
+                        attempt += 1;
+                        let home = Camera::home(&scene.spec.camera);
+                        let mut obs = Observation::new(
+                            renderer.as_mut(),
+                            &poses[k],
+                            &scene.spec.sensor,
+                            home,
+                            scene.spec.seed,
+                            attempt,
+                            false,
+                        );
+                        let start = Instant::now();
+                        let grasp = policy.plan(&mut obs).expect("plans");
+                        planning += start.elapsed().saturating_sub(obs.render_time);
+                        criterion::black_box(grasp);
+                    }
+                    planning
+                })
+            });
+        }
+    }
+    group.finish();
+}
+
+fn inference(c: &mut Criterion) {
+    let model = PathBuf::from(".cache/models/grconvnet-random.onnx");
+    if !model.is_file() {
+        eprintln!(
+            "onnx/grconvnet_random_224 skipped: {} is missing; run scripts/setup.sh",
+            model.display()
+        );
+        return;
+    }
+    let files = ModelFiles {
+        detector_model: Some(model),
+        ..Default::default()
+    };
+    let mut det = match detector_by_name("grconvnet-onnx", &files) {
+        Ok(d) => d,
+        Err(e) => {
+            eprintln!("onnx/grconvnet_random_224 skipped: {e}");
+            return;
+        }
+    };
+    let n = 224u32;
+    let depth: Vec<f32> = (0..n * n).map(|k| 0.45 + 0.05 * ((k % 97) as f32 / 97.0)).collect();
+    let rgb: Vec<[u8; 3]> = (0..n * n)
+        .map(|k| [(k % 251) as u8, (k % 13) as u8 * 19, 128])
+        .collect();
+    let input = DetectorInput {
+        size: n,
+        rgb: &rgb,
+        depth: &depth,
+        fx: 600.0,
+        focus: None,
+    };
+    let mut group = c.benchmark_group("onnx");
+    group.sample_size(10);
+    group.bench_function("grconvnet_random_224", |b| b.iter(|| det.detect(&input).expect("runs")));
+    group.finish();
+}
+
+criterion_group!(benches, planning, inference);
+criterion_main!(benches);

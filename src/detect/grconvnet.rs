@@ -1,0 +1,181 @@
+//! `grconvnet-onnx`: any GR-ConvNet-format grasp network through ONNX Runtime.
+//!
+//! The format (GR-ConvNet, and GG-CNN, GG-CNN2, SE-ResUNet and FCGnet as their authors trained
+//! them on Cornell/Jacquard): one input `1 x 4 x 224 x 224`, channels depth then RGB; depth
+//! `clip(d - mean(d), -1, 1)` in metres, RGB `/255` minus the mean of all three channels; four
+//! outputs `1 x 1 x 224 x 224`: quality, cos 2theta, sin 2theta, width, found by name (`pos` or
+//! `quality`, `cos`, `sin`, `width`, with or without `_output`) or else by order. theta =
+//! atan2(sin, cos) / 2 and width = output x 150 px, as GR-ConvNet's post-processing does.
+//!
+//! GR-ConvNet measures theta counter-clockwise as the image is seen (its rectangle's closing
+//! axis runs along (cos theta, -sin theta) in x-right, y-down pixels); [`ImageGrasp::theta`]
+//! turns from x towards y (down), so the map holds -theta.
+//!
+//! [`ImageGrasp::theta`]: crate::grasp::ImageGrasp::theta
+
+use super::{DetectorInput, GraspDetector, GraspMaps};
+use crate::error::{Error, Result};
+use crate::onnx::Model;
+use std::path::Path;
+
+/// Input side the format fixes.
+pub const SIZE: u32 = 224;
+/// Width output scale, pixels (GR-ConvNet's `post_process_output`).
+pub const WIDTH_SCALE: f32 = 150.0;
+
+const NAMES: [[&str; 3]; 4] = [
+    ["pos", "quality", "pos_output"],
+    ["cos", "cos_output", "cos2theta"],
+    ["sin", "sin_output", "sin2theta"],
+    ["width", "width_output", "w"],
+];
+
+pub struct GrConvNetOnnx {
+    model: Model,
+    input: String,
+    /// Output index of quality, cos, sin, width.
+    order: [usize; 4],
+}
+
+impl std::fmt::Debug for GrConvNetOnnx {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("GrConvNetOnnx")
+            .field("model", &self.model.file)
+            .finish()
+    }
+}
+
+impl GrConvNetOnnx {
+    /// Loads and checks a model: exactly one input of shape 1 x 4 x 224 x 224 (dynamic
+    /// dimensions accepted), four outputs identifiable by name or order.
+    pub fn load(file: &Path) -> Result<Self> {
+        let model = Model::load(file, "--detector-model")?;
+        let input = model.only_input(&[1, 4, SIZE as i64, SIZE as i64], "a GR-ConvNet-format model")?;
+        let names: Vec<String> = model.outputs.iter().map(|p| p.name.to_ascii_lowercase()).collect();
+        let by_name: Vec<Option<usize>> = NAMES
+            .iter()
+            .map(|aliases| names.iter().position(|n| aliases.contains(&n.as_str())))
+            .collect();
+        let order = if let [Some(q), Some(c), Some(s), Some(w)] = by_name[..] {
+            [q, c, s, w]
+        } else if names.len() == 4 {
+            [0, 1, 2, 3]
+        } else {
+            return Err(Error::model(
+                file,
+                format!(
+                    "expected four outputs (quality, cos 2theta, sin 2theta, width), found {}: {}",
+                    names.len(),
+                    names.join(", ")
+                ),
+            ));
+        };
+        Ok(GrConvNetOnnx { model, input, order })
+    }
+}
+
+/// The network's input tensor, `4 x size x size`, from a crop (GR-ConvNet's normalisation).
+/// Pixels without depth take the farthest valid depth (the table), as the reference inpaints
+/// them before normalising.
+pub fn input_tensor(input: &DetectorInput) -> Vec<f32> {
+    let n = (input.size * input.size) as usize;
+    let far = input.depth.iter().copied().filter(|d| *d > 0.0).fold(0.0f32, f32::max);
+    let depth: Vec<f32> = input.depth.iter().map(|&d| if d > 0.0 { d } else { far }).collect();
+    let mean_d = depth.iter().map(|&d| d as f64).sum::<f64>() / n.max(1) as f64;
+    let mean_c = input
+        .rgb
+        .iter()
+        .flat_map(|p| p.iter().map(|&c| c as f64 / 255.0))
+        .sum::<f64>()
+        / (3 * n).max(1) as f64;
+    let mut out = Vec::with_capacity(4 * n);
+    out.extend(depth.iter().map(|&d| (d as f64 - mean_d).clamp(-1.0, 1.0) as f32));
+    for c in 0..3 {
+        out.extend(input.rgb.iter().map(|p| (p[c] as f64 / 255.0 - mean_c) as f32));
+    }
+    out
+}
+
+/// The four output maps turned into [`GraspMaps`] (quality, angle in our convention, pixels).
+pub fn decode(size: u32, quality: &[f32], cos2: &[f32], sin2: &[f32], width: &[f32]) -> GraspMaps {
+    GraspMaps {
+        size,
+        quality: quality.to_vec(),
+        angle: cos2.iter().zip(sin2).map(|(c, s)| -(s.atan2(*c) / 2.0)).collect(),
+        width: width.iter().map(|w| w * WIDTH_SCALE).collect(),
+    }
+}
+
+impl GraspDetector for GrConvNetOnnx {
+    fn name(&self) -> &'static str {
+        "grconvnet-onnx"
+    }
+
+    fn model_files(&self) -> Vec<std::path::PathBuf> {
+        vec![self.model.file.clone()]
+    }
+
+    fn detect(&mut self, input: &DetectorInput) -> Result<GraspMaps> {
+        if input.size != SIZE {
+            return Err(Error::Internal(format!(
+                "grconvnet-onnx takes {SIZE}x{SIZE} crops, was given {}",
+                input.size
+            )));
+        }
+        let s = SIZE as i64;
+        let outputs = self
+            .model
+            .run(vec![(self.input.clone(), vec![1, 4, s, s], input_tensor(input))])?;
+        let cells = (SIZE * SIZE) as usize;
+        let mut maps: Vec<&[f32]> = Vec::with_capacity(4);
+        for &k in &self.order {
+            let (name, _, data) = &outputs[k];
+            if data.len() != cells {
+                return Err(Error::model(
+                    &self.model.file,
+                    format!(
+                        "output `{name}` has {} values, expected {cells} (1x1x{SIZE}x{SIZE})",
+                        data.len()
+                    ),
+                ));
+            }
+            maps.push(data);
+        }
+        Ok(decode(SIZE, maps[0], maps[1], maps[2], maps[3]))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn normalisation_is_depth_minus_mean_then_rgb_over_255_minus_mean() {
+        let rgb = vec![[255, 0, 0], [0, 0, 0], [0, 0, 0], [0, 255, 0]];
+        let depth = vec![0.5, 0.3, 0.0, 0.5];
+        let input = DetectorInput {
+            size: 2,
+            rgb: &rgb,
+            depth: &depth,
+            fx: 600.0,
+            focus: None,
+        };
+        let t = input_tensor(&input);
+        // The hole takes the farthest depth, 0.5; mean (0.5 + 0.3 + 0.5 + 0.5) / 4 = 0.45.
+        let d = &t[..4];
+        assert!((d[0] - 0.05).abs() < 1e-6 && (d[1] + 0.15).abs() < 1e-6 && (d[2] - 0.05).abs() < 1e-6);
+        // Two channels at 1 out of 12 values: mean 1/6.
+        assert!((t[4] - (1.0 - 1.0 / 6.0)).abs() < 1e-6, "red of pixel 0: {}", t[4]);
+        assert!((t[5] + 1.0 / 6.0).abs() < 1e-6);
+        assert!((t[8 + 3] - (1.0 - 1.0 / 6.0)).abs() < 1e-6, "green of pixel 3");
+    }
+
+    #[test]
+    fn decoding_halves_the_double_angle_flips_its_sense_and_scales_the_width() {
+        let a = 30f32.to_radians();
+        let maps = decode(1, &[0.9], &[(2.0 * a).cos()], &[(2.0 * a).sin()], &[0.3]);
+        assert!((maps.angle[0] + a).abs() < 1e-6, "{}", maps.angle[0]);
+        assert!((maps.width[0] - 45.0).abs() < 1e-4);
+        assert_eq!(maps.quality, vec![0.9]);
+    }
+}
