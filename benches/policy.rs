@@ -6,6 +6,8 @@
 //! - `plan/pmsgp/seedN`: PMSGP with its defaults (rgbd-grow, antipodal): TVA's arithmetic,
 //!   segmentation, CPS, detection, MSP. Target <= 50 ms.
 //! - `plan/pmsgp-no-msp/seedN`, `plan/pmsgp-no-tva/seedN`: the ablations' planning.
+//! - `plan/{quality-argmax,random-antipodal,graspnet-planar-style,mask-guided,dexnet4-style}/seed0`:
+//!   the baselines' planning on the first view.
 //! - `onnx/grconvnet_random_224`: one 224 x 224 forward of GR-ConvNet's full architecture
 //!   (1.9 M parameters, random weights, made by scripts/setup.sh) on one intra-op thread, as
 //!   the harness runs it.
@@ -62,6 +64,43 @@ fn planning(c: &mut Criterion) {
                 })
             });
         }
+    }
+    // The baselines plan on the home view without moving the camera: one benchmark per view.
+    for name in [
+        "quality-argmax",
+        "random-antipodal",
+        "graspnet-planar-style",
+        "mask-guided",
+        "dexnet4-style",
+    ] {
+        let mut policy = policy_by_name(name).expect("registered");
+        let mut attempt = 0u64;
+        renderer
+            .prepare(&SceneGeometry::of_pile(&piles[0], &scene.spec.table))
+            .expect("prepared");
+        group.bench_function(format!("{name}/seed0"), |b| {
+            b.iter_custom(|iters| {
+                let mut planning = Duration::ZERO;
+                for _ in 0..iters {
+                    attempt += 1;
+                    let home = Camera::home(&scene.spec.camera);
+                    let mut obs = Observation::new(
+                        renderer.as_mut(),
+                        &poses[0],
+                        &scene.spec.sensor,
+                        home,
+                        scene.spec.seed,
+                        attempt,
+                        false,
+                    );
+                    let start = Instant::now();
+                    let grasp = policy.plan(&mut obs).expect("plans");
+                    planning += start.elapsed().saturating_sub(obs.render_time);
+                    criterion::black_box(grasp);
+                }
+                planning
+            })
+        });
     }
     group.finish();
 }

@@ -27,6 +27,8 @@ pub enum Stream {
     Trial = 6,
     /// Where the operator puts back strays after attempt `index` of a trial.
     PutBack = 7,
+    /// A policy's own random choices in attempt `index` (random-antipodal, dexnet4-style).
+    Policy = 8,
 }
 
 /// SplitMix64 finaliser: a bijective mix with good avalanche, used to combine seed parts.

@@ -313,3 +313,29 @@ fn pmsgp_runs_end_to_end_on_sam_onnx_and_grconvnet_onnx() {
     let (_, rows) = read_csv(&out.join("attempts.csv"));
     assert!(!rows.is_empty());
 }
+
+#[test]
+fn every_baseline_runs_through_pmsgp_run_and_records_its_parameters() {
+    let d = tempfile::tempdir().unwrap();
+    for (policy, key) in [
+        ("quality-argmax", "detector"),
+        ("random-antipodal", "detector"),
+        ("graspnet-planar-style", "planar"),
+        ("mask-guided", "segmenter"),
+        ("dexnet4-style", "cem"),
+    ] {
+        let out = d.path().join(policy);
+        run_policy(&out, policy, "3", "1", "0", "2", &[]);
+        let s: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+        assert_eq!(s["policy"]["name"], policy);
+        assert_eq!(s["policy"]["oracle"], false);
+        assert!(
+            !s["policy"]["parameters"][key].is_null(),
+            "{policy}: no `{key}` in {}",
+            s["policy"]
+        );
+        let (_, rows) = read_csv(&out.join("attempts.csv"));
+        assert!(!rows.is_empty(), "{policy} made no attempt");
+    }
+}

@@ -322,6 +322,21 @@ impl GraspDetector for Antipodal {
 }
 
 impl Antipodal {
+    /// The farthest depth, the longest march (half the stroke plus a finger, in pixels at the
+    /// nearest depth) and the padded crop; None without any depth. `input.depth` must be
+    /// `size x size`.
+    fn prepare(&self, input: &DetectorInput) -> Option<(f32, usize, Padded)> {
+        let valid = || input.depth.iter().copied().filter(|d| *d > 0.0);
+        let (nearest, farthest) = valid().fold((f32::INFINITY, 0.0f32), |(a, b), d| (a.min(d), b.max(d)));
+        if farthest == 0.0 {
+            return None;
+        }
+        let max_steps = ((self.stroke / 2.0 + self.finger_thickness) * input.fx / nearest).ceil() as usize + 2;
+        // The border is at least as wide as the largest window.
+        let crop = Padded::new(input.depth, input.size as usize, (max_steps + 1).max(17));
+        Some((farthest, max_steps, crop))
+    }
+
     /// The maps; `skip` lets marches jump over flat windows (false only to test that the jumps
     /// change nothing).
     fn maps(&self, input: &DetectorInput, skip: bool) -> Result<GraspMaps> {
@@ -338,15 +353,9 @@ impl Antipodal {
                 input.depth.len()
             )));
         }
-        let valid = || input.depth.iter().copied().filter(|d| *d > 0.0);
-        let (nearest, farthest) = valid().fold((f32::INFINITY, 0.0f32), |(a, b), d| (a.min(d), b.max(d)));
-        if farthest == 0.0 {
+        let Some((farthest, max_steps, mut crop)) = self.prepare(input) else {
             return Ok(maps);
-        }
-        // The longest march: half the stroke plus a finger, in pixels at the nearest depth.
-        let max_steps = ((self.stroke / 2.0 + self.finger_thickness) * input.fx / nearest).ceil() as usize + 2;
-        // The border is at least as wide as the largest window.
-        let mut crop = Padded::new(input.depth, n, (max_steps + 1).max(17));
+        };
         if !skip {
             crop.windows.clear();
         }
@@ -397,6 +406,44 @@ impl Antipodal {
             }
         }
         Ok(maps)
+    }
+}
+
+/// One grasp's antipodal quality and opening (pixels) at any pixel and closing angle, for
+/// samplers that propose their own grasps (`dexnet4-style`): the same test as the maps'.
+pub struct Scorer {
+    spec: Antipodal,
+    crop: Padded,
+    size: usize,
+    max_steps: usize,
+    fx: f32,
+}
+
+impl Scorer {
+    /// None when the crop has no depth or is not `size x size`.
+    pub fn new(spec: Antipodal, input: &DetectorInput) -> Option<Scorer> {
+        let n = input.size as usize;
+        if input.depth.len() != n * n {
+            return None;
+        }
+        let (_, max_steps, crop) = spec.prepare(input)?;
+        Some(Scorer {
+            spec,
+            crop,
+            size: n,
+            max_steps,
+            fx: input.fx,
+        })
+    }
+
+    pub fn score(&self, x: f32, y: f32, theta: f32) -> (f32, f32) {
+        let (ix, iy) = (x.floor(), y.floor());
+        if ix < 0.0 || iy < 0.0 || ix >= self.size as f32 || iy >= self.size as f32 {
+            return (0.0, 0.0);
+        }
+        let ray = Ray::new(theta, self.max_steps, self.crop.width);
+        self.spec
+            .grasp_at(&self.crop, self.fx, self.crop.index(ix as usize, iy as usize), &ray)
     }
 }
 

@@ -5,7 +5,8 @@
 //!    360 degrees; where its two long sides cross the mask's edge (p_tl, p_tr on one, p_bl, p_br
 //!    on the other) the angles theta' between p_tl - p_bl and the side, and theta'' between
 //!    p_tr - p_br and the side, measure how squarely the fingers meet the object's edges; the
-//!    turn minimising |theta' - 90| + |theta'' - 90| is kept.
+//!    turn minimising |theta' - 90| + |theta'' - 90| is kept; of turns whose cost is within
+//!    one sweep step of the least, the smallest (modulo a half turn).
 //! 2. **MGA** ([`mask_test`], [`depth_test`]): a candidate survives when its centre is inside
 //!    M_r and no pixel of its two short sides (where the fingers land) is; then the depth test
 //!    of the reference implementation: every finger-landing pixel must lie more than T_d = 9 mm
@@ -110,10 +111,11 @@ pub fn gac(g: &ImageGrasp, mask: &Mask, spec: &MspSpec) -> ImageGrasp {
     let reach = (mask.width + mask.height) as f32;
     let steps = (360.0 / spec.gac_step_deg).round() as u32;
     let half_h = g.h / 2.0;
-    let mut best: Option<(f32, f32)> = None;
+    // (turn in degrees, cost) of every turn with all four crossings.
+    let mut turns: Vec<(f32, f32)> = Vec::new();
     for s in 0..steps {
-        let theta = g.theta + (s as f32 * spec.gac_step_deg).to_radians();
-        let f = Frame::of(g, theta);
+        let turn = s as f32 * spec.gac_step_deg;
+        let f = Frame::of(g, g.theta + turn.to_radians());
         let (Some((tl, tr)), Some((bl, br))) =
             (crossings(mask, &f, -half_h, reach), crossings(mask, &f, half_h, reach))
         else {
@@ -122,17 +124,27 @@ pub fn gac(g: &ImageGrasp, mask: &Mask, spec: &MspSpec) -> ImageGrasp {
         let side = f.u;
         let t1 = angle_deg((tl.0 - bl.0, tl.1 - bl.1), side);
         let t2 = angle_deg((tr.0 - br.0, tr.1 - br.1), side);
-        let cost = (t1 - 90.0).abs() + (t2 - 90.0).abs();
-        if best.is_none_or(|b| cost < b.1 - 1e-4) {
-            best = Some((theta, cost));
-        }
+        turns.push((turn, (t1 - 90.0).abs() + (t2 - 90.0).abs()));
     }
-    match best {
-        Some((theta, _)) => ImageGrasp {
-            theta: crate::grasp::wrap_half_turn(theta),
-            ..*g
-        },
-        None => *g,
+    let Some(least) = turns.iter().map(|t| t.1).min_by(f32::total_cmp) else {
+        return *g;
+    };
+    // Costs within one sweep step of the least are the same to the sweep's resolution; of
+    // those, the smallest turn (modulo a half turn) wins. A box is square to its edges both
+    // across and along, and pixel noise must not swing a grasp the detector found across the
+    // short side round to the long one.
+    let size = |turn: f32| {
+        let t = turn.rem_euclid(180.0);
+        t.min(180.0 - t)
+    };
+    let best = turns
+        .iter()
+        .filter(|t| t.1 <= least + spec.gac_step_deg)
+        .min_by(|a, b| size(a.0).total_cmp(&size(b.0)).then(a.1.total_cmp(&b.1)))
+        .map_or(0.0, |t| t.0);
+    ImageGrasp {
+        theta: crate::grasp::wrap_half_turn(g.theta + best.to_radians()),
+        ..*g
     }
 }
 

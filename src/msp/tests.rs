@@ -31,9 +31,21 @@ fn gac_turns_a_candidate_square_to_the_edges_of_a_turned_box() {
     let m = rect(120, 120, (60.0, 60.0), (30.0, 12.0), 30.0);
     let g = gac(&grasp(60.0, 60.0, 40.0, 10.0, 45.0), &m, &MspSpec::default());
     let a = deg_mod_180(g.theta);
-    // Closing across either pair of sides is square to the edges: 30 or 120 degrees.
-    assert!((a - 30.0).abs() <= 2.0 || (a - 120.0).abs() <= 2.0, "{a}");
+    // Closing across either pair of sides is square to the edges, 30 or 120 degrees; the
+    // nearer to the candidate's own 45 wins.
+    assert!((a - 30.0).abs() <= 2.0, "{a}");
     assert_eq!((g.x, g.y, g.w), (60.0, 60.0, 40.0));
+}
+
+#[test]
+fn gac_keeps_a_grasp_across_the_short_side_rather_than_swing_it_along_the_box() {
+    // Already square across the 24 px side (90 degrees); along the 60 px side is square too.
+    let m = rect(120, 120, (60.0, 60.0), (30.0, 12.0), 0.0);
+    for start in [88.0, 90.0, 93.0] {
+        let g = gac(&grasp(60.0, 60.0, 40.0, 10.0, start), &m, &MspSpec::default());
+        let a = deg_mod_180(g.theta);
+        assert!((a - 90.0).abs() <= 4.0, "from {start}: {a}");
+    }
 }
 
 #[test]

@@ -8,6 +8,7 @@
 //! accident. Policies are chosen by name through [`policy_by_name`]; that name is what configs,
 //! the CLI and result files use.
 
+pub mod baselines;
 pub mod debug;
 pub mod oracle;
 pub mod pmsgp;
@@ -78,6 +79,12 @@ impl<'a> Observation<'a> {
             last: None,
             render_time: Duration::ZERO,
         }
+    }
+
+    /// The random generator of this attempt's planning: derived from the experiment seed and the
+    /// attempt, so a sampling policy repeats itself exactly on any number of threads.
+    pub fn policy_rng(&self) -> crate::rng::Rng {
+        crate::rng::rng_for(self.seed, crate::rng::Stream::Policy, self.view_base / 16)
     }
 
     /// Where the camera is now.
@@ -183,7 +190,7 @@ impl Default for PolicyConfig {
 }
 
 /// Names of the registered policies.
-pub const POLICIES: [&str; 7] = [
+pub const POLICIES: [&str; 12] = [
     "oracle",
     "pmsgp",
     "pmsgp-no-tva",
@@ -191,6 +198,11 @@ pub const POLICIES: [&str; 7] = [
     "pmsgp-no-msp",
     "pmsgp-no-gac",
     "pmsgp-no-ogr",
+    "quality-argmax",
+    "dexnet4-style",
+    "graspnet-planar-style",
+    "mask-guided",
+    "random-antipodal",
 ];
 
 /// A policy by its registry name, with the default segmenter and detector.
@@ -202,6 +214,17 @@ pub fn policy_by_name(name: &str) -> Result<Box<dyn Policy>> {
 pub fn build_policy(name: &str, config: &PolicyConfig) -> Result<Box<dyn Policy>> {
     if name == "oracle" {
         return Ok(Box::new(oracle::OraclePolicy::default()));
+    }
+    use baselines::*;
+    let segmenter = || crate::segment::segmenter_by_name(&config.segmenter, &config.models);
+    let detector = || crate::detect::detector_by_name(&config.detector, &config.models);
+    match name {
+        "quality-argmax" => return Ok(Box::new(quality_argmax::QualityArgmax::new(detector()?))),
+        "dexnet4-style" => return Ok(Box::new(dexnet::Dexnet4Style::default())),
+        "graspnet-planar-style" => return Ok(Box::new(planar::GraspnetPlanar::new(detector()?))),
+        "mask-guided" => return Ok(Box::new(mask_guided::MaskGuided::new(segmenter()?, detector()?))),
+        "random-antipodal" => return Ok(Box::new(random::RandomAntipodal::default())),
+        _ => {}
     }
     if let Some(&(n, stages)) = pmsgp::VARIANTS.iter().find(|(n, _)| *n == name) {
         return Ok(Box::new(pmsgp::PmsgpPolicy::new(

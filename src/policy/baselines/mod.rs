@@ -1,0 +1,242 @@
+//! The baselines the paper compares PMSGP with, re-implemented as sampling strategies on the
+//! same scenes, detectors and gripper (ARCHITECTURE.md, "Baselines", says what each shares
+//! with its original and what not):
+//!
+//! - [`quality_argmax`]: `quality-argmax`, the best-quality candidate of a detector run once on
+//!   the home view (GG-CNN, GG-CNN2, GR-ConvNet, SE-ResUNet, FCGnet; PMSGP without MSP);
+//! - [`random`]: `random-antipodal`, a uniformly random antipodal grasp (a lower bound);
+//! - [`planar`]: `graspnet-planar-style`, dense rectangles, NMS, a finger collision check;
+//! - [`mask_guided`]: `mask-guided`, segment everything, keep unoccluded instances;
+//! - [`dexnet`]: `dexnet4-style`, Dex-Net 4.0's antipodal sampler and cross-entropy method.
+//!
+//! All plan on the home view without moving the camera, through [`HomeCrop`]: a square centre
+//! crop covering the pile, resized to the detector's input.
+
+pub mod cem;
+pub mod dexnet;
+pub mod mask_guided;
+pub mod planar;
+pub mod quality_argmax;
+pub mod random;
+
+use super::{Observation, View};
+use crate::camera::Region;
+use crate::detect::DetectorInput;
+use crate::error::Result;
+use crate::execution::GripperSpec;
+use crate::grasp::ImageGrasp;
+use image::{ImageBuffer, Luma, Rgb};
+use serde::Serialize;
+
+/// The home-view crop: `crop` pixels square at the image centre (clamped to the image),
+/// resized to `input` pixels, as GG-CNN's real-time path crops 400 and resizes to 300. The
+/// default 720, the largest centred square of the home image, covers 45 cm of the table (the
+/// drop area is 56 x 36 cm); 224 is the detectors' input.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct CropSpec {
+    pub crop: u32,
+    pub input: u32,
+}
+
+impl Default for CropSpec {
+    fn default() -> Self {
+        CropSpec { crop: 720, input: 224 }
+    }
+}
+
+/// The resized crop of the home view, and how to map its pixels back.
+#[derive(Debug, Clone)]
+pub struct HomeCrop {
+    pub view: View,
+    pub size: u32,
+    /// Image pixels per crop pixel.
+    pub scale: f32,
+    pub rgb: Vec<[u8; 3]>,
+    pub depth: Vec<f32>,
+    /// Focal length in crop pixels.
+    pub fx: f32,
+}
+
+impl HomeCrop {
+    /// Renders the crop region at the home pose and resizes it (bilinear, colour and depth).
+    pub fn take(obs: &mut Observation, spec: &CropSpec) -> Result<HomeCrop> {
+        let region = Region::centred(&obs.camera().intrinsics, spec.crop);
+        let view = obs.render(region)?.clone();
+        Ok(Self::of(view, spec.input))
+    }
+
+    /// The crop of a rendered (square) view.
+    pub fn of(view: View, size: u32) -> HomeCrop {
+        let side = view.region.width.min(view.region.height);
+        let scale = side as f32 / size as f32;
+        let fx = view.camera.intrinsics.fx / scale;
+        let (rgb, depth) = if side == size && view.region.width == view.region.height {
+            (view.rgb.clone(), view.depth.clone())
+        } else {
+            resize(&view, side, size)
+        };
+        HomeCrop {
+            view,
+            size,
+            scale,
+            rgb,
+            depth,
+            fx,
+        }
+    }
+
+    pub fn input(&self) -> DetectorInput<'_> {
+        DetectorInput {
+            size: self.size,
+            rgb: &self.rgb,
+            depth: &self.depth,
+            fx: self.fx,
+            focus: None,
+        }
+    }
+
+    /// A grasp in crop pixels as a grasp in full-image pixels.
+    pub fn to_image(&self, g: &ImageGrasp) -> ImageGrasp {
+        ImageGrasp {
+            x: self.view.region.x as f32 + g.x * self.scale,
+            y: self.view.region.y as f32 + g.y * self.scale,
+            w: g.w * self.scale,
+            h: g.h * self.scale,
+            ..*g
+        }
+    }
+
+    /// Depth at a crop point, 0 off the crop.
+    pub fn depth_at(&self, x: f32, y: f32) -> f32 {
+        let (ix, iy) = (x.floor() as i64, y.floor() as i64);
+        let n = self.size as i64;
+        if ix < 0 || iy < 0 || ix >= n || iy >= n {
+            return 0.0;
+        }
+        self.depth[(iy * n + ix) as usize]
+    }
+}
+
+fn resize(view: &View, side: u32, size: u32) -> (Vec<[u8; 3]>, Vec<f32>) {
+    let w = view.region.width;
+    let rgb: ImageBuffer<Rgb<u8>, Vec<u8>> =
+        ImageBuffer::from_fn(side, side, |x, y| Rgb(view.rgb[(y * w + x) as usize]));
+    let depth: ImageBuffer<Luma<f32>, Vec<f32>> =
+        ImageBuffer::from_fn(side, side, |x, y| Luma([view.depth[(y * w + x) as usize]]));
+    let f = image::imageops::FilterType::Triangle;
+    let rgb = image::imageops::resize(&rgb, size, size, f);
+    let depth = image::imageops::resize(&depth, size, size, f);
+    (rgb.pixels().map(|p| p.0).collect(), depth.into_raw())
+}
+
+/// Whether both fingers of `g` (crop pixels) can go down beside the object: every depth pixel
+/// under each finger's footprint (finger thickness along the closing axis, pad width across,
+/// just outside the opening) lies at least `clearance` metres below the surface at the centre.
+/// Holes count as free.
+pub fn fingers_clear(crop: &HomeCrop, g: &ImageGrasp, gripper: &GripperSpec, clearance: f32) -> bool {
+    let d0 = crop.depth_at(g.x, g.y);
+    if d0 <= 0.0 {
+        return false;
+    }
+    let px = crop.fx / d0;
+    let (t, pad) = (
+        (gripper.finger_thickness * px).max(1.0),
+        (gripper.pad_width * px).max(1.0),
+    );
+    let (c, s) = (g.theta.cos(), g.theta.sin());
+    for side in [-1.0f32, 1.0] {
+        let mut a = g.w / 2.0;
+        while a <= g.w / 2.0 + t {
+            let mut b = -pad / 2.0;
+            while b <= pad / 2.0 {
+                let (x, y) = (g.x + side * a * c - b * s, g.y + side * a * s + b * c);
+                let d = crop.depth_at(x, y);
+                if d > 0.0 && d < d0 + clearance {
+                    return false;
+                }
+                b += 1.0;
+            }
+            a += 1.0;
+        }
+    }
+    true
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+    use crate::camera::{Camera, Intrinsics};
+
+    /// A square view `n` px with the given depth (table 0.4 m) and grey colour.
+    pub fn view_of(n: u32, depth: impl Fn(u32, u32) -> f32) -> View {
+        let k = Intrinsics {
+            width: n,
+            height: n,
+            fx: 645.0,
+            fy: 645.0,
+            cx: n as f32 / 2.0,
+            cy: n as f32 / 2.0,
+        };
+        let camera = Camera::home(&crate::scene::CameraSpec {
+            width: n,
+            height: n,
+            fx: 645.0,
+            fy: 645.0,
+            cx: n as f32 / 2.0,
+            cy: n as f32 / 2.0,
+            home: [0.0, 0.0, 0.4],
+        });
+        View {
+            camera,
+            region: Region::full(&k),
+            rgb: vec![[128; 3]; (n * n) as usize],
+            depth: (0..n * n).map(|k| depth(k % n, k / n)).collect(),
+            ids: None,
+        }
+    }
+
+    #[test]
+    fn a_crop_maps_its_pixels_back_to_the_image_at_its_scale() {
+        let v = view_of(448, |x, _| if x < 224 { 0.35 } else { 0.4 });
+        let crop = HomeCrop::of(v, 224);
+        assert_eq!(crop.scale, 2.0);
+        assert!((crop.fx - 322.5).abs() < 1e-3);
+        assert!((crop.depth_at(50.0, 50.0) - 0.35).abs() < 1e-4);
+        assert!((crop.depth_at(200.0, 50.0) - 0.4).abs() < 1e-4);
+        let g = crop.to_image(&ImageGrasp {
+            x: 10.0,
+            y: 20.0,
+            w: 30.0,
+            h: 15.0,
+            theta: 0.3,
+            quality: 0.9,
+        });
+        assert_eq!((g.x, g.y, g.w, g.h, g.theta), (20.0, 40.0, 60.0, 30.0, 0.3));
+    }
+
+    #[test]
+    fn fingers_are_clear_beside_a_lone_box_and_not_on_a_neighbour() {
+        // A 40 px box (0.36 m) at x 92..132; a neighbour box right of it from x 140 when `close`.
+        for close in [false, true] {
+            let v = view_of(224, |x, y| {
+                let on = (92..132).contains(&x) && (92..132).contains(&y);
+                let next = close && (140..200).contains(&x) && (92..132).contains(&y);
+                if on || next {
+                    0.36
+                } else {
+                    0.40
+                }
+            });
+            let crop = HomeCrop::of(v, 224);
+            let g = ImageGrasp {
+                x: 112.0,
+                y: 112.0,
+                w: 50.0,
+                h: 25.0,
+                theta: 0.0,
+                quality: 1.0,
+            };
+            assert_eq!(fingers_clear(&crop, &g, &GripperSpec::default(), 0.02), !close);
+        }
+    }
+}

@@ -1,0 +1,49 @@
+//! `random-antipodal`: a grasp drawn uniformly from the antipodal grasps of the home view, the
+//! lower bound of any policy that at least closes on two opposing faces. The antipodal
+//! detector's maps say where such a grasp exists (quality > 0) and at which angle and width;
+//! the pixel is drawn with the attempt's own generator, so runs repeat exactly.
+
+use super::{CropSpec, HomeCrop};
+use crate::detect::antipodal::Antipodal;
+use crate::detect::GraspDetector;
+use crate::error::Result;
+use crate::grasp::ImageGrasp;
+use crate::policy::{Observation, Policy};
+use rand::Rng;
+
+#[derive(Debug, Default)]
+pub struct RandomAntipodal {
+    pub crop: CropSpec,
+    pub detector: Antipodal,
+}
+
+impl Policy for RandomAntipodal {
+    fn name(&self) -> &'static str {
+        "random-antipodal"
+    }
+
+    fn parameters(&self) -> serde_json::Value {
+        serde_json::json!({ "detector": self.detector, "crop": self.crop })
+    }
+
+    fn plan(&mut self, obs: &mut Observation) -> Result<Option<ImageGrasp>> {
+        let mut rng = obs.policy_rng();
+        let crop = HomeCrop::take(obs, &self.crop)?;
+        let maps = self.detector.detect(&crop.input())?;
+        let valid: Vec<usize> = (0..maps.quality.len()).filter(|&k| maps.quality[k] > 0.0).collect();
+        if valid.is_empty() {
+            return Ok(None);
+        }
+        let k = valid[rng.random_range(0..valid.len())];
+        let n = maps.size as usize;
+        let g = ImageGrasp {
+            x: (k % n) as f32 + 0.5,
+            y: (k / n) as f32 + 0.5,
+            w: maps.width[k],
+            h: maps.width[k] / 2.0,
+            theta: maps.angle[k],
+            quality: maps.quality[k],
+        };
+        Ok(Some(crop.to_image(&g)))
+    }
+}
