@@ -125,12 +125,8 @@ fn a_run_writes_attempts_trials_and_a_summary_that_agree() {
     assert!(out.join("scene.toml").exists());
 }
 
-#[test]
-fn the_same_seed_gives_the_same_rows_apart_from_timings_whatever_the_thread_count() {
-    let d = tempfile::tempdir().unwrap();
-    let (a, b) = (d.path().join("a"), d.path().join("b"));
-    small_run(&a, "5", "1");
-    small_run(&b, "5", "2");
+/// Asserts that two runs wrote the same rows apart from the timing columns.
+fn assert_same_rows(a: &Path, b: &Path) {
     for file in ["attempts.csv", "trials.csv"] {
         let (h, ra) = read_csv(&a.join(file));
         let (_, rb) = read_csv(&b.join(file));
@@ -141,6 +137,26 @@ fn the_same_seed_gives_the_same_rows_apart_from_timings_whatever_the_thread_coun
                 .collect()
         };
         assert_eq!(strip(&ra), strip(&rb), "{file} differs between identical runs");
+    }
+}
+
+#[test]
+fn the_same_seed_gives_the_same_rows_apart_from_timings_whatever_the_thread_count() {
+    let d = tempfile::tempdir().unwrap();
+    let (a, b) = (d.path().join("a"), d.path().join("b"));
+    small_run(&a, "5", "1");
+    small_run(&b, "5", "2");
+    assert_same_rows(&a, &b);
+}
+
+#[test]
+fn sampling_baselines_repeat_exactly_whatever_the_thread_count() {
+    let d = tempfile::tempdir().unwrap();
+    for policy in ["dexnet4-style", "random-antipodal"] {
+        let (a, b) = (d.path().join(format!("{policy}-1")), d.path().join(format!("{policy}-2")));
+        run_policy(&a, policy, "3", "1", "4", "1", &[]);
+        run_policy(&b, policy, "3", "1", "4", "2", &[]);
+        assert_same_rows(&a, &b);
     }
 }
 
