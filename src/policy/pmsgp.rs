@@ -7,12 +7,14 @@
 //! 4. grasp detection on the block with the RGB outside M_r painted white;
 //! 5. MSP: GAC on every candidate, MGA's mask and depth tests, g* nearest the camera, OGR.
 //!
-//! Ablations: `pmsgp-no-tva` (no camera moves; the prompt is the best-quality pixel of the home
-//! view's central block), `pmsgp-no-cps` (M_r = M_f), `pmsgp-no-msp` (the best-quality
+//! Ablations: `pmsgp-no-tva` (no camera moves; the prompt is the best-quality pixel of the
+//! detector on the home view's centre crop over the pile, and the block is the home image's
+//! 224 around it), `pmsgp-no-cps` (M_r = M_f), `pmsgp-no-msp` (the best-quality
 //! candidate, no GAC, MGA or OGR), `pmsgp-no-gac`, `pmsgp-no-ogr`.
 
 use super::debug::{render as render_trace, PlanTrace};
 use super::tva::{align, TvaSpec};
+use super::baselines::{CropSpec, HomeCrop};
 use super::{Observation, Policy, View};
 use crate::camera::Region;
 use crate::detect::{candidates, DetectorInput, GraspDetector};
@@ -343,10 +345,11 @@ impl Policy for PmsgpPolicy {
             let c = (view.region.width / 2, view.region.height / 2);
             (view, c)
         } else {
-            let region = Region::centred(&obs.camera().intrinsics, self.tva.block);
-            let view = obs.render(region)?.clone();
-            // The prompt: the best-quality pixel of the unmasked block.
-            let maps = self.detector.detect(&self.detector_input(&view, &view.rgb, None))?;
+            // No camera moves: the prompt is the best-quality pixel of the detector run on the
+            // home view's centre crop over the pile (the baselines' crop), and the block is
+            // the home image's 224 around it, rendered from where the camera is.
+            let crop = HomeCrop::take(obs, &CropSpec::default())?;
+            let maps = self.detector.detect(&crop.input())?;
             let Some(k) = maps
                 .quality
                 .iter()
@@ -357,7 +360,29 @@ impl Policy for PmsgpPolicy {
             else {
                 return Ok(None);
             };
-            let c = ((k % view.width()) as u32, (k / view.width()) as u32);
+            let n = crop.size as usize;
+            let at = crop.to_image(&ImageGrasp {
+                x: (k % n) as f32 + 0.5,
+                y: (k / n) as f32 + 0.5,
+                w: 0.0,
+                h: 0.0,
+                theta: 0.0,
+                quality: 0.0,
+            });
+            let intrinsics = obs.camera().intrinsics;
+            let b = self.tva.block.min(intrinsics.width).min(intrinsics.height);
+            let clamp = |v: f32, limit: u32| ((v as i64 - b as i64 / 2).max(0) as u32).min(limit - b);
+            let region = Region {
+                x: clamp(at.x, intrinsics.width),
+                y: clamp(at.y, intrinsics.height),
+                width: b,
+                height: b,
+            };
+            let view = obs.render(region)?.clone();
+            let c = (
+                (at.x as u32).saturating_sub(region.x).min(b - 1),
+                (at.y as u32).saturating_sub(region.y).min(b - 1),
+            );
             (view, c)
         };
         let ids = if self.is_oracle() {
