@@ -19,6 +19,13 @@ pub enum Error {
         location: String,
         message: String,
     },
+    /// An experiment file that cannot be used: bad TOML, an unknown key, an unknown policy.
+    #[error("{}: {location}: {message}", file.display())]
+    Experiment {
+        file: PathBuf,
+        location: String,
+        message: String,
+    },
     /// A mesh file (OBJ, STL) that cannot be used: unreadable, NaN vertices, no triangles.
     #[error("{}: {location}: {message}", file.display())]
     Mesh {

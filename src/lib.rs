@@ -21,6 +21,7 @@ pub mod commands;
 pub mod detect;
 pub mod error;
 pub mod execution;
+pub mod experiment;
 pub mod grasp;
 pub mod msp;
 pub mod onnx;

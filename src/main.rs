@@ -84,12 +84,30 @@ enum Command {
     /// row per attempt), DIR/trials.csv (a row per trial), DIR/summary.json (the resolved
     /// configuration and the pooled metrics with 95 % intervals) and DIR/scene.toml.
     Run {
-        #[command(flatten)]
-        pile: PileArgs,
+        /// Scene file (TOML), e.g. scenes/mid-clutter.toml.
+        #[arg(long, value_name = "FILE", required_unless_present = "experiment")]
+        scene: Option<PathBuf>,
+        /// An experiment file (experiments/*.toml): its scenes x its policies, each run in
+        /// DIR/<scene>/<id>/; instead of --scene and --policy.
+        #[arg(long, value_name = "FILE", conflicts_with_all = ["scene", "policy", "segmenter", "detector", "sam_encoder", "sam_decoder", "detector_model", "objects", "mesh_dir", "debug_dir"])]
+        experiment: Option<PathBuf>,
+        /// Experiment seed; overrides the scene's (or the experiment's) `seed`.
+        #[arg(long, value_name = "N")]
+        seed: Option<u64>,
+        /// Number of objects (1-500); overrides the scene's `objects.count`.
+        #[arg(long, value_name = "N")]
+        objects: Option<u32>,
+        /// Folder of URDF, OBJ or STL files that replaces the scene's object mix.
+        #[arg(long, value_name = "DIR")]
+        mesh_dir: Option<PathBuf>,
+        /// Output folder, created if missing.
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
         /// Policy by registry name: oracle, pmsgp, pmsgp-no-tva, pmsgp-no-cps, pmsgp-no-msp,
-        /// pmsgp-no-gac, pmsgp-no-ogr.
-        #[arg(long, value_name = "NAME")]
-        policy: String,
+        /// pmsgp-no-gac, pmsgp-no-ogr, quality-argmax, dexnet4-style, graspnet-planar-style,
+        /// mask-guided, random-antipodal.
+        #[arg(long, value_name = "NAME", required_unless_present = "experiment")]
+        policy: Option<String>,
         /// Segmenter of the policies that segment: rgbd-grow (classical, the default), oracle
         /// (true masks) or sam-onnx (the default when --sam-encoder is given).
         #[arg(long, value_name = "NAME")]
@@ -107,9 +125,10 @@ enum Command {
         /// A GR-ConvNet-format ONNX model (1x4x224x224 -> quality, cos, sin, width).
         #[arg(long, value_name = "FILE")]
         detector_model: Option<PathBuf>,
-        /// Trials, each a fresh pile seeded from the experiment seed and the trial index.
-        #[arg(long, value_name = "N", default_value_t = 5)]
-        trials: u32,
+        /// Trials, each a fresh pile seeded from the experiment seed and the trial index
+        /// (default 5, or the experiment's).
+        #[arg(long, value_name = "N")]
+        trials: Option<u32>,
         /// `gpu` or `cpu`; default gpu, falling back to cpu with a note when no adapter exists.
         #[arg(long, value_name = "NAME", value_parser = ["gpu", "cpu"])]
         renderer: Option<String>,
@@ -196,7 +215,12 @@ fn run() -> anyhow::Result<()> {
             );
         }
         Command::Run {
-            pile: args,
+            scene,
+            experiment,
+            seed,
+            objects,
+            mesh_dir,
+            out,
             policy,
             segmenter,
             sam_encoder,
@@ -207,8 +231,32 @@ fn run() -> anyhow::Result<()> {
             renderer,
             debug_dir,
         } => {
+            let renderer = renderer_choice(renderer.as_deref());
+            if let Some(file) = experiment {
+                let exp = pmsgp::experiment::Experiment::load(&file)?;
+                let bar = progress_bar();
+                let done = run::run_experiment(&exp, &out, trials, seed, renderer, &mut |p| show_progress(&bar, p))?;
+                bar.finish_and_clear();
+                for (id, files) in &done.skipped {
+                    let files: Vec<String> = files.iter().map(|f| f.display().to_string()).collect();
+                    eprintln!("note: row `{id}` skipped: model file not found: {}", files.join(", "));
+                }
+                for d in &done.runs {
+                    print_run(d);
+                }
+                return Ok(());
+            }
+            let (Some(scene), Some(policy)) = (scene, policy) else {
+                anyhow::bail!("give --scene and --policy, or --experiment");
+            };
             let req = RunRequest {
-                pile: args.into(),
+                pile: PileRequest {
+                    scene,
+                    seed,
+                    objects,
+                    mesh_dir,
+                    out,
+                },
                 policy,
                 policy_config: pmsgp::policy::PolicyConfig {
                     segmenter: segmenter
@@ -227,50 +275,14 @@ fn run() -> anyhow::Result<()> {
                         detector_model,
                     },
                 },
-                trials,
-                renderer: renderer_choice(renderer.as_deref()),
+                trials: trials.unwrap_or(5),
+                renderer,
                 debug_dir,
             };
             let bar = progress_bar();
             let done = run::run(&req, &mut |p| show_progress(&bar, p))?;
             bar.finish_and_clear();
-            if let Some(note) = &done.fallback {
-                eprintln!("note: {note}");
-            }
-            let m = &done.metrics;
-            let causes: Vec<String> = m
-                .failures_by_cause
-                .iter()
-                .filter(|(_, &n)| n > 0)
-                .map(|(c, n)| format!("{c} {n}"))
-                .collect();
-            println!(
-                "{} on {}: paper GSR {:.1} % [{:.1}, {:.1}] ({} objects, {} failures{}{}), success rate {:.1} %, declutter {:.1} %",
-                done.policy,
-                done.scene,
-                100.0 * m.gsr_paper.value,
-                100.0 * m.gsr_paper.ci95[0],
-                100.0 * m.gsr_paper.ci95[1],
-                m.objects,
-                m.failures,
-                if causes.is_empty() { String::new() } else { format!(": {}", causes.join(", ")) },
-                if m.capped_trials > 0 { format!("; {} trial(s) CAPPED", m.capped_trials) } else { String::new() },
-                100.0 * m.success_rate.value,
-                100.0 * m.declutter_rate.value,
-            );
-            println!(
-                "{} trials, {} attempts, {} manual removals; median per attempt: render {:.0} ms, plan {:.0} ms, execution {:.0} ms, wall {:.0} ms [{} {}] -> {}",
-                m.trials,
-                m.attempts,
-                m.manual_removals,
-                m.time["render"].median_ms,
-                m.time["plan"].median_ms,
-                m.time["exec"].median_ms,
-                m.time["wall"].median_ms,
-                done.renderer,
-                done.device,
-                done.out.display()
-            );
+            print_run(&done);
         }
         Command::Defaults => {
             let text = toml::to_string(&pmsgp::scene::SceneSpec::default()).context("serialising defaults")?;
@@ -283,6 +295,46 @@ fn run() -> anyhow::Result<()> {
 }
 
 /// A bar over trials on stderr; hidden when stderr is not a terminal (CI logs, pipes).
+fn print_run(done: &run::RunOutcome) {
+    if let Some(note) = &done.fallback {
+        eprintln!("note: {note}");
+    }
+    let m = &done.metrics;
+    let causes: Vec<String> = m
+        .failures_by_cause
+        .iter()
+        .filter(|(_, &n)| n > 0)
+        .map(|(c, n)| format!("{c} {n}"))
+        .collect();
+    println!(
+        "{} on {}: paper GSR {:.1} % [{:.1}, {:.1}] ({} objects, {} failures{}{}), success rate {:.1} %, declutter {:.1} %",
+        done.policy,
+        done.scene,
+        100.0 * m.gsr_paper.value,
+        100.0 * m.gsr_paper.ci95[0],
+        100.0 * m.gsr_paper.ci95[1],
+        m.objects,
+        m.failures,
+        if causes.is_empty() { String::new() } else { format!(": {}", causes.join(", ")) },
+        if m.capped_trials > 0 { format!("; {} trial(s) CAPPED", m.capped_trials) } else { String::new() },
+        100.0 * m.success_rate.value,
+        100.0 * m.declutter_rate.value,
+    );
+    println!(
+        "{} trials, {} attempts, {} manual removals; median per attempt: render {:.0} ms, plan {:.0} ms, execution {:.0} ms, wall {:.0} ms [{} {}] -> {}",
+        m.trials,
+        m.attempts,
+        m.manual_removals,
+        m.time["render"].median_ms,
+        m.time["plan"].median_ms,
+        m.time["exec"].median_ms,
+        m.time["wall"].median_ms,
+        done.renderer,
+        done.device,
+        done.out.display()
+    );
+}
+
 fn progress_bar() -> indicatif::ProgressBar {
     if !std::io::stderr().is_terminal() {
         return indicatif::ProgressBar::hidden();

@@ -153,7 +153,10 @@ fn the_same_seed_gives_the_same_rows_apart_from_timings_whatever_the_thread_coun
 fn sampling_baselines_repeat_exactly_whatever_the_thread_count() {
     let d = tempfile::tempdir().unwrap();
     for policy in ["dexnet4-style", "random-antipodal"] {
-        let (a, b) = (d.path().join(format!("{policy}-1")), d.path().join(format!("{policy}-2")));
+        let (a, b) = (
+            d.path().join(format!("{policy}-1")),
+            d.path().join(format!("{policy}-2")),
+        );
         run_policy(&a, policy, "3", "1", "4", "1", &[]);
         run_policy(&b, policy, "3", "1", "4", "2", &[]);
         assert_same_rows(&a, &b);
@@ -354,4 +357,96 @@ fn every_baseline_runs_through_pmsgp_run_and_records_its_parameters() {
         let (_, rows) = read_csv(&out.join("attempts.csv"));
         assert!(!rows.is_empty(), "{policy} made no attempt");
     }
+}
+
+/// A small experiment in `dir`: mid-clutter with 2 objects, 1 trial, two rows and a row whose
+/// model file is missing.
+fn small_experiment(dir: &Path, first_policy: &str) -> std::path::PathBuf {
+    let scene_path = scene("mid-clutter");
+    let text = format!(
+        r#"name = "small"
+scenes = ["{}"]
+trials = 1
+seed = 2
+objects = 2
+
+[[policies]]
+policy = "{first_policy}"
+
+[[policies]]
+id = "random"
+policy = "random-antipodal"
+
+[[policies]]
+id = "net"
+label = "a network we do not have"
+policy = "quality-argmax"
+detector_model = "absent.onnx"
+"#,
+        scene_path.display()
+    );
+    let file = dir.join("small.toml");
+    std::fs::write(&file, text).unwrap();
+    file
+}
+
+#[test]
+fn an_experiment_runs_every_row_on_every_scene_and_skips_a_row_without_its_model() {
+    let d = tempfile::tempdir().unwrap();
+    let file = small_experiment(d.path(), "oracle");
+    let out = d.path().join("out");
+    let o = pmsgp(
+        &[
+            "run",
+            "--experiment",
+            file.to_str().unwrap(),
+            "--renderer",
+            "cpu",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        &[],
+    );
+    let err = stderr(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("`net` skipped") && err.contains("absent.onnx"), "{err}");
+    for id in ["oracle", "random"] {
+        let s: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(out.join("mid-clutter").join(id).join("summary.json")).unwrap(),
+        )
+        .unwrap();
+        assert_eq!(s["trials"], 1);
+        assert_eq!(s["seed"], 2);
+        assert_eq!(s["scene"]["objects"]["count"], 2);
+    }
+    assert!(!out.join("mid-clutter").join("net").exists());
+    assert_eq!(
+        std::fs::read_to_string(out.join("experiment.toml")).unwrap(),
+        std::fs::read_to_string(&file).unwrap()
+    );
+}
+
+#[test]
+fn a_bad_experiment_is_rejected_naming_the_file_and_the_row() {
+    let d = tempfile::tempdir().unwrap();
+    let file = small_experiment(d.path(), "gqcnn");
+    let out = d.path().join("out");
+    let o = pmsgp(
+        &[
+            "run",
+            "--experiment",
+            file.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        &[],
+    );
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    assert!(
+        err.contains("small.toml") && err.contains("policies[0].policy") && err.contains("gqcnn"),
+        "{err}"
+    );
+    assert!(!out.exists());
 }

@@ -389,3 +389,62 @@ struct Summary<'a> {
     metrics: &'a Metrics,
     per_trial: Vec<TrialJson>,
 }
+
+/// What an experiment did: the runs, and the rows skipped for want of their model files.
+#[derive(Debug)]
+pub struct ExperimentOutcome {
+    pub runs: Vec<RunOutcome>,
+    /// (row id, the missing files), one per skipped row.
+    pub skipped: Vec<(String, Vec<PathBuf>)>,
+}
+
+/// Runs every scene of an experiment with every policy row, into `out/<scene>/<id>/`, and
+/// copies the experiment file to `out/experiment.toml`. A row whose model files do not exist
+/// is skipped and reported (a table says so rather than run another detector in its place);
+/// every other row's policy is built (model files loaded) before anything is written, so a bad
+/// row fails the whole experiment up front.
+pub fn run_experiment(
+    exp: &crate::experiment::Experiment,
+    out: &Path,
+    trials: Option<u32>,
+    seed: Option<u64>,
+    renderer: RendererChoice,
+    progress: &mut dyn FnMut(Progress),
+) -> Result<ExperimentOutcome> {
+    let trials = trials.unwrap_or(exp.trials);
+    let mut skipped = Vec::new();
+    let mut rows = Vec::new();
+    for e in &exp.entries {
+        let missing = e.missing_models();
+        if missing.is_empty() {
+            build_policy(&e.policy, &e.config)?;
+            rows.push(e);
+        } else {
+            skipped.push((e.id.clone(), missing.into_iter().map(Path::to_path_buf).collect()));
+        }
+    }
+    let text = std::fs::read(&exp.file).map_err(|e| Error::io(&exp.file, e))?;
+    ensure_dir(out)?;
+    write_atomic(&out.join("experiment.toml"), &text)?;
+    let mut runs = Vec::new();
+    for scene in &exp.scenes {
+        for e in &rows {
+            let req = RunRequest {
+                pile: PileRequest {
+                    scene: scene.file.clone(),
+                    seed: seed.or(exp.seed),
+                    objects: exp.objects,
+                    mesh_dir: None,
+                    out: out.join(&scene.name).join(&e.id),
+                },
+                policy: e.policy.clone(),
+                policy_config: e.config.clone(),
+                trials,
+                renderer,
+                debug_dir: None,
+            };
+            runs.push(run(&req, progress)?);
+        }
+    }
+    Ok(ExperimentOutcome { runs, skipped })
+}

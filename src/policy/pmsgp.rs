@@ -12,9 +12,9 @@
 //! 224 around it), `pmsgp-no-cps` (M_r = M_f), `pmsgp-no-msp` (the best-quality
 //! candidate, no GAC, MGA or OGR), `pmsgp-no-gac`, `pmsgp-no-ogr`.
 
+use super::baselines::{CropSpec, HomeCrop};
 use super::debug::{render as render_trace, PlanTrace};
 use super::tva::{align, TvaSpec};
-use super::baselines::{CropSpec, HomeCrop};
 use super::{Observation, Policy, View};
 use crate::camera::Region;
 use crate::detect::{candidates, DetectorInput, GraspDetector};
