@@ -13,16 +13,48 @@
 //!   the harness runs it.
 
 use criterion::{criterion_group, criterion_main, Criterion};
+use nalgebra::Isometry3;
 use pmsgp::camera::Camera;
 use pmsgp::commands::render::{choose, RendererChoice};
 use pmsgp::detect::{detector_by_name, DetectorInput};
 use pmsgp::onnx::ModelFiles;
 use pmsgp::pile::build_from_scene;
-use pmsgp::policy::{policy_by_name, Observation};
+use pmsgp::policy::{policy_by_name, Observation, Policy};
+use pmsgp::render::Renderer;
 use pmsgp::render::SceneGeometry;
 use pmsgp::scene::Scene;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
+
+/// Planning time of `iters` attempts on one view, the renders the policy asks for excluded.
+fn plan_time(
+    policy: &mut dyn Policy,
+    renderer: &mut dyn Renderer,
+    poses: &[Option<Isometry3<f32>>],
+    scene: &Scene,
+    attempt: &mut u64,
+    iters: u64,
+) -> Duration {
+    let mut planning = Duration::ZERO;
+    for _ in 0..iters {
+        *attempt += 1;
+        let home = Camera::home(&scene.spec.camera);
+        let mut obs = Observation::new(
+            renderer,
+            poses,
+            &scene.spec.sensor,
+            home,
+            scene.spec.seed,
+            *attempt,
+            false,
+        );
+        let start = Instant::now();
+        let grasp = policy.plan(&mut obs).expect("plans");
+        planning += start.elapsed().saturating_sub(obs.render_time);
+        criterion::black_box(grasp);
+    }
+    planning
+}
 
 fn planning(c: &mut Criterion) {
     let scene = Scene::load("scenes/high-clutter-household.toml").expect("committed scene loads");
@@ -42,25 +74,14 @@ fn planning(c: &mut Criterion) {
                 .expect("prepared");
             group.bench_function(format!("{name}/seed{k}"), |b| {
                 b.iter_custom(|iters| {
-                    let mut planning = Duration::ZERO;
-                    for _ in 0..iters {
-                        attempt += 1;
-                        let home = Camera::home(&scene.spec.camera);
-                        let mut obs = Observation::new(
-                            renderer.as_mut(),
-                            &poses[k],
-                            &scene.spec.sensor,
-                            home,
-                            scene.spec.seed,
-                            attempt,
-                            false,
-                        );
-                        let start = Instant::now();
-                        let grasp = policy.plan(&mut obs).expect("plans");
-                        planning += start.elapsed().saturating_sub(obs.render_time);
-                        criterion::black_box(grasp);
-                    }
-                    planning
+                    plan_time(
+                        policy.as_mut(),
+                        renderer.as_mut(),
+                        &poses[k],
+                        &scene,
+                        &mut attempt,
+                        iters,
+                    )
                 })
             });
         }
@@ -80,25 +101,14 @@ fn planning(c: &mut Criterion) {
             .expect("prepared");
         group.bench_function(format!("{name}/seed0"), |b| {
             b.iter_custom(|iters| {
-                let mut planning = Duration::ZERO;
-                for _ in 0..iters {
-                    attempt += 1;
-                    let home = Camera::home(&scene.spec.camera);
-                    let mut obs = Observation::new(
-                        renderer.as_mut(),
-                        &poses[0],
-                        &scene.spec.sensor,
-                        home,
-                        scene.spec.seed,
-                        attempt,
-                        false,
-                    );
-                    let start = Instant::now();
-                    let grasp = policy.plan(&mut obs).expect("plans");
-                    planning += start.elapsed().saturating_sub(obs.render_time);
-                    criterion::black_box(grasp);
-                }
-                planning
+                plan_time(
+                    policy.as_mut(),
+                    renderer.as_mut(),
+                    &poses[0],
+                    &scene,
+                    &mut attempt,
+                    iters,
+                )
             })
         });
     }

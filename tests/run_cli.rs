@@ -390,23 +390,25 @@ detector_model = "absent.onnx"
     file
 }
 
+fn run_experiment(file: &Path, out: &Path) -> std::process::Output {
+    let args = [
+        "run",
+        "--experiment",
+        file.to_str().unwrap(),
+        "--renderer",
+        "cpu",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    pmsgp(&args, &[])
+}
+
 #[test]
 fn an_experiment_runs_every_row_on_every_scene_and_skips_a_row_without_its_model() {
     let d = tempfile::tempdir().unwrap();
     let file = small_experiment(d.path(), "oracle");
     let out = d.path().join("out");
-    let o = pmsgp(
-        &[
-            "run",
-            "--experiment",
-            file.to_str().unwrap(),
-            "--renderer",
-            "cpu",
-            "--out",
-            out.to_str().unwrap(),
-        ],
-        &[],
-    );
+    let o = run_experiment(&file, &out);
     let err = stderr(&o);
     assert!(o.status.success(), "{err}");
     assert!(err.contains("`net` skipped") && err.contains("absent.onnx"), "{err}");
@@ -431,16 +433,7 @@ fn a_bad_experiment_is_rejected_naming_the_file_and_the_row() {
     let d = tempfile::tempdir().unwrap();
     let file = small_experiment(d.path(), "gqcnn");
     let out = d.path().join("out");
-    let o = pmsgp(
-        &[
-            "run",
-            "--experiment",
-            file.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ],
-        &[],
-    );
+    let o = run_experiment(&file, &out);
     let err = stderr(&o);
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert_eq!(err.trim_end().lines().count(), 1, "{err}");
