@@ -15,6 +15,7 @@
 //! policy = "quality-argmax"
 //! detector = "grconvnet-onnx"
 //! detector_model = "../models/gr-convnet.onnx"   # relative to this file
+//! crop = 400                                # the baselines' home crop, px (default 720)
 //! paper_gsr = { mid-clutter = 78.1 }        # the paper's figure per scene, percent
 //! ```
 
@@ -65,6 +66,9 @@ struct PolicySpec {
     sam_decoder: Option<PathBuf>,
     #[serde(default)]
     detector_model: Option<PathBuf>,
+    /// The baselines' home-view crop, pixels.
+    #[serde(default)]
+    crop: Option<u32>,
     #[serde(default)]
     paper_gsr: BTreeMap<String, f64>,
 }
@@ -219,6 +223,7 @@ impl Experiment {
                     .into()
                 }),
                 models,
+                crop: p.crop,
             };
             entries.push(Entry {
                 label: p.label.clone().unwrap_or_else(|| id.clone()),

@@ -89,7 +89,7 @@ enum Command {
         scene: Option<PathBuf>,
         /// An experiment file (experiments/*.toml): its scenes x its policies, each run in
         /// DIR/<scene>/<id>/; instead of --scene and --policy.
-        #[arg(long, value_name = "FILE", conflicts_with_all = ["scene", "policy", "segmenter", "detector", "sam_encoder", "sam_decoder", "detector_model", "objects", "mesh_dir", "debug_dir"])]
+        #[arg(long, value_name = "FILE", conflicts_with_all = ["scene", "policy", "segmenter", "detector", "sam_encoder", "sam_decoder", "detector_model", "crop", "objects", "mesh_dir", "debug_dir"])]
         experiment: Option<PathBuf>,
         /// Experiment seed; overrides the scene's (or the experiment's) `seed`.
         #[arg(long, value_name = "N")]
@@ -125,6 +125,10 @@ enum Command {
         /// A GR-ConvNet-format ONNX model (1x4x224x224 -> quality, cos, sin, width).
         #[arg(long, value_name = "FILE")]
         detector_model: Option<PathBuf>,
+        /// The baselines' centre crop of the home image, pixels, resized to the detector's 224
+        /// (default 720; GG-CNN's real-time path used 400).
+        #[arg(long, value_name = "PX")]
+        crop: Option<u32>,
         /// Trials, each a fresh pile seeded from the experiment seed and the trial index
         /// (default 5, or the experiment's).
         #[arg(long, value_name = "N")]
@@ -227,6 +231,7 @@ fn run() -> anyhow::Result<()> {
             sam_decoder,
             detector,
             detector_model,
+            crop,
             trials,
             renderer,
             debug_dir,
@@ -274,6 +279,7 @@ fn run() -> anyhow::Result<()> {
                         sam_decoder,
                         detector_model,
                     },
+                    crop,
                 },
                 trials: trials.unwrap_or(5),
                 renderer,

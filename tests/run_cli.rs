@@ -186,6 +186,11 @@ fn an_unknown_policy_is_rejected_with_the_known_ones() {
 }
 
 #[test]
+fn a_crop_smaller_than_the_detector_input_is_rejected() {
+    expect_run_rejected(&["--policy", "quality-argmax", "--crop", "100"], &["--crop", "224"]);
+}
+
+#[test]
 fn zero_trials_is_rejected() {
     expect_run_rejected(&["--policy", "oracle", "--trials", "0"], &["--trials"]);
 }

@@ -177,6 +177,10 @@ pub struct PolicyConfig {
     pub detector: String,
     #[serde(flatten)]
     pub models: crate::onnx::ModelFiles,
+    /// The home-view crop of the baselines, image pixels (resized to the detector's input);
+    /// None: [`baselines::CropSpec`]'s default.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub crop: Option<u32>,
 }
 
 impl Default for PolicyConfig {
@@ -185,6 +189,7 @@ impl Default for PolicyConfig {
             segmenter: "rgbd-grow".into(),
             detector: "antipodal".into(),
             models: Default::default(),
+            crop: None,
         }
     }
 }
@@ -218,12 +223,47 @@ pub fn build_policy(name: &str, config: &PolicyConfig) -> Result<Box<dyn Policy>
     use baselines::*;
     let segmenter = || crate::segment::segmenter_by_name(&config.segmenter, &config.models);
     let detector = || crate::detect::detector_by_name(&config.detector, &config.models);
+    let crop = CropSpec {
+        crop: config.crop.unwrap_or(CropSpec::default().crop),
+        ..CropSpec::default()
+    };
+    if crop.crop < crop.input {
+        return Err(Error::Argument {
+            flag: "--crop".into(),
+            message: format!(
+                "{} px is smaller than the detector's {} px input",
+                crop.crop, crop.input
+            ),
+        });
+    }
     match name {
-        "quality-argmax" => return Ok(Box::new(quality_argmax::QualityArgmax::new(detector()?))),
-        "dexnet4-style" => return Ok(Box::new(dexnet::Dexnet4Style::default())),
-        "graspnet-planar-style" => return Ok(Box::new(planar::GraspnetPlanar::new(detector()?))),
-        "mask-guided" => return Ok(Box::new(mask_guided::MaskGuided::new(segmenter()?, detector()?))),
-        "random-antipodal" => return Ok(Box::new(random::RandomAntipodal::default())),
+        "quality-argmax" => {
+            let mut p = quality_argmax::QualityArgmax::new(detector()?);
+            p.crop = crop;
+            return Ok(Box::new(p));
+        }
+        "dexnet4-style" => {
+            return Ok(Box::new(dexnet::Dexnet4Style {
+                crop,
+                ..Default::default()
+            }))
+        }
+        "graspnet-planar-style" => {
+            let mut p = planar::GraspnetPlanar::new(detector()?);
+            p.crop = crop;
+            return Ok(Box::new(p));
+        }
+        "mask-guided" => {
+            let mut p = mask_guided::MaskGuided::new(segmenter()?, detector()?);
+            p.crop = crop;
+            return Ok(Box::new(p));
+        }
+        "random-antipodal" => {
+            return Ok(Box::new(random::RandomAntipodal {
+                crop,
+                ..Default::default()
+            }))
+        }
         _ => {}
     }
     if let Some(&(n, stages)) = pmsgp::VARIANTS.iter().find(|(n, _)| *n == name) {
