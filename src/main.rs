@@ -53,6 +53,8 @@ impl From<PileArgs> for PileRequest {
     }
 }
 
+// `run`'s variant is large (every flag of a run); the value is built once per process.
+#[allow(clippy::large_enum_variant)]
 #[derive(Subcommand)]
 enum Command {
     /// Drop a scene's objects on the table, settle them, and write DIR/pile.json (plus the
