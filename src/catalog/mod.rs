@@ -260,7 +260,7 @@ pub fn apportion(weights: &[(Category, f64)], count: u32) -> Vec<(Category, u32)
 
 /// Where a scene's objects come from. Implementations are chosen by name ([`source_for`]); the
 /// name is recorded in result files.
-pub trait ObjectSource {
+pub trait ObjectSource: Send + Sync {
     /// The registry name.
     fn name(&self) -> &'static str;
     /// `count` objects for the experiment seed, in drop order.

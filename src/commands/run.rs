@@ -60,7 +60,7 @@ pub fn run(req: &RunRequest, progress: &mut dyn FnMut(Progress)) -> Result<RunOu
     let mut policy = build_policy(&req.policy, &req.policy_config)?;
     let scene = resolve(&req.pile)?;
     let source = source_for(&scene)?;
-    let (mut renderer, fallback) = choose(req.renderer)?;
+    let (renderer, fallback) = choose(req.renderer)?;
     let gripper = GripperSpec::default();
     let protocol = ProtocolSpec::default();
     let resolved = scene.resolved_toml()?;
@@ -79,33 +79,35 @@ pub fn run(req: &RunRequest, progress: &mut dyn FnMut(Progress)) -> Result<RunOu
         policy: policy.name(),
         scene: &scene.name,
     };
-    let mut results = Vec::new();
-    for trial in 0..req.trials {
-        let mut with = Clearing {
-            gripper: &gripper,
-            protocol: &protocol,
-            renderer: renderer.as_mut(),
-            policy: policy.as_mut(),
-        };
-        let result = run_trial(&scene, source.as_ref(), trial, &mut with, &mut |row| {
-            attempts_csv.row(&attempt_csv(&names, row))?;
-            if let (Some(dir), Some(img)) = (&req.debug_dir, &row.record.debug_image) {
-                let path = dir.join(format!("trial{:02}-attempt{:03}.png", row.trial, row.attempt));
-                super::render::encode_png(&path, img.clone())?;
+    // Trials run in parallel, each with its own policy and renderer; the calling thread writes
+    // their rows strictly in trial order, so the files are the same on any number of threads.
+    let results = run_trials(
+        req,
+        &scene,
+        source.as_ref(),
+        &gripper,
+        &protocol,
+        &mut |event| match event {
+            Written::Attempt(row) => {
+                progress(Progress::Attempt {
+                    row,
+                    trials: req.trials,
+                });
+                Ok(())
             }
-            progress(Progress::Attempt {
-                row,
-                trials: req.trials,
-            });
-            Ok(())
-        })?;
-        // Flushed per trial, so a killed run keeps every finished trial.
-        attempts_csv.flush()?;
-        trials_csv.row(&trial_csv(&names, &result))?;
-        trials_csv.flush()?;
-        progress(Progress::TrialDone { trial: &result });
-        results.push(result);
-    }
+            Written::Trial(rows, result) => {
+                for row in rows {
+                    attempts_csv.row(&attempt_csv(&names, row))?;
+                }
+                // Flushed per trial, so a killed run keeps every finished trial.
+                attempts_csv.flush()?;
+                trials_csv.row(&trial_csv(&names, result))?;
+                trials_csv.flush()?;
+                progress(Progress::TrialDone { trial: result });
+                Ok(())
+            }
+        },
+    )?;
 
     let metrics = Metrics::of(&results);
     let summary = Summary {
@@ -151,6 +153,95 @@ pub fn run(req: &RunRequest, progress: &mut dyn FnMut(Progress)) -> Result<RunOu
         metrics,
         out: out.clone(),
     })
+}
+
+/// What the writer of a run is handed, in order: attempts as they finish (any trial, for
+/// progress) and whole trials in index order.
+enum Written<'a> {
+    Attempt(&'a AttemptRow),
+    Trial(&'a [AttemptRow], &'a TrialResult),
+}
+
+enum Event {
+    Attempt(Box<AttemptRow>),
+    Done(u32, Result<TrialResult>),
+}
+
+/// Runs the trials of `req` on the rayon pool, one unit per trial (its own policy, renderer and
+/// seed-derived pile), and hands `write` each finished trial in trial order.
+fn run_trials(
+    req: &RunRequest,
+    scene: &crate::scene::Scene,
+    source: &dyn crate::catalog::ObjectSource,
+    gripper: &GripperSpec,
+    protocol: &ProtocolSpec,
+    write: &mut dyn FnMut(Written) -> Result<()>,
+) -> Result<Vec<TrialResult>> {
+    let (tx, rx) = std::sync::mpsc::channel::<Event>();
+    let mut results: Vec<Option<TrialResult>> = (0..req.trials).map(|_| None).collect();
+    let mut failure: Option<Error> = None;
+    rayon::in_place_scope(|s| {
+        for trial in 0..req.trials {
+            let tx = tx.clone();
+            s.spawn(move |_| {
+                let unit = || -> Result<TrialResult> {
+                    let mut policy = build_policy(&req.policy, &req.policy_config)?;
+                    policy.set_debug(req.debug_dir.is_some());
+                    let (mut renderer, _) = choose(req.renderer)?;
+                    let mut with = Clearing {
+                        gripper,
+                        protocol,
+                        renderer: renderer.as_mut(),
+                        policy: policy.as_mut(),
+                    };
+                    run_trial(scene, source, trial, &mut with, &mut |row| {
+                        if let (Some(dir), Some(img)) = (&req.debug_dir, &row.record.debug_image) {
+                            let path = dir.join(format!("trial{:02}-attempt{:03}.png", row.trial, row.attempt));
+                            super::render::encode_png(&path, img.clone())?;
+                        }
+                        // The writer may have stopped on an error; the trial finishes anyway.
+                        let _ = tx.send(Event::Attempt(Box::new(row.clone())));
+                        Ok(())
+                    })
+                };
+                let _ = tx.send(Event::Done(trial, unit()));
+            });
+        }
+        drop(tx);
+        let mut rows: Vec<Vec<AttemptRow>> = (0..req.trials).map(|_| Vec::new()).collect();
+        let mut next = 0usize;
+        for event in rx {
+            if failure.is_some() {
+                continue;
+            }
+            let outcome = match event {
+                Event::Attempt(row) => {
+                    let t = row.trial as usize;
+                    let r = write(Written::Attempt(&row));
+                    rows[t].push(*row);
+                    r
+                }
+                Event::Done(t, result) => result.map(|r| results[t as usize] = Some(r)).and_then(|()| {
+                    while let Some(Some(done)) = results.get(next) {
+                        write(Written::Trial(&rows[next], done))?;
+                        rows[next].clear();
+                        next += 1;
+                    }
+                    Ok(())
+                }),
+            };
+            if let Err(e) = outcome {
+                failure = Some(e);
+            }
+        }
+    });
+    if let Some(e) = failure {
+        return Err(e);
+    }
+    results
+        .into_iter()
+        .map(|r| r.ok_or_else(|| Error::Internal("a trial ended without a result".into())))
+        .collect()
 }
 
 /// A CSV file written row by row.
