@@ -138,6 +138,10 @@ enum Command {
         /// `gpu` or `cpu`; default gpu, falling back to cpu with a note when no adapter exists.
         #[arg(long, value_name = "NAME", value_parser = ["gpu", "cpu"])]
         renderer: Option<String>,
+        /// Carry on a run that was interrupted (even by kill -9) in the same --out: finished
+        /// trials are kept, unfinished ones run again; no row is lost or written twice.
+        #[arg(long)]
+        resume: bool,
         /// Write a picture of every plan here (pmsgp and its ablations): the aligned view with
         /// M_f and M_r outlined and the CPS prompts; the candidates, MGA's survivors and g*.
         #[arg(long, value_name = "DIR")]
@@ -236,13 +240,16 @@ fn run() -> anyhow::Result<()> {
             crop,
             trials,
             renderer,
+            resume,
             debug_dir,
         } => {
             let renderer = renderer_choice(renderer.as_deref());
             if let Some(file) = experiment {
                 let exp = pmsgp::experiment::Experiment::load(&file)?;
                 let bar = progress_bar();
-                let done = run::run_experiment(&exp, &out, trials, seed, renderer, &mut |p| show_progress(&bar, p))?;
+                let done = run::run_experiment(&exp, &out, trials, seed, renderer, resume, &mut |p| {
+                    show_progress(&bar, p)
+                })?;
                 bar.finish_and_clear();
                 for (id, files) in &done.skipped {
                     let files: Vec<String> = files.iter().map(|f| f.display().to_string()).collect();
@@ -286,6 +293,7 @@ fn run() -> anyhow::Result<()> {
                 trials: trials.unwrap_or(5),
                 renderer,
                 debug_dir,
+                resume,
             };
             let bar = progress_bar();
             let done = run::run(&req, &mut |p| show_progress(&bar, p))?;

@@ -448,3 +448,68 @@ fn a_bad_experiment_is_rejected_naming_the_file_and_the_row() {
     );
     assert!(!out.exists());
 }
+
+#[test]
+fn a_run_killed_mid_way_resumes_with_no_row_lost_or_written_twice() {
+    let d = tempfile::tempdir().unwrap();
+    let (whole, killed) = (d.path().join("whole"), d.path().join("killed"));
+    run_policy(&whole, "oracle", "3", "4", "8", "2", &[]);
+    let scene_path = scene("mid-clutter");
+    let args = |out: &Path| -> Vec<String> {
+        [
+            "run",
+            "--scene",
+            scene_path.to_str().unwrap(),
+            "--policy",
+            "oracle",
+            "--objects",
+            "3",
+            "--trials",
+            "4",
+            "--seed",
+            "8",
+            "--renderer",
+            "cpu",
+            "--out",
+            out.to_str().unwrap(),
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect()
+    };
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_pmsgp"))
+        .args(args(&killed))
+        .env("RAYON_NUM_THREADS", "2")
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    // Kill -9 as soon as the first trial is on disk.
+    let first = killed.join("trials").join("trial-000.json");
+    let start = std::time::Instant::now();
+    while !first.exists() && start.elapsed() < std::time::Duration::from_secs(300) {
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(first.exists(), "the first trial never finished");
+    let mut resume = args(&killed);
+    resume.push("--resume".into());
+    let resume: Vec<&str> = resume.iter().map(String::as_str).collect();
+    let o = pmsgp(&resume, &[("RAYON_NUM_THREADS", "2")]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_same_rows(&whole, &killed);
+    let metrics = |dir: &Path| -> serde_json::Value {
+        let s: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+        s["metrics"]["gsr_paper"].clone()
+    };
+    assert_eq!(metrics(&whole), metrics(&killed));
+    // A resumed run must be the same run: another policy in that folder is refused.
+    let mut other = args(&killed);
+    other[4] = "random-antipodal".into();
+    other.push("--resume".into());
+    let other: Vec<&str> = other.iter().map(String::as_str).collect();
+    let o = pmsgp(&other, &[]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--resume"));
+}

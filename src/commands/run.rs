@@ -27,6 +27,9 @@ pub struct RunRequest {
     pub renderer: RendererChoice,
     /// Where to write a picture of every plan (policies that draw one: pmsgp and its ablations).
     pub debug_dir: Option<PathBuf>,
+    /// Carry on an interrupted run in the same output folder: finished trials are kept (from
+    /// `trials/trial-NNN.json`), the rest run again.
+    pub resume: bool,
 }
 
 /// What a run reports while it goes, for a progress display.
@@ -66,7 +69,25 @@ pub fn run(req: &RunRequest, progress: &mut dyn FnMut(Progress)) -> Result<RunOu
     let resolved = scene.resolved_toml()?;
 
     let out = &req.pile.out;
+    let state = out.join("trials");
+    // What a resumed run must match: the resolved scene and the policy as configured.
+    let identity = serde_json::json!({
+        "scene": resolved,
+        "policy": req.policy,
+        "config": req.policy_config,
+    })
+    .to_string();
+    let done: Vec<TrialResult> = if req.resume {
+        resumed(&state, &identity, req.trials)?
+    } else {
+        Vec::new()
+    };
     ensure_dir(out)?;
+    if !req.resume && state.exists() {
+        std::fs::remove_dir_all(&state).map_err(|e| Error::io(&state, e))?;
+    }
+    ensure_dir(&state)?;
+    write_atomic(&state.join("run.json"), identity.as_bytes())?;
     if let Some(dir) = &req.debug_dir {
         ensure_dir(dir)?;
         policy.set_debug(true);
@@ -79,35 +100,45 @@ pub fn run(req: &RunRequest, progress: &mut dyn FnMut(Progress)) -> Result<RunOu
         policy: policy.name(),
         scene: &scene.name,
     };
-    // Trials run in parallel, each with its own policy and renderer; the calling thread writes
-    // their rows strictly in trial order, so the files are the same on any number of threads.
-    let results = run_trials(
-        req,
-        &scene,
-        source.as_ref(),
-        &gripper,
-        &protocol,
-        &mut |event| match event {
+    // Every finished trial: its rows appended and flushed, then its JSON written (atomically),
+    // so a trial without JSON is one whose rows a resumed run rewrites from scratch.
+    let mut write = |event: Written| -> Result<()> {
+        let (rows, result) = match event {
             Written::Attempt(row) => {
                 progress(Progress::Attempt {
                     row,
                     trials: req.trials,
                 });
-                Ok(())
+                return Ok(());
             }
-            Written::Trial(rows, result) => {
-                for row in rows {
-                    attempts_csv.row(&attempt_csv(&names, row))?;
-                }
-                // Flushed per trial, so a killed run keeps every finished trial.
-                attempts_csv.flush()?;
-                trials_csv.row(&trial_csv(&names, result))?;
-                trials_csv.flush()?;
-                progress(Progress::TrialDone { trial: result });
-                Ok(())
-            }
-        },
-    )?;
+            Written::Trial(rows, result) => (rows, result),
+        };
+        for row in rows {
+            attempts_csv.row(&attempt_csv(&names, row))?;
+        }
+        attempts_csv.flush()?;
+        trials_csv.row(&trial_csv(&names, result))?;
+        trials_csv.flush()?;
+        let json = serde_json::to_string(result).map_err(|e| Error::Internal(format!("trial JSON: {e}")))?;
+        write_atomic(&state.join(format!("trial-{:03}.json", result.trial)), json.as_bytes())?;
+        progress(Progress::TrialDone { trial: result });
+        Ok(())
+    };
+    for t in &done {
+        write(Written::Trial(&t.rows, t))?;
+    }
+    // Trials run in parallel, each with its own policy and renderer; the calling thread writes
+    // their rows strictly in trial order, so the files are the same on any number of threads.
+    let mut results = done.clone();
+    results.extend(run_trials(
+        req,
+        done.len() as u32,
+        &scene,
+        source.as_ref(),
+        &gripper,
+        &protocol,
+        &mut write,
+    )?);
 
     let metrics = Metrics::of(&results);
     let summary = Summary {
@@ -155,6 +186,34 @@ pub fn run(req: &RunRequest, progress: &mut dyn FnMut(Progress)) -> Result<RunOu
     })
 }
 
+/// The finished trials of an interrupted run in `state` (a prefix 0..k, as trials are written in
+/// order), after checking that the run there is this one.
+fn resumed(state: &Path, identity: &str, trials: u32) -> Result<Vec<TrialResult>> {
+    let mismatch = |why: &str| Error::Argument {
+        flag: "--resume".into(),
+        message: format!("{}: {why}; run without --resume or use another --out", state.display()),
+    };
+    let Ok(previous) = std::fs::read_to_string(state.join("run.json")) else {
+        return Ok(Vec::new());
+    };
+    if previous != identity {
+        return Err(mismatch(
+            "this folder holds a run of another scene or policy configuration",
+        ));
+    }
+    let mut done = Vec::new();
+    for t in 0..trials {
+        let path = state.join(format!("trial-{t:03}.json"));
+        let Ok(text) = std::fs::read_to_string(&path) else {
+            break;
+        };
+        let result: TrialResult =
+            serde_json::from_str(&text).map_err(|e| mismatch(&format!("{}: unreadable ({e})", path.display())))?;
+        done.push(result);
+    }
+    Ok(done)
+}
+
 /// What the writer of a run is handed, in order: attempts as they finish (any trial, for
 /// progress) and whole trials in index order.
 enum Written<'a> {
@@ -171,6 +230,7 @@ enum Event {
 /// seed-derived pile), and hands `write` each finished trial in trial order.
 fn run_trials(
     req: &RunRequest,
+    first: u32,
     scene: &crate::scene::Scene,
     source: &dyn crate::catalog::ObjectSource,
     gripper: &GripperSpec,
@@ -178,10 +238,11 @@ fn run_trials(
     write: &mut dyn FnMut(Written) -> Result<()>,
 ) -> Result<Vec<TrialResult>> {
     let (tx, rx) = std::sync::mpsc::channel::<Event>();
-    let mut results: Vec<Option<TrialResult>> = (0..req.trials).map(|_| None).collect();
+    let count = req.trials.saturating_sub(first) as usize;
+    let mut results: Vec<Option<TrialResult>> = (0..count).map(|_| None).collect();
     let mut failure: Option<Error> = None;
     rayon::in_place_scope(|s| {
-        for trial in 0..req.trials {
+        for trial in first..req.trials {
             let tx = tx.clone();
             s.spawn(move |_| {
                 let unit = || -> Result<TrialResult> {
@@ -208,7 +269,7 @@ fn run_trials(
             });
         }
         drop(tx);
-        let mut rows: Vec<Vec<AttemptRow>> = (0..req.trials).map(|_| Vec::new()).collect();
+        let mut rows: Vec<Vec<AttemptRow>> = (0..count).map(|_| Vec::new()).collect();
         let mut next = 0usize;
         for event in rx {
             if failure.is_some() {
@@ -216,12 +277,12 @@ fn run_trials(
             }
             let outcome = match event {
                 Event::Attempt(row) => {
-                    let t = row.trial as usize;
+                    let t = (row.trial - first) as usize;
                     let r = write(Written::Attempt(&row));
                     rows[t].push(*row);
                     r
                 }
-                Event::Done(t, result) => result.map(|r| results[t as usize] = Some(r)).and_then(|()| {
+                Event::Done(t, result) => result.map(|r| results[(t - first) as usize] = Some(r)).and_then(|()| {
                     while let Some(Some(done)) = results.get(next) {
                         write(Written::Trial(&rows[next], done))?;
                         rows[next].clear();
@@ -500,6 +561,7 @@ pub fn run_experiment(
     trials: Option<u32>,
     seed: Option<u64>,
     renderer: RendererChoice,
+    resume: bool,
     progress: &mut dyn FnMut(Progress),
 ) -> Result<ExperimentOutcome> {
     let trials = trials.unwrap_or(exp.trials);
@@ -516,6 +578,16 @@ pub fn run_experiment(
     }
     let text = std::fs::read(&exp.file).map_err(|e| Error::io(&exp.file, e))?;
     ensure_dir(out)?;
+    if resume {
+        if let Ok(previous) = std::fs::read(out.join("experiment.toml")) {
+            if previous != text {
+                return Err(Error::Argument {
+                    flag: "--resume".into(),
+                    message: format!("{}: holds another experiment; use another --out", out.display()),
+                });
+            }
+        }
+    }
     write_atomic(&out.join("experiment.toml"), &text)?;
     let mut runs = Vec::new();
     for scene in &exp.scenes {
@@ -533,6 +605,7 @@ pub fn run_experiment(
                 trials,
                 renderer,
                 debug_dir: None,
+                resume,
             };
             runs.push(run(&req, progress)?);
         }

@@ -91,7 +91,7 @@ impl GripperSpec {
 }
 
 /// Why a grasp attempt failed.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum FailureCause {
     /// The policy planned none.
@@ -122,7 +122,7 @@ impl FailureCause {
 }
 
 /// What came of one executed grasp.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 pub enum Outcome {
     /// The target came up; `lifted` lists every object that came up with it.
     Success {

@@ -16,7 +16,7 @@ use nalgebra::{Isometry3, Point2, Point3, Translation3, UnitQuaternion, Vector3}
 use serde::Serialize;
 
 /// A planar grasp rectangle in image coordinates, as GR-ConvNet-style detectors give it.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
 pub struct ImageGrasp {
     /// Centre, continuous pixel coordinates.
     pub x: f32,
@@ -34,7 +34,7 @@ pub struct ImageGrasp {
 
 /// What execution is told: where the finger-tip centre goes, how wide to open, which way to
 /// close. Top-down only, so the orientation is one yaw.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
 pub struct GripperCommand {
     /// Target of the finger-tip centre in the world, metres (z: the surface at the grasp centre).
     pub position: [f32; 3],

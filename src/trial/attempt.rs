@@ -14,7 +14,7 @@ use crate::scene::Scene;
 use std::time::{Duration, Instant};
 
 /// What one attempt did.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct AttemptRecord {
     pub grasp: Option<ImageGrasp>,
     pub command: Option<GripperCommand>,
@@ -27,7 +27,9 @@ pub struct AttemptRecord {
     /// stopped (metres): why a grasp failed, in numbers.
     pub held: Vec<u32>,
     pub stopped_short: f32,
-    /// The policy's picture of its plan, when it was asked for one.
+    /// The policy's picture of its plan, when it was asked for one (written as a PNG, not
+    /// kept in the trial's JSON).
+    #[serde(skip)]
     pub debug_image: Option<image::RgbImage>,
     /// Planning without rendering, all rendering, and the physics of execution.
     pub plan: Duration,

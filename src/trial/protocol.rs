@@ -62,7 +62,7 @@ impl ProtocolSpec {
 }
 
 /// How a trial ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum TrialEnd {
     Cleared,
@@ -79,7 +79,7 @@ impl TrialEnd {
 }
 
 /// One attempt as the protocol saw it.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct AttemptRow {
     pub trial: u32,
     /// 0-based within the trial.
@@ -99,8 +99,8 @@ pub struct AttemptRow {
     pub wall: Duration,
 }
 
-/// One trial.
-#[derive(Debug, Clone)]
+/// One trial. Serialised as `trials/trial-NN.json` when it finishes, so `--resume` can carry on.
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct TrialResult {
     pub trial: u32,
     pub seed: u64,
