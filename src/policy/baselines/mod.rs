@@ -169,15 +169,7 @@ pub(crate) mod tests {
 
     /// A square view `n` px with the given depth (table 0.4 m) and grey colour.
     pub fn view_of(n: u32, depth: impl Fn(u32, u32) -> f32) -> View {
-        let k = Intrinsics {
-            width: n,
-            height: n,
-            fx: 645.0,
-            fy: 645.0,
-            cx: n as f32 / 2.0,
-            cy: n as f32 / 2.0,
-        };
-        let camera = Camera::home(&crate::scene::CameraSpec {
+        let spec = crate::scene::CameraSpec {
             width: n,
             height: n,
             fx: 645.0,
@@ -185,7 +177,8 @@ pub(crate) mod tests {
             cx: n as f32 / 2.0,
             cy: n as f32 / 2.0,
             home: [0.0, 0.0, 0.4],
-        });
+        };
+        let (k, camera) = (Intrinsics::from_spec(&spec), Camera::home(&spec));
         View {
             camera,
             region: Region::full(&k),
