@@ -30,6 +30,7 @@ pub mod physics;
 pub mod pile;
 pub mod policy;
 pub mod render;
+pub mod report;
 pub mod rng;
 pub mod scene;
 pub mod segment;
