@@ -152,14 +152,10 @@ impl Padded {
             out.depth[row..row + n].copy_from_slice(&depth[y * n..(y + 1) * n]);
             out.gradient[row..row + n].copy_from_slice(&g[y * n..(y + 1) * n]);
         }
-        let mut w = Window::base(&out.depth);
+        let base = Window::base(&out.depth);
         for radius in [1, 2, 4, 8, 16] {
-            w = w.grown(width, pad, n, radius);
-            out.windows.push(Window {
-                radius: w.radius,
-                lo: w.lo.clone(),
-                hi: w.hi.clone(),
-            });
+            let next = out.windows.last().unwrap_or(&base).grown(width, pad, n, radius);
+            out.windows.push(next);
         }
         out
     }

@@ -168,7 +168,7 @@ pub fn mask_test(g: &ImageGrasp, mask: &Mask) -> bool {
 }
 
 /// Depth at an image point of a `width`-wide depth image; 0 outside.
-fn depth_at(depth: &[f32], width: u32, p: (f32, f32)) -> f32 {
+pub(crate) fn depth_at(depth: &[f32], width: u32, p: (f32, f32)) -> f32 {
     let (x, y) = (p.0.floor() as i64, p.1.floor() as i64);
     let h = depth.len() as i64 / width.max(1) as i64;
     if x < 0 || y < 0 || x >= width as i64 || y >= h {

@@ -147,6 +147,26 @@ impl<'a> Observation<'a> {
     }
 }
 
+/// A policy's `parameters()`: the name and model files of the segmenter and detector it uses,
+/// and its own settings (a JSON object) merged in.
+pub(crate) fn parameters_with(
+    segmenter: Option<&dyn crate::segment::Segmenter>,
+    detector: &dyn crate::detect::GraspDetector,
+    own: serde_json::Value,
+) -> serde_json::Value {
+    let mut p = serde_json::Map::new();
+    if let Some(s) = segmenter {
+        p.insert("segmenter".into(), s.name().into());
+        p.insert("segmenter_models".into(), serde_json::json!(s.model_files()));
+    }
+    p.insert("detector".into(), detector.name().into());
+    p.insert("detector_models".into(), serde_json::json!(detector.model_files()));
+    if let serde_json::Value::Object(own) = own {
+        p.extend(own);
+    }
+    serde_json::Value::Object(p)
+}
+
 /// A grasp planner.
 pub trait Policy {
     /// The registry name, used in configs, the CLI and result files.

@@ -316,16 +316,11 @@ impl Policy for PmsgpPolicy {
     }
 
     fn parameters(&self) -> serde_json::Value {
-        serde_json::json!({
-            "segmenter": self.segmenter.name(),
-            "segmenter_models": self.segmenter.model_files(),
-            "detector": self.detector.name(),
-            "detector_models": self.detector.model_files(),
-            "stages": self.stages,
-            "tva": self.tva,
-            "cps": self.cps,
-            "msp": self.msp,
-        })
+        super::parameters_with(
+            Some(self.segmenter.as_ref()),
+            self.detector.as_ref(),
+            serde_json::json!({ "stages": self.stages, "tva": self.tva, "cps": self.cps, "msp": self.msp }),
+        )
     }
 
     fn set_debug(&mut self, on: bool) {

@@ -132,14 +132,11 @@ impl Policy for MaskGuided {
     }
 
     fn parameters(&self) -> serde_json::Value {
-        serde_json::json!({
-            "segmenter": self.segmenter.name(),
-            "segmenter_models": self.segmenter.model_files(),
-            "detector": self.detector.name(),
-            "detector_models": self.detector.model_files(),
-            "crop": self.crop,
-            "mask_guided": self.spec,
-        })
+        crate::policy::parameters_with(
+            Some(self.segmenter.as_ref()),
+            self.detector.as_ref(),
+            serde_json::json!({ "crop": self.crop, "mask_guided": self.spec }),
+        )
     }
 
     fn plan(&mut self, obs: &mut Observation) -> Result<Option<ImageGrasp>> {

@@ -108,12 +108,7 @@ impl HomeCrop {
 
     /// Depth at a crop point, 0 off the crop.
     pub fn depth_at(&self, x: f32, y: f32) -> f32 {
-        let (ix, iy) = (x.floor() as i64, y.floor() as i64);
-        let n = self.size as i64;
-        if ix < 0 || iy < 0 || ix >= n || iy >= n {
-            return 0.0;
-        }
-        self.depth[(iy * n + ix) as usize]
+        crate::msp::depth_at(&self.depth, self.size, (x, y))
     }
 }
 

@@ -125,12 +125,11 @@ impl Policy for GraspnetPlanar {
     }
 
     fn parameters(&self) -> serde_json::Value {
-        serde_json::json!({
-            "detector": self.detector.name(),
-            "detector_models": self.detector.model_files(),
-            "crop": self.crop,
-            "planar": self.spec,
-        })
+        crate::policy::parameters_with(
+            None,
+            self.detector.as_ref(),
+            serde_json::json!({ "crop": self.crop, "planar": self.spec }),
+        )
     }
 
     fn plan(&mut self, obs: &mut Observation) -> Result<Option<ImageGrasp>> {

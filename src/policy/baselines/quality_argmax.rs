@@ -35,12 +35,11 @@ impl Policy for QualityArgmax {
     }
 
     fn parameters(&self) -> serde_json::Value {
-        serde_json::json!({
-            "detector": self.detector.name(),
-            "detector_models": self.detector.model_files(),
-            "peaks": self.detector.peak_spec(),
-            "crop": self.crop,
-        })
+        crate::policy::parameters_with(
+            None,
+            self.detector.as_ref(),
+            serde_json::json!({ "peaks": self.detector.peak_spec(), "crop": self.crop }),
+        )
     }
 
     fn plan(&mut self, obs: &mut Observation) -> Result<Option<ImageGrasp>> {
