@@ -5,7 +5,9 @@ use anyhow::Context as _;
 use clap::{Args, Parser, Subcommand};
 use pmsgp::commands::pile::{self, PileRequest};
 use pmsgp::commands::render::{self, RenderRequest, RendererChoice};
+use pmsgp::commands::reproduce::{self, ReproduceRequest};
 use pmsgp::commands::run::{self, Progress, RunRequest};
+use pmsgp::commands::sweep::{self, SweepRequest};
 use std::io::IsTerminal as _;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -49,6 +51,62 @@ impl From<PileArgs> for PileRequest {
             objects: a.objects,
             mesh_dir: a.mesh_dir,
             out: a.out,
+        }
+    }
+}
+
+/// The swappable parts of the policies that have them.
+#[derive(Args)]
+struct PolicyArgs {
+    /// Segmenter of the policies that segment: rgbd-grow (classical, the default), oracle
+    /// (true masks) or sam-onnx (the default when --sam-encoder is given).
+    #[arg(long, value_name = "NAME")]
+    segmenter: Option<String>,
+    /// SAM's image encoder, ONNX (input 1x3x1024x1024, SAM-normalised), for sam-onnx.
+    #[arg(long, value_name = "FILE")]
+    sam_encoder: Option<PathBuf>,
+    /// SAM's prompt decoder, ONNX, as SAM's own export writes it, for sam-onnx.
+    #[arg(long, value_name = "FILE")]
+    sam_decoder: Option<PathBuf>,
+    /// Grasp detector of the policies that detect: antipodal (model-free, the default) or
+    /// grconvnet-onnx (the default when --detector-model is given).
+    #[arg(long, value_name = "NAME")]
+    detector: Option<String>,
+    /// A GR-ConvNet-format ONNX model (1x4x224x224 -> quality, cos, sin, width).
+    #[arg(long, value_name = "FILE")]
+    detector_model: Option<PathBuf>,
+    /// The baselines' centre crop of the home image, pixels, resized to the detector's 224
+    /// (default 720; GG-CNN's real-time path used 400).
+    #[arg(long, value_name = "PX")]
+    crop: Option<u32>,
+}
+
+impl PolicyArgs {
+    /// A model file picks its back-end unless a name is given.
+    fn config(self) -> pmsgp::policy::PolicyConfig {
+        pmsgp::policy::PolicyConfig {
+            segmenter: self.segmenter.unwrap_or_else(|| {
+                if self.sam_encoder.is_some() {
+                    "sam-onnx"
+                } else {
+                    "rgbd-grow"
+                }
+                .into()
+            }),
+            detector: self.detector.unwrap_or_else(|| {
+                if self.detector_model.is_some() {
+                    "grconvnet-onnx"
+                } else {
+                    "antipodal"
+                }
+                .into()
+            }),
+            models: pmsgp::onnx::ModelFiles {
+                sam_encoder: self.sam_encoder,
+                sam_decoder: self.sam_decoder,
+                detector_model: self.detector_model,
+            },
+            crop: self.crop,
         }
     }
 }
@@ -110,27 +168,8 @@ enum Command {
         /// mask-guided, random-antipodal.
         #[arg(long, value_name = "NAME", required_unless_present = "experiment")]
         policy: Option<String>,
-        /// Segmenter of the policies that segment: rgbd-grow (classical, the default), oracle
-        /// (true masks) or sam-onnx (the default when --sam-encoder is given).
-        #[arg(long, value_name = "NAME")]
-        segmenter: Option<String>,
-        /// SAM's image encoder, ONNX (input 1x3x1024x1024, SAM-normalised), for sam-onnx.
-        #[arg(long, value_name = "FILE")]
-        sam_encoder: Option<PathBuf>,
-        /// SAM's prompt decoder, ONNX, as SAM's own export writes it, for sam-onnx.
-        #[arg(long, value_name = "FILE")]
-        sam_decoder: Option<PathBuf>,
-        /// Grasp detector of the policies that detect: antipodal (model-free, the default) or
-        /// grconvnet-onnx (the default when --detector-model is given).
-        #[arg(long, value_name = "NAME")]
-        detector: Option<String>,
-        /// A GR-ConvNet-format ONNX model (1x4x224x224 -> quality, cos, sin, width).
-        #[arg(long, value_name = "FILE")]
-        detector_model: Option<PathBuf>,
-        /// The baselines' centre crop of the home image, pixels, resized to the detector's 224
-        /// (default 720; GG-CNN's real-time path used 400).
-        #[arg(long, value_name = "PX")]
-        crop: Option<u32>,
+        #[command(flatten)]
+        parts: PolicyArgs,
         /// Trials, each a fresh pile seeded from the experiment seed and the trial index
         /// (default 5, or the experiment's).
         #[arg(long, value_name = "N")]
@@ -146,6 +185,62 @@ enum Command {
         /// M_f and M_r outlined and the CPS prompts; the candidates, MGA's survivors and g*.
         #[arg(long, value_name = "DIR")]
         debug_dir: Option<PathBuf>,
+    },
+    /// Run the paper's Tables I-V (experiments/table-N.toml, 5 trials each at the paper's
+    /// object counts) and write DIR/tables.md (the tables with 95 % intervals, the paper's
+    /// figures, Fisher tests against PMSGP and failures by cause), DIR/tables.csv (a row per
+    /// table, scene, policy and trial), SVG figures in DIR/plots/ and every run beneath.
+    Reproduce {
+        /// A quick run (2 trials, a fifth of each scene's objects): minutes instead of hours,
+        /// for CI; tables.md says so.
+        #[arg(long)]
+        quick: bool,
+        /// Only these tables, e.g. I,III (or 1,3).
+        #[arg(long, value_name = "TABLES")]
+        only: Option<String>,
+        /// Carry on an interrupted reproduction in the same --out (finished trials are kept).
+        #[arg(long)]
+        resume: bool,
+        /// The folder of table-1.toml ... table-5.toml.
+        #[arg(long, value_name = "DIR", default_value = "experiments")]
+        experiments: PathBuf,
+        /// `gpu` or `cpu`; default gpu, falling back to cpu with a note when no adapter exists.
+        #[arg(long, value_name = "NAME", value_parser = ["gpu", "cpu"])]
+        renderer: Option<String>,
+        /// Output folder, created if missing.
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
+    },
+    /// GSR against clutter: every policy at every object count on one scene; writes
+    /// DIR/sweep.csv (GSR with 95 % intervals per policy and count), DIR/sweep.svg and every
+    /// run beneath.
+    Sweep {
+        /// Scene file (TOML); its object count is replaced by each density.
+        #[arg(long, value_name = "FILE")]
+        scene: PathBuf,
+        /// Policies by registry name, comma-separated.
+        #[arg(long, value_name = "A,B,...", value_delimiter = ',', required = true)]
+        policies: Vec<String>,
+        /// Object counts, comma-separated, e.g. 10,20,50,100.
+        #[arg(long, value_name = "N,N,...", value_delimiter = ',', required = true)]
+        densities: Vec<u32>,
+        /// Trials per policy and count.
+        #[arg(long, value_name = "N", default_value_t = 5)]
+        trials: u32,
+        /// Experiment seed; overrides the scene's `seed`.
+        #[arg(long, value_name = "N")]
+        seed: Option<u64>,
+        #[command(flatten)]
+        parts: PolicyArgs,
+        /// `gpu` or `cpu`; default gpu, falling back to cpu with a note when no adapter exists.
+        #[arg(long, value_name = "NAME", value_parser = ["gpu", "cpu"])]
+        renderer: Option<String>,
+        /// Carry on an interrupted sweep in the same --out.
+        #[arg(long)]
+        resume: bool,
+        /// Output folder, created if missing.
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
     },
     /// Print the default value of every scene key, as a scene file.
     Defaults,
@@ -232,12 +327,7 @@ fn run() -> anyhow::Result<()> {
             mesh_dir,
             out,
             policy,
-            segmenter,
-            sam_encoder,
-            sam_decoder,
-            detector,
-            detector_model,
-            crop,
+            parts,
             trials,
             renderer,
             resume,
@@ -247,9 +337,14 @@ fn run() -> anyhow::Result<()> {
             if let Some(file) = experiment {
                 let exp = pmsgp::experiment::Experiment::load(&file)?;
                 let bar = progress_bar();
-                let done = run::run_experiment(&exp, &out, trials, seed, renderer, resume, &mut |p| {
-                    show_progress(&bar, p)
-                })?;
+                let opts = run::ExperimentOptions {
+                    trials,
+                    seed,
+                    quick: false,
+                    renderer,
+                    resume,
+                };
+                let done = run::run_experiment(&exp, &out, &opts, &mut |p| show_progress(&bar, p))?;
                 bar.finish_and_clear();
                 for (id, files) in &done.skipped {
                     let files: Vec<String> = files.iter().map(|f| f.display().to_string()).collect();
@@ -272,24 +367,7 @@ fn run() -> anyhow::Result<()> {
                     out,
                 },
                 policy,
-                policy_config: pmsgp::policy::PolicyConfig {
-                    segmenter: segmenter
-                        .unwrap_or_else(|| if sam_encoder.is_some() { "sam-onnx" } else { "rgbd-grow" }.into()),
-                    detector: detector.unwrap_or_else(|| {
-                        if detector_model.is_some() {
-                            "grconvnet-onnx"
-                        } else {
-                            "antipodal"
-                        }
-                        .into()
-                    }),
-                    models: pmsgp::onnx::ModelFiles {
-                        sam_encoder,
-                        sam_decoder,
-                        detector_model,
-                    },
-                    crop,
-                },
+                policy_config: parts.config(),
                 trials: trials.unwrap_or(5),
                 renderer,
                 debug_dir,
@@ -300,6 +378,99 @@ fn run() -> anyhow::Result<()> {
             bar.finish_and_clear();
             print_run(&done);
         }
+        Command::Reproduce {
+            quick,
+            only,
+            resume,
+            experiments,
+            renderer,
+            out,
+        } => {
+            let req = ReproduceRequest {
+                experiments,
+                only: match only.as_deref() {
+                    Some(text) => reproduce::parse_only(text)?,
+                    None => Vec::new(),
+                },
+                quick,
+                resume,
+                renderer: renderer_choice(renderer.as_deref()),
+                out,
+                command: command_line(),
+            };
+            let bar = progress_bar();
+            let done = reproduce::run(&req, &mut |p| show_progress(&bar, p))?;
+            bar.finish_and_clear();
+            for t in &done.tables {
+                for (row, run) in t.rows.iter().zip(&t.runs) {
+                    match run {
+                        Some(r) => println!(
+                            "Table {} {} {}: paper GSR {:.1} % [{:.1}, {:.1}]",
+                            reproduce::TABLES[t.table - 1],
+                            t.scene,
+                            r.id,
+                            100.0 * r.metrics.gsr_paper.value,
+                            100.0 * r.metrics.gsr_paper.ci95[0],
+                            100.0 * r.metrics.gsr_paper.ci95[1]
+                        ),
+                        None => println!(
+                            "Table {} {} {}: not run (model file not found)",
+                            reproduce::TABLES[t.table - 1],
+                            t.scene,
+                            row.label
+                        ),
+                    }
+                }
+            }
+            println!(
+                "{} trials run ({} resumed) in {:.0} s -> {}, {}, {} plots",
+                done.trials_run,
+                done.trials_resumed,
+                done.wall_s,
+                done.tables_md.display(),
+                done.tables_csv.display(),
+                done.plots.len()
+            );
+        }
+        Command::Sweep {
+            scene,
+            policies,
+            densities,
+            trials,
+            seed,
+            parts,
+            renderer,
+            resume,
+            out,
+        } => {
+            let req = SweepRequest {
+                scene,
+                policies,
+                densities,
+                trials,
+                seed,
+                policy_config: parts.config(),
+                renderer: renderer_choice(renderer.as_deref()),
+                resume,
+                out,
+            };
+            let bar = progress_bar();
+            let done = sweep::run(&req, &mut |p| show_progress(&bar, p))?;
+            bar.finish_and_clear();
+            for r in &done.rows {
+                println!(
+                    "{} at {} objects: paper GSR {:.1} % [{:.1}, {:.1}] ({} trials, {} attempts)",
+                    r.policy,
+                    r.objects_per_trial,
+                    100.0 * r.gsr_paper,
+                    100.0 * r.gsr_ci_low,
+                    100.0 * r.gsr_ci_high,
+                    r.trials,
+                    r.attempts
+                );
+            }
+            println!("-> {}, {}", done.csv.display(), done.svg.display());
+        }
         Command::Defaults => {
             let text = toml::to_string(&pmsgp::scene::SceneSpec::default()).context("serialising defaults")?;
             println!("# Every scene key at its default (documented in src/scene/spec.rs).");
@@ -308,6 +479,13 @@ fn run() -> anyhow::Result<()> {
         }
     }
     Ok(())
+}
+
+/// The command as typed, for reports.
+fn command_line() -> String {
+    let mut args = std::env::args();
+    let program = args.next().map(|_| "pmsgp".to_string()).unwrap_or_default();
+    std::iter::once(program).chain(args).collect::<Vec<_>>().join(" ")
 }
 
 /// A bar over trials on stderr; hidden when stderr is not a terminal (CI logs, pipes).
@@ -365,7 +543,7 @@ fn progress_bar() -> indicatif::ProgressBar {
 
 fn show_progress(bar: &indicatif::ProgressBar, p: Progress) {
     match p {
-        Progress::Started { trials } => bar.set_length(trials as u64),
+        Progress::Started { trials } => bar.inc_length(trials as u64),
         Progress::Attempt { row, .. } => bar.set_message(format!(
             "attempt {}: {}, {} objects left",
             row.attempt + 1,

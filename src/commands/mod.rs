@@ -3,4 +3,6 @@
 
 pub mod pile;
 pub mod render;
+pub mod reproduce;
 pub mod run;
+pub mod sweep;

@@ -10,9 +10,10 @@ use serde::Serialize;
 use std::path::PathBuf;
 
 /// Which renderer the user asked for.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum RendererChoice {
     /// The GPU, or the CPU reference (saying so on stderr) when no adapter exists.
+    #[default]
     Auto,
     /// The GPU or an error.
     Gpu,

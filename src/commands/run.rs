@@ -13,6 +13,7 @@ use crate::scene::SceneSpec;
 use crate::trial::metrics::CAUSES;
 use crate::trial::{run_trial, AttemptRow, Clearing, Metrics, ProtocolSpec, TrialResult};
 use serde::Serialize;
+use std::collections::BTreeMap;
 use std::fs::File;
 use std::path::{Path, PathBuf};
 
@@ -49,141 +50,334 @@ pub struct RunOutcome {
     pub fallback: Option<String>,
     pub metrics: Metrics,
     pub out: PathBuf,
+    /// Every trial, in order (the report's failures per trial).
+    pub trials: Vec<TrialResult>,
+    /// How many of them an earlier, interrupted invocation had finished (`--resume`).
+    pub resumed: u32,
 }
 
 /// Runs the trials. Everything that can be wrong with the input (trials, policy, scene, mesh
 /// folder, renderer) is found before the output folder is touched.
 pub fn run(req: &RunRequest, progress: &mut dyn FnMut(Progress)) -> Result<RunOutcome> {
-    if req.trials == 0 {
-        return Err(Error::Argument {
-            flag: "--trials".into(),
-            message: "0 trials: give at least 1".into(),
-        });
-    }
-    let mut policy = build_policy(&req.policy, &req.policy_config)?;
-    let scene = resolve(&req.pile)?;
-    let source = source_for(&scene)?;
-    let (renderer, fallback) = choose(req.renderer)?;
-    let gripper = GripperSpec::default();
-    let protocol = ProtocolSpec::default();
-    let resolved = scene.resolved_toml()?;
+    let mut done = run_many(std::slice::from_ref(req), progress)?;
+    done.pop()
+        .ok_or_else(|| Error::Internal("a run ended without an outcome".into()))
+}
 
-    let out = &req.pile.out;
-    let state = out.join("trials");
-    // What a resumed run must match: the resolved scene and the policy as configured.
-    let identity = serde_json::json!({
-        "scene": resolved,
-        "policy": req.policy,
-        "config": req.policy_config,
-    })
-    .to_string();
-    let done: Vec<TrialResult> = if req.resume {
-        resumed(&state, &identity, req.trials)?
-    } else {
-        Vec::new()
-    };
-    ensure_dir(out)?;
-    if !req.resume && state.exists() {
-        std::fs::remove_dir_all(&state).map_err(|e| Error::io(&state, e))?;
-    }
-    ensure_dir(&state)?;
-    write_atomic(&state.join("run.json"), identity.as_bytes())?;
-    if let Some(dir) = &req.debug_dir {
-        ensure_dir(dir)?;
-        policy.set_debug(true);
-    }
-    write_atomic(&out.join("scene.toml"), resolved.as_bytes())?;
-    let mut attempts_csv = CsvFile::create(&out.join("attempts.csv"))?;
-    let mut trials_csv = CsvFile::create(&out.join("trials.csv"))?;
-    progress(Progress::Started { trials: req.trials });
-    let names = Names {
-        policy: policy.name(),
-        scene: &scene.name,
-    };
-    // Every finished trial: its rows appended and flushed, then its JSON written (atomically),
-    // so a trial without JSON is one whose rows a resumed run rewrites from scratch.
-    let mut write = |event: Written| -> Result<()> {
-        let (rows, result) = match event {
-            Written::Attempt(row) => {
-                progress(Progress::Attempt {
-                    row,
-                    trials: req.trials,
-                });
-                return Ok(());
-            }
-            Written::Trial(rows, result) => (rows, result),
-        };
-        for row in rows {
-            attempts_csv.row(&attempt_csv(&names, row))?;
-        }
-        attempts_csv.flush()?;
-        trials_csv.row(&trial_csv(&names, result))?;
-        trials_csv.flush()?;
-        let json = serde_json::to_string(result).map_err(|e| Error::Internal(format!("trial JSON: {e}")))?;
-        write_atomic(&state.join(format!("trial-{:03}.json", result.trial)), json.as_bytes())?;
-        progress(Progress::TrialDone { trial: result });
-        Ok(())
-    };
-    for t in &done {
-        write(Written::Trial(&t.rows, t))?;
-    }
-    // Trials run in parallel, each with its own policy and renderer; the calling thread writes
-    // their rows strictly in trial order, so the files are the same on any number of threads.
-    let mut results = done.clone();
-    results.extend(run_trials(
-        req,
-        done.len() as u32,
-        &scene,
-        source.as_ref(),
-        &gripper,
-        &protocol,
-        &mut write,
-    )?);
+/// Runs several runs at once. Every (run, trial) is one unit on the rayon pool with its own
+/// policy, renderer and seed-derived pile, so a reproduction keeps every core busy to the end
+/// instead of waiting on each run's last trial; units are queued largest scene first (the pool
+/// takes work from outside in the order it was queued), which shortens the tail. The calling
+/// thread writes each run's trials strictly in trial order, so every file is the same on any
+/// number of threads. Every run is validated before any folder is touched, and every folder is
+/// prepared before any unit starts.
+pub fn run_many(reqs: &[RunRequest], progress: &mut dyn FnMut(Progress)) -> Result<Vec<RunOutcome>> {
+    check_runs(reqs)?.run(progress)
+}
 
-    let metrics = Metrics::of(&results);
-    let summary = Summary {
-        pmsgp_version: env!("CARGO_PKG_VERSION"),
-        command: "run",
-        policy: PolicyJson {
-            name: policy.name(),
-            oracle: policy.is_oracle(),
-            parameters: policy.parameters(),
-        },
-        scene_name: &scene.name,
-        scene_file: &scene.file,
-        scene: &scene.spec,
-        object_source: source.name(),
-        renderer: RendererJson {
-            name: renderer.name(),
-            device: renderer.device(),
-        },
-        seed: scene.spec.seed,
-        trials: req.trials,
-        gripper: &gripper,
-        protocol: &protocol,
-        metrics: &metrics,
-        per_trial: results
+/// Runs whose input has been checked (policies built, scenes resolved, renderer found, resumed
+/// folders matched) and whose folders are not touched yet.
+pub struct CheckedRuns<'a> {
+    plans: Vec<RunPlan<'a>>,
+    policies: Vec<Box<dyn crate::policy::Policy>>,
+    done: Vec<Vec<TrialResult>>,
+}
+
+/// Checks every run; see [`run_many`].
+pub fn check_runs(reqs: &[RunRequest]) -> Result<CheckedRuns<'_>> {
+    let mut plans = Vec::new();
+    let mut policies = Vec::new();
+    for r in reqs {
+        let (plan, policy) = RunPlan::new(r)?;
+        plans.push(plan);
+        policies.push(policy);
+    }
+    let done = plans.iter().map(RunPlan::resumed).collect::<Result<_>>()?;
+    Ok(CheckedRuns { plans, policies, done })
+}
+
+impl CheckedRuns<'_> {
+    /// Prepares every folder, then runs every unit; see [`run_many`].
+    pub fn run(self, progress: &mut dyn FnMut(Progress)) -> Result<Vec<RunOutcome>> {
+        let CheckedRuns { plans, policies, done } = self;
+        let mut writers: Vec<RunWriter> = plans
             .iter()
-            .map(|t| TrialJson {
-                trial: t.trial,
-                seed: t.seed,
-                end: t.end.name(),
-                pile_settled: t.pile_settled,
-                metrics: Metrics::of(std::slice::from_ref(t)),
-            })
-            .collect(),
-    };
-    let json = serde_json::to_string_pretty(&summary).map_err(|e| Error::Internal(format!("summary.json: {e}")))?;
-    write_atomic(&out.join("summary.json"), format!("{json}\n").as_bytes())?;
-    Ok(RunOutcome {
-        policy: policy.name().to_string(),
-        scene: scene.name.clone(),
-        renderer: renderer.name(),
-        device: renderer.device(),
-        fallback,
-        metrics,
-        out: out.clone(),
-    })
+            .zip(policies)
+            .zip(done)
+            .map(|((p, policy), done)| RunWriter::open(p, policy, done))
+            .collect::<Result<_>>()?;
+        run_units(&plans, &mut writers, progress)?;
+        plans.iter().zip(writers).map(|(p, w)| w.finish(p)).collect()
+    }
+}
+
+fn run_units(plans: &[RunPlan], writers: &mut [RunWriter], progress: &mut dyn FnMut(Progress)) -> Result<()> {
+    progress(Progress::Started {
+        trials: plans.iter().map(|p| p.req.trials).sum(),
+    });
+    for w in writers.iter_mut() {
+        for t in std::mem::take(&mut w.results) {
+            w.write(&t)?;
+            progress(Progress::TrialDone { trial: &t });
+            w.results.push(t);
+        }
+    }
+    let mut order: Vec<usize> = (0..plans.len()).collect();
+    order.sort_by_key(|&i| std::cmp::Reverse(plans[i].scene.spec.objects.count));
+    let units: Vec<(usize, u32)> = order
+        .iter()
+        .flat_map(|&i| (writers[i].results.len() as u32..plans[i].req.trials).map(move |t| (i, t)))
+        .collect();
+
+    let (tx, rx) = std::sync::mpsc::channel::<Event>();
+    let mut failure: Option<Error> = None;
+    rayon::in_place_scope(|s| {
+        for &(run, trial) in &units {
+            let tx = tx.clone();
+            let plan = &plans[run];
+            s.spawn(move |_| {
+                let result = plan.trial(trial, &mut |row| {
+                    // The writer may have stopped on an error; the trial finishes anyway.
+                    let _ = tx.send(Event::Attempt(run, Box::new(row.clone())));
+                });
+                let _ = tx.send(Event::Done(run, trial, result));
+            });
+        }
+        drop(tx);
+        let mut finished: Vec<BTreeMap<u32, TrialResult>> = plans.iter().map(|_| BTreeMap::new()).collect();
+        for event in rx {
+            if failure.is_some() {
+                continue;
+            }
+            let outcome = match event {
+                Event::Attempt(run, row) => {
+                    progress(Progress::Attempt {
+                        row: &row,
+                        trials: plans[run].req.trials,
+                    });
+                    Ok(())
+                }
+                Event::Done(run, trial, result) => result.and_then(|r| {
+                    finished[run].insert(trial, r);
+                    let w = &mut writers[run];
+                    while let Some(next) = finished[run].remove(&(w.results.len() as u32)) {
+                        w.write(&next)?;
+                        progress(Progress::TrialDone { trial: &next });
+                        w.results.push(next);
+                    }
+                    Ok(())
+                }),
+            };
+            if let Err(e) = outcome {
+                failure = Some(e);
+            }
+        }
+    });
+    match failure {
+        Some(e) => Err(e),
+        None => Ok(()),
+    }
+}
+
+/// What the units of a run share: the request, the resolved scene and its object source.
+struct RunPlan<'a> {
+    req: &'a RunRequest,
+    scene: crate::scene::Scene,
+    source: Box<dyn crate::catalog::ObjectSource>,
+    gripper: GripperSpec,
+    protocol: ProtocolSpec,
+    resolved: String,
+    /// What a resumed run must match: the resolved scene and the policy as configured.
+    identity: String,
+    renderer: &'static str,
+    device: String,
+    fallback: Option<String>,
+}
+
+impl<'a> RunPlan<'a> {
+    fn new(req: &'a RunRequest) -> Result<(Self, Box<dyn crate::policy::Policy>)> {
+        if req.trials == 0 {
+            return Err(Error::Argument {
+                flag: "--trials".into(),
+                message: "0 trials: give at least 1".into(),
+            });
+        }
+        let policy = build_policy(&req.policy, &req.policy_config)?;
+        let scene = resolve(&req.pile)?;
+        let source = source_for(&scene)?;
+        let (renderer, fallback) = choose(req.renderer)?;
+        let resolved = scene.resolved_toml()?;
+        let identity = serde_json::json!({
+            "scene": resolved,
+            "policy": req.policy,
+            "config": req.policy_config,
+        })
+        .to_string();
+        let plan = RunPlan {
+            req,
+            scene,
+            source,
+            gripper: GripperSpec::default(),
+            protocol: ProtocolSpec::default(),
+            resolved,
+            identity,
+            renderer: renderer.name(),
+            device: renderer.device(),
+            fallback,
+        };
+        Ok((plan, policy))
+    }
+
+    /// The trials an interrupted run already finished, when resuming.
+    fn resumed(&self) -> Result<Vec<TrialResult>> {
+        if self.req.resume {
+            resumed(&self.req.pile.out.join("trials"), &self.identity, self.req.trials)
+        } else {
+            Ok(Vec::new())
+        }
+    }
+
+    /// One trial, as one unit of work: its own policy and renderer.
+    fn trial(&self, trial: u32, sent: &mut dyn FnMut(&AttemptRow)) -> Result<TrialResult> {
+        let req = self.req;
+        let mut policy = build_policy(&req.policy, &req.policy_config)?;
+        policy.set_debug(req.debug_dir.is_some());
+        let (mut renderer, _) = choose(req.renderer)?;
+        let mut with = Clearing {
+            gripper: &self.gripper,
+            protocol: &self.protocol,
+            renderer: renderer.as_mut(),
+            policy: policy.as_mut(),
+        };
+        run_trial(&self.scene, self.source.as_ref(), trial, &mut with, &mut |row| {
+            if let (Some(dir), Some(img)) = (&req.debug_dir, &row.record.debug_image) {
+                let path = dir.join(format!("trial{:02}-attempt{:03}.png", row.trial, row.attempt));
+                super::render::encode_png(&path, img.clone())?;
+            }
+            sent(row);
+            Ok(())
+        })
+    }
+}
+
+/// A run's files, opened before any unit runs, and the trials written to them so far.
+struct RunWriter {
+    out: PathBuf,
+    state: PathBuf,
+    scene: String,
+    policy: Box<dyn crate::policy::Policy>,
+    renderer: &'static str,
+    device: String,
+    fallback: Option<String>,
+    attempts_csv: CsvFile,
+    trials_csv: CsvFile,
+    /// Written in order: trials 0..k.
+    results: Vec<TrialResult>,
+    resumed: u32,
+}
+
+impl RunWriter {
+    /// Prepares the folder; `done` are the finished trials of a resumed run, written again.
+    fn open(plan: &RunPlan, policy: Box<dyn crate::policy::Policy>, done: Vec<TrialResult>) -> Result<Self> {
+        let req = plan.req;
+        let out = req.pile.out.clone();
+        let state = out.join("trials");
+        ensure_dir(&out)?;
+        if !req.resume && state.exists() {
+            std::fs::remove_dir_all(&state).map_err(|e| Error::io(&state, e))?;
+        }
+        ensure_dir(&state)?;
+        write_atomic(&state.join("run.json"), plan.identity.as_bytes())?;
+        if let Some(dir) = &req.debug_dir {
+            ensure_dir(dir)?;
+        }
+        write_atomic(&out.join("scene.toml"), plan.resolved.as_bytes())?;
+        Ok(RunWriter {
+            attempts_csv: CsvFile::create(&out.join("attempts.csv"))?,
+            trials_csv: CsvFile::create(&out.join("trials.csv"))?,
+            out,
+            state,
+            scene: plan.scene.name.clone(),
+            policy,
+            renderer: plan.renderer,
+            device: plan.device.clone(),
+            fallback: plan.fallback.clone(),
+            resumed: done.len() as u32,
+            results: done,
+        })
+    }
+
+    /// A finished trial: its rows appended and flushed, then its JSON written (atomically), so a
+    /// trial without JSON is one whose rows a resumed run rewrites from scratch.
+    fn write(&mut self, result: &TrialResult) -> Result<()> {
+        let names = Names {
+            policy: self.policy.name(),
+            scene: &self.scene,
+        };
+        for row in &result.rows {
+            self.attempts_csv.row(&attempt_csv(&names, row))?;
+        }
+        self.attempts_csv.flush()?;
+        self.trials_csv.row(&trial_csv(&names, result))?;
+        self.trials_csv.flush()?;
+        let json = serde_json::to_string(result).map_err(|e| Error::Internal(format!("trial JSON: {e}")))?;
+        write_atomic(
+            &self.state.join(format!("trial-{:03}.json", result.trial)),
+            json.as_bytes(),
+        )
+    }
+
+    /// summary.json, once every trial is written.
+    fn finish(self, plan: &RunPlan) -> Result<RunOutcome> {
+        let (req, scene) = (plan.req, &plan.scene);
+        let metrics = Metrics::of(&self.results);
+        let summary = Summary {
+            pmsgp_version: env!("CARGO_PKG_VERSION"),
+            command: "run",
+            policy: PolicyJson {
+                name: self.policy.name(),
+                oracle: self.policy.is_oracle(),
+                parameters: self.policy.parameters(),
+            },
+            scene_name: &scene.name,
+            scene_file: &scene.file,
+            scene: &scene.spec,
+            object_source: plan.source.name(),
+            renderer: RendererJson {
+                name: self.renderer,
+                device: self.device.clone(),
+            },
+            seed: scene.spec.seed,
+            trials: req.trials,
+            gripper: &plan.gripper,
+            protocol: &plan.protocol,
+            metrics: &metrics,
+            per_trial: self
+                .results
+                .iter()
+                .map(|t| TrialJson {
+                    trial: t.trial,
+                    seed: t.seed,
+                    end: t.end.name(),
+                    pile_settled: t.pile_settled,
+                    metrics: Metrics::of(std::slice::from_ref(t)),
+                })
+                .collect(),
+        };
+        let json = serde_json::to_string_pretty(&summary).map_err(|e| Error::Internal(format!("summary.json: {e}")))?;
+        write_atomic(&self.out.join("summary.json"), format!("{json}\n").as_bytes())?;
+        Ok(RunOutcome {
+            policy: self.policy.name().to_string(),
+            scene: scene.name.clone(),
+            renderer: self.renderer,
+            device: self.device,
+            fallback: self.fallback,
+            metrics,
+            out: self.out,
+            trials: self.results,
+            resumed: self.resumed,
+        })
+    }
 }
 
 /// The finished trials of an interrupted run in `state` (a prefix 0..k, as trials are written in
@@ -214,95 +408,10 @@ fn resumed(state: &Path, identity: &str, trials: u32) -> Result<Vec<TrialResult>
     Ok(done)
 }
 
-/// What the writer of a run is handed, in order: attempts as they finish (any trial, for
-/// progress) and whole trials in index order.
-enum Written<'a> {
-    Attempt(&'a AttemptRow),
-    Trial(&'a [AttemptRow], &'a TrialResult),
-}
-
+/// What units send the writing thread: attempts as they finish (for progress) and whole trials.
 enum Event {
-    Attempt(Box<AttemptRow>),
-    Done(u32, Result<TrialResult>),
-}
-
-/// Runs the trials of `req` on the rayon pool, one unit per trial (its own policy, renderer and
-/// seed-derived pile), and hands `write` each finished trial in trial order.
-fn run_trials(
-    req: &RunRequest,
-    first: u32,
-    scene: &crate::scene::Scene,
-    source: &dyn crate::catalog::ObjectSource,
-    gripper: &GripperSpec,
-    protocol: &ProtocolSpec,
-    write: &mut dyn FnMut(Written) -> Result<()>,
-) -> Result<Vec<TrialResult>> {
-    let (tx, rx) = std::sync::mpsc::channel::<Event>();
-    let count = req.trials.saturating_sub(first) as usize;
-    let mut results: Vec<Option<TrialResult>> = (0..count).map(|_| None).collect();
-    let mut failure: Option<Error> = None;
-    rayon::in_place_scope(|s| {
-        for trial in first..req.trials {
-            let tx = tx.clone();
-            s.spawn(move |_| {
-                let unit = || -> Result<TrialResult> {
-                    let mut policy = build_policy(&req.policy, &req.policy_config)?;
-                    policy.set_debug(req.debug_dir.is_some());
-                    let (mut renderer, _) = choose(req.renderer)?;
-                    let mut with = Clearing {
-                        gripper,
-                        protocol,
-                        renderer: renderer.as_mut(),
-                        policy: policy.as_mut(),
-                    };
-                    run_trial(scene, source, trial, &mut with, &mut |row| {
-                        if let (Some(dir), Some(img)) = (&req.debug_dir, &row.record.debug_image) {
-                            let path = dir.join(format!("trial{:02}-attempt{:03}.png", row.trial, row.attempt));
-                            super::render::encode_png(&path, img.clone())?;
-                        }
-                        // The writer may have stopped on an error; the trial finishes anyway.
-                        let _ = tx.send(Event::Attempt(Box::new(row.clone())));
-                        Ok(())
-                    })
-                };
-                let _ = tx.send(Event::Done(trial, unit()));
-            });
-        }
-        drop(tx);
-        let mut rows: Vec<Vec<AttemptRow>> = (0..count).map(|_| Vec::new()).collect();
-        let mut next = 0usize;
-        for event in rx {
-            if failure.is_some() {
-                continue;
-            }
-            let outcome = match event {
-                Event::Attempt(row) => {
-                    let t = (row.trial - first) as usize;
-                    let r = write(Written::Attempt(&row));
-                    rows[t].push(*row);
-                    r
-                }
-                Event::Done(t, result) => result.map(|r| results[(t - first) as usize] = Some(r)).and_then(|()| {
-                    while let Some(Some(done)) = results.get(next) {
-                        write(Written::Trial(&rows[next], done))?;
-                        rows[next].clear();
-                        next += 1;
-                    }
-                    Ok(())
-                }),
-            };
-            if let Err(e) = outcome {
-                failure = Some(e);
-            }
-        }
-    });
-    if let Some(e) = failure {
-        return Err(e);
-    }
-    results
-        .into_iter()
-        .map(|r| r.ok_or_else(|| Error::Internal("a trial ended without a result".into())))
-        .collect()
+    Attempt(usize, Box<AttemptRow>),
+    Done(usize, u32, Result<TrialResult>),
 }
 
 /// A CSV file written row by row.
@@ -542,6 +651,46 @@ struct Summary<'a> {
     per_trial: Vec<TrialJson>,
 }
 
+/// How an experiment is run: overrides of its trials and seed, a quick run, the renderer.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct ExperimentOptions {
+    /// Overrides the experiment's trials (a quick run's default: [`QUICK_TRIALS`]).
+    pub trials: Option<u32>,
+    pub seed: Option<u64>,
+    /// A quick run: each scene at [`quick_objects`] objects and [`QUICK_TRIALS`] trials.
+    pub quick: bool,
+    pub renderer: RendererChoice,
+    pub resume: bool,
+}
+
+/// A quick run's trials per row.
+pub const QUICK_TRIALS: u32 = 2;
+
+/// A quick run's object count for a scene of `count` objects: a fifth, at least 4, so that
+/// the five tables' relative clutter survives (20 -> 4, 50 -> 10, 100 -> 20).
+pub fn quick_objects(count: u32) -> u32 {
+    (count / 5).max(4)
+}
+
+/// One run of an experiment: the scene and row it stands for, and the request.
+#[derive(Debug, Clone)]
+pub struct PlannedRun {
+    pub scene: String,
+    /// Index into the experiment's entries.
+    pub entry: usize,
+    pub request: RunRequest,
+}
+
+/// An experiment as runs, checked but not started: nothing is written yet.
+#[derive(Debug)]
+pub struct ExperimentPlan {
+    pub runs: Vec<PlannedRun>,
+    /// (row id, the missing files), one per skipped row.
+    pub skipped: Vec<(String, Vec<PathBuf>)>,
+    out: PathBuf,
+    text: Vec<u8>,
+}
+
 /// What an experiment did: the runs, and the rows skipped for want of their model files.
 #[derive(Debug)]
 pub struct ExperimentOutcome {
@@ -550,35 +699,33 @@ pub struct ExperimentOutcome {
     pub skipped: Vec<(String, Vec<PathBuf>)>,
 }
 
-/// Runs every scene of an experiment with every policy row, into `out/<scene>/<id>/`, and
-/// copies the experiment file to `out/experiment.toml`. A row whose model files do not exist
-/// is skipped and reported (a table says so rather than run another detector in its place);
-/// every other row's policy is built (model files loaded) before anything is written, so a bad
-/// row fails the whole experiment up front.
-pub fn run_experiment(
+/// Every scene of an experiment with every policy row, into `out/<scene>/<id>/`. A row whose
+/// model files do not exist is skipped and reported (a table says so rather than run another
+/// detector in its place); every other row's policy is built (model files loaded) here, so a
+/// bad row fails the whole experiment before anything is written.
+pub fn plan_experiment(
     exp: &crate::experiment::Experiment,
     out: &Path,
-    trials: Option<u32>,
-    seed: Option<u64>,
-    renderer: RendererChoice,
-    resume: bool,
-    progress: &mut dyn FnMut(Progress),
-) -> Result<ExperimentOutcome> {
-    let trials = trials.unwrap_or(exp.trials);
+    opts: &ExperimentOptions,
+) -> Result<ExperimentPlan> {
+    let trials = opts.trials.unwrap_or(if opts.quick {
+        QUICK_TRIALS.min(exp.trials)
+    } else {
+        exp.trials
+    });
     let mut skipped = Vec::new();
     let mut rows = Vec::new();
-    for e in &exp.entries {
+    for (i, e) in exp.entries.iter().enumerate() {
         let missing = e.missing_models();
         if missing.is_empty() {
             build_policy(&e.policy, &e.config)?;
-            rows.push(e);
+            rows.push(i);
         } else {
             skipped.push((e.id.clone(), missing.into_iter().map(Path::to_path_buf).collect()));
         }
     }
     let text = std::fs::read(&exp.file).map_err(|e| Error::io(&exp.file, e))?;
-    ensure_dir(out)?;
-    if resume {
+    if opts.resume {
         if let Ok(previous) = std::fs::read(out.join("experiment.toml")) {
             if previous != text {
                 return Err(Error::Argument {
@@ -588,27 +735,67 @@ pub fn run_experiment(
             }
         }
     }
-    write_atomic(&out.join("experiment.toml"), &text)?;
     let mut runs = Vec::new();
     for scene in &exp.scenes {
-        for e in &rows {
-            let req = RunRequest {
-                pile: PileRequest {
-                    scene: scene.file.clone(),
-                    seed: seed.or(exp.seed),
-                    objects: exp.objects,
-                    mesh_dir: None,
-                    out: out.join(&scene.name).join(&e.id),
+        let count = scene.spec.objects.count;
+        for &i in &rows {
+            let e = &exp.entries[i];
+            runs.push(PlannedRun {
+                scene: scene.name.clone(),
+                entry: i,
+                request: RunRequest {
+                    pile: PileRequest {
+                        scene: scene.file.clone(),
+                        seed: opts.seed.or(exp.seed),
+                        objects: if opts.quick {
+                            Some(quick_objects(count))
+                        } else {
+                            exp.objects
+                        },
+                        mesh_dir: None,
+                        out: out.join(&scene.name).join(&e.id),
+                    },
+                    policy: e.policy.clone(),
+                    policy_config: e.config.clone(),
+                    trials,
+                    renderer: opts.renderer,
+                    debug_dir: None,
+                    resume: opts.resume,
                 },
-                policy: e.policy.clone(),
-                policy_config: e.config.clone(),
-                trials,
-                renderer,
-                debug_dir: None,
-                resume,
-            };
-            runs.push(run(&req, progress)?);
+            });
         }
     }
-    Ok(ExperimentOutcome { runs, skipped })
+    Ok(ExperimentPlan {
+        runs,
+        skipped,
+        out: out.to_path_buf(),
+        text,
+    })
+}
+
+impl ExperimentPlan {
+    /// Copies the experiment file to `out/experiment.toml`, beside its runs.
+    pub fn write_experiment_file(&self) -> Result<()> {
+        ensure_dir(&self.out)?;
+        write_atomic(&self.out.join("experiment.toml"), &self.text)
+    }
+}
+
+/// Plans and runs an experiment (all its runs at once, see [`run_many`]).
+pub fn run_experiment(
+    exp: &crate::experiment::Experiment,
+    out: &Path,
+    opts: &ExperimentOptions,
+    progress: &mut dyn FnMut(Progress),
+) -> Result<ExperimentOutcome> {
+    let plan = plan_experiment(exp, out, opts)?;
+    let requests: Vec<RunRequest> = plan.runs.iter().map(|r| r.request.clone()).collect();
+    // Every run is checked before the experiment file marks the folder as this experiment's.
+    let checked = check_runs(&requests)?;
+    plan.write_experiment_file()?;
+    let runs = checked.run(progress)?;
+    Ok(ExperimentOutcome {
+        runs,
+        skipped: plan.skipped,
+    })
 }

@@ -8,6 +8,8 @@ use crate::trial::metrics::Rate;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
+pub mod plot;
+
 /// One row of a table.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TableRow {
@@ -206,7 +208,7 @@ mod tests {
             },
         ];
         let got = markdown_table("Table I: mid clutter", &rows, 2);
-        let golden = include_str!("../tests/golden/table.md");
+        let golden = include_str!("../../tests/golden/table.md");
         assert_eq!(got, golden, "\n{got}");
     }
 }

@@ -1,0 +1,481 @@
+//! `pmsgp reproduce`: the paper's Tables I-V from the committed experiment files, all their runs
+//! at once on the rayon pool, then the report: tables.md (each table shaped like the paper's,
+//! with intervals, the paper's figures, Fisher tests against PMSGP and failures by cause),
+//! tables.csv (tidy, a row per table, scene, policy and trial), and SVG figures in plots/.
+//!
+//! ```text
+//! DIR/reproduce.json            what was asked and resolved (tables, quick, trials, objects)
+//! DIR/tables.md, DIR/tables.csv
+//! DIR/plots/table-N[-scene]-failures.svg, ...-gsr.svg
+//! DIR/table-N/experiment.toml   the experiment file as run
+//! DIR/table-N/<scene>/<id>/     attempts.csv, trials.csv, summary.json, scene.toml, trials/
+//! ```
+
+use super::render::RendererChoice;
+use super::run::{
+    check_runs, plan_experiment, ExperimentOptions, ExperimentPlan, Progress, RunOutcome, RunRequest, QUICK_TRIALS,
+};
+use crate::error::{Error, Result};
+use crate::experiment::Experiment;
+use crate::output::{ensure_dir, write_atomic};
+use crate::report::plot::{self, FailureSeries, GsrBar};
+use crate::report::{markdown_table, RowResult, TableRow};
+use crate::trial::metrics::{Metrics, CAUSES};
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// The paper's tables, in order; table N is `experiments/table-N.toml`.
+pub const TABLES: [&str; 5] = ["I", "II", "III", "IV", "V"];
+
+#[derive(Debug, Clone)]
+pub struct ReproduceRequest {
+    /// The folder holding table-1.toml ... table-5.toml.
+    pub experiments: PathBuf,
+    /// Table numbers (1-5) to run; all when empty.
+    pub only: Vec<usize>,
+    pub quick: bool,
+    pub resume: bool,
+    pub renderer: RendererChoice,
+    pub out: PathBuf,
+    /// The command line as typed, for the report's header.
+    pub command: String,
+}
+
+/// `--only I,III` (or `1,3`): table numbers, 1-based, in the paper's order without repeats.
+pub fn parse_only(text: &str) -> Result<Vec<usize>> {
+    let mut tables = Vec::new();
+    for part in text.split(',').map(str::trim).filter(|p| !p.is_empty()) {
+        let n = TABLES
+            .iter()
+            .position(|t| t.eq_ignore_ascii_case(part))
+            .map(|i| i + 1)
+            .or_else(|| part.parse::<usize>().ok().filter(|n| (1..=TABLES.len()).contains(n)))
+            .ok_or_else(|| Error::Argument {
+                flag: "--only".into(),
+                message: format!("`{part}` is not a table; give I, II, III, IV, V (or 1-5), comma-separated"),
+            })?;
+        if !tables.contains(&n) {
+            tables.push(n);
+        }
+    }
+    if tables.is_empty() {
+        return Err(Error::Argument {
+            flag: "--only".into(),
+            message: "no table given; e.g. --only I,III".into(),
+        });
+    }
+    tables.sort_unstable();
+    Ok(tables)
+}
+
+/// One table of the report (Table II gives one per scene).
+#[derive(Debug)]
+pub struct TableReport {
+    pub table: usize,
+    pub scene: String,
+    pub title: String,
+    pub rows: Vec<TableRow>,
+    /// The row the others are tested against: PMSGP.
+    pub reference: usize,
+    /// Beside each row: its run's figures, or None for a row that was not run.
+    pub runs: Vec<Option<RunStats>>,
+    /// Whether the experiment has several scenes (one table each).
+    pub per_scene: bool,
+}
+
+/// What the report keeps of a run.
+#[derive(Debug)]
+pub struct RunStats {
+    pub id: String,
+    pub policy: String,
+    pub metrics: Metrics,
+    /// (trial, pile seed, the trial's metrics), in trial order.
+    pub trials: Vec<(u32, u64, Metrics)>,
+}
+
+#[derive(Debug)]
+pub struct ReproduceOutcome {
+    pub tables: Vec<TableReport>,
+    pub tables_md: PathBuf,
+    pub tables_csv: PathBuf,
+    pub plots: Vec<PathBuf>,
+    /// Trials run by this invocation and trials taken from an earlier one (`--resume`).
+    pub trials_run: u32,
+    pub trials_resumed: u32,
+    pub wall_s: f64,
+}
+
+/// What reproduce.json records beside the results.
+#[derive(Serialize)]
+struct Resolved<'a> {
+    pmsgp_version: &'static str,
+    command: &'a str,
+    tables: Vec<&'static str>,
+    experiments: Vec<&'a Path>,
+    quick: bool,
+    /// Trials per row of each table.
+    trials: Vec<u32>,
+    objects: &'static str,
+    renderer: String,
+    threads: usize,
+}
+
+struct Loaded {
+    table: usize,
+    exp: Experiment,
+    plan: ExperimentPlan,
+}
+
+/// Runs the tables and writes the report. Every experiment is loaded and every run checked
+/// before anything is written.
+pub fn run(req: &ReproduceRequest, progress: &mut dyn FnMut(Progress)) -> Result<ReproduceOutcome> {
+    let started = Instant::now();
+    let tables: Vec<usize> = if req.only.is_empty() {
+        (1..=TABLES.len()).collect()
+    } else {
+        req.only.clone()
+    };
+    let opts = ExperimentOptions {
+        trials: None,
+        seed: None,
+        quick: req.quick,
+        renderer: req.renderer,
+        resume: req.resume,
+    };
+    let mut loaded = Vec::new();
+    for &t in &tables {
+        let exp = Experiment::load(req.experiments.join(format!("table-{t}.toml")))?;
+        let plan = plan_experiment(&exp, &req.out.join(format!("table-{t}")), &opts)?;
+        loaded.push(Loaded { table: t, exp, plan });
+    }
+    let requests: Vec<RunRequest> = loaded
+        .iter()
+        .flat_map(|l| l.plan.runs.iter().map(|r| r.request.clone()))
+        .collect();
+    let checked = check_runs(&requests)?;
+    ensure_dir(&req.out)?;
+    let resolved = Resolved {
+        pmsgp_version: env!("CARGO_PKG_VERSION"),
+        command: &req.command,
+        tables: tables.iter().map(|&t| TABLES[t - 1]).collect(),
+        experiments: loaded.iter().map(|l| l.exp.file.as_path()).collect(),
+        quick: req.quick,
+        trials: loaded
+            .iter()
+            .map(|l| l.plan.runs.first().map_or(l.exp.trials, |r| r.request.trials))
+            .collect(),
+        objects: if req.quick {
+            "quick: a fifth of each scene's objects, at least 4"
+        } else {
+            "each scene's own count"
+        },
+        renderer: format!("{:?}", req.renderer).to_lowercase(),
+        threads: rayon::current_num_threads(),
+    };
+    let json = serde_json::to_string_pretty(&resolved).map_err(|e| Error::Internal(format!("reproduce.json: {e}")))?;
+    write_atomic(&req.out.join("reproduce.json"), format!("{json}\n").as_bytes())?;
+    for l in &loaded {
+        l.plan.write_experiment_file()?;
+    }
+    let mut outcomes = checked.run(progress)?.into_iter();
+    let (mut trials_run, mut trials_resumed) = (0, 0);
+    let mut reports = Vec::new();
+    for l in &loaded {
+        let runs: Vec<RunOutcome> = outcomes.by_ref().take(l.plan.runs.len()).collect();
+        for r in &runs {
+            trials_run += r.trials.len() as u32 - r.resumed;
+            trials_resumed += r.resumed;
+        }
+        reports.extend(table_reports(l, runs));
+    }
+
+    let plots_dir = req.out.join("plots");
+    ensure_dir(&plots_dir)?;
+    let mut plots = Vec::new();
+    for t in &reports {
+        plots.extend(write_plots(&plots_dir, t)?);
+    }
+    let tables_csv = req.out.join("tables.csv");
+    write_atomic(&tables_csv, &tables_csv_bytes(&reports)?)?;
+    let wall_s = started.elapsed().as_secs_f64();
+    let tables_md = req.out.join("tables.md");
+    let md = tables_md_text(req, &reports, wall_s, trials_run, trials_resumed);
+    write_atomic(&tables_md, md.as_bytes())?;
+    Ok(ReproduceOutcome {
+        tables: reports,
+        tables_md,
+        tables_csv,
+        plots,
+        trials_run,
+        trials_resumed,
+        wall_s,
+    })
+}
+
+/// A table per scene of the experiment: a row per policy entry, in the file's order.
+fn table_reports(l: &Loaded, runs: Vec<RunOutcome>) -> Vec<TableReport> {
+    let mut runs: Vec<Option<RunOutcome>> = runs.into_iter().map(Some).collect();
+    let per_scene = l.exp.scenes.len() > 1;
+    // PMSGP is what every other row is tested against (the last such row).
+    let reference = l
+        .exp
+        .entries
+        .iter()
+        .rposition(|e| e.policy == "pmsgp")
+        .unwrap_or(l.exp.entries.len().saturating_sub(1));
+    let mut reports = Vec::new();
+    for scene in &l.exp.scenes {
+        let mut rows = Vec::new();
+        let mut stats = Vec::new();
+        for (i, e) in l.exp.entries.iter().enumerate() {
+            let run = l
+                .plan
+                .runs
+                .iter()
+                .position(|r| r.scene == scene.name && r.entry == i)
+                .and_then(|k| runs[k].take());
+            let (result, stat) = match run {
+                Some(run) => {
+                    let stat = RunStats {
+                        id: e.id.clone(),
+                        policy: e.policy.clone(),
+                        trials: run
+                            .trials
+                            .iter()
+                            .map(|t| (t.trial, t.seed, Metrics::of(std::slice::from_ref(t))))
+                            .collect(),
+                        metrics: run.metrics,
+                    };
+                    (ran(&stat), Some(stat))
+                }
+                None => {
+                    let missing: Vec<String> = l
+                        .plan
+                        .skipped
+                        .iter()
+                        .filter(|(id, _)| id == &e.id)
+                        .flat_map(|(_, files)| files.iter().map(|f| f.display().to_string()))
+                        .collect();
+                    (
+                        RowResult::NotAvailable(format!("model file not found: {}", missing.join(", "))),
+                        None,
+                    )
+                }
+            };
+            rows.push(TableRow {
+                label: e.label.clone(),
+                paper_gsr: e.paper_gsr.get(&scene.name).copied(),
+                result,
+            });
+            stats.push(stat);
+        }
+        reports.push(TableReport {
+            table: l.table,
+            scene: scene.name.clone(),
+            title: if per_scene {
+                format!("{} ({})", l.exp.title, scene.name)
+            } else {
+                l.exp.title.clone()
+            },
+            rows,
+            reference,
+            runs: stats,
+            per_scene,
+        });
+    }
+    reports
+}
+
+fn ran(stat: &RunStats) -> RowResult {
+    RowResult::Ran {
+        failures_per_trial: stat.trials.iter().map(|(_, _, m)| m.failures).collect(),
+        gsr: stat.metrics.gsr_paper,
+        failures_by_cause: stat
+            .metrics
+            .failures_by_cause
+            .iter()
+            .map(|(c, n)| (c.to_string(), *n))
+            .collect(),
+    }
+}
+
+fn write_plots(dir: &Path, t: &TableReport) -> Result<Vec<PathBuf>> {
+    let stem = if t.per_scene {
+        format!("table-{}-{}", t.table, t.scene)
+    } else {
+        format!("table-{}", t.table)
+    };
+    let ran: Vec<(&TableRow, &RunStats)> = t
+        .rows
+        .iter()
+        .zip(&t.runs)
+        .filter_map(|(row, run)| Some((row, run.as_ref()?)))
+        .collect();
+    let failures: Vec<Vec<u64>> = ran
+        .iter()
+        .map(|(_, s)| s.trials.iter().map(|(_, _, m)| m.failures).collect())
+        .collect();
+    let series: Vec<FailureSeries> = ran
+        .iter()
+        .zip(&failures)
+        .map(|((row, _), f)| FailureSeries {
+            label: &row.label,
+            failures: f,
+        })
+        .collect();
+    // Ids on the bars' axis: the labels are sentences.
+    let bars: Vec<GsrBar> = ran
+        .iter()
+        .map(|(row, s)| GsrBar {
+            label: &s.id,
+            gsr: s.metrics.gsr_paper,
+            paper: row.paper_gsr,
+        })
+        .collect();
+    let title = format!("Table {}: {}", TABLES[t.table - 1], t.scene);
+    let failures_svg = dir.join(format!("{stem}-failures.svg"));
+    write_atomic(&failures_svg, plot::failures_per_trial(&title, &series)?.as_bytes())?;
+    let gsr_svg = dir.join(format!("{stem}-gsr.svg"));
+    write_atomic(&gsr_svg, plot::gsr_bars(&title, &bars)?.as_bytes())?;
+    Ok(vec![failures_svg, gsr_svg])
+}
+
+fn tables_md_text(
+    req: &ReproduceRequest,
+    reports: &[TableReport],
+    wall_s: f64,
+    trials_run: u32,
+    trials_resumed: u32,
+) -> String {
+    let mut md = String::from("# PMSGP in simulation: the paper's Tables I-V\n\n");
+    if req.quick {
+        md += &format!(
+            "> **Quick run**: {QUICK_TRIALS} trials per row and a fifth of each scene's objects (at least 4). \
+             It shows that the harness runs end to end; its figures are not comparable with the paper's.\n\n"
+        );
+    }
+    let resumed = if trials_resumed > 0 {
+        format!(" (and {trials_resumed} taken from an interrupted invocation)")
+    } else {
+        String::new()
+    };
+    md += &format!(
+        "`{}` (pmsgp {}): {trials_run} trials run{resumed} in {wall_s:.0} s on {} threads.\n\n",
+        req.command,
+        env!("CARGO_PKG_VERSION"),
+        rayon::current_num_threads()
+    );
+    md += "GSR is the paper's: objects / (objects + failures), pooled over the trials, with its 95 % \
+           Wilson interval; T1, T2, ... are each trial's grasp failures; p is a two-sided Fisher exact \
+           test of the row's (objects, failures) against PMSGP's. A row whose model file is missing is \
+           not run. Each run's attempts.csv, trials.csv and summary.json are in table-N/<scene>/<id>/; \
+           the figures are in plots/.\n\n";
+    for t in reports {
+        md += &markdown_table(&t.title, &t.rows, t.reference);
+        md += "\n";
+    }
+    md += "## Time per attempt\n\nMedians over each run's attempts, milliseconds. render: the views \
+           the policy asks for; plan: the policy, rendering excluded; exec: the grasp's physics; wall: \
+           all of an attempt, settling included.\n\n\
+           | table | scene | policy | attempts | render | plan | exec | wall |\n\
+           | --- | --- | --- | ---: | ---: | ---: | ---: | ---: |\n";
+    for t in reports {
+        for run in t.runs.iter().flatten() {
+            let m = &run.metrics;
+            md += &format!(
+                "| {} | {} | {} | {} | {:.0} | {:.0} | {:.0} | {:.0} |\n",
+                TABLES[t.table - 1],
+                t.scene,
+                run.id,
+                m.attempts,
+                m.time["render"].median_ms,
+                m.time["plan"].median_ms,
+                m.time["exec"].median_ms,
+                m.time["wall"].median_ms
+            );
+        }
+    }
+    md
+}
+
+/// One row of tables.csv: a table, scene, policy row and trial.
+#[derive(Serialize)]
+struct CsvRow<'a> {
+    table: &'static str,
+    scene: &'a str,
+    id: &'a str,
+    label: &'a str,
+    policy: &'a str,
+    trial: u32,
+    seed: u64,
+    objects: u64,
+    attempts: u64,
+    successes: u64,
+    failures: u64,
+    gsr_paper: String,
+    manual_removals: u64,
+    no_grasp: u64,
+    empty: u64,
+    slipped: u64,
+    collision: u64,
+    wrong_object: u64,
+    unreachable: u64,
+    median_render_ms: String,
+    median_plan_ms: String,
+    median_exec_ms: String,
+}
+
+fn tables_csv_bytes(reports: &[TableReport]) -> Result<Vec<u8>> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    for t in reports {
+        for (row, run) in t.rows.iter().zip(&t.runs) {
+            let Some(run) = run else { continue };
+            for (trial, seed, m) in &run.trials {
+                let cause = |k: usize| m.failures_by_cause[CAUSES[k].name()];
+                let ms = |stage: &str| format!("{:.1}", m.time[stage].median_ms);
+                w.serialize(CsvRow {
+                    table: TABLES[t.table - 1],
+                    scene: &t.scene,
+                    id: &run.id,
+                    label: &row.label,
+                    policy: &run.policy,
+                    trial: *trial,
+                    seed: *seed,
+                    objects: m.objects,
+                    attempts: m.attempts,
+                    successes: m.successes,
+                    failures: m.failures,
+                    gsr_paper: format!("{:.4}", m.gsr_paper.value),
+                    manual_removals: m.manual_removals,
+                    no_grasp: cause(0),
+                    empty: cause(1),
+                    slipped: cause(2),
+                    collision: cause(3),
+                    wrong_object: cause(4),
+                    unreachable: cause(5),
+                    median_render_ms: ms("render"),
+                    median_plan_ms: ms("plan"),
+                    median_exec_ms: ms("exec"),
+                })
+                .map_err(|e| Error::Internal(format!("tables.csv: {e}")))?;
+            }
+        }
+    }
+    w.into_inner().map_err(|e| Error::Internal(format!("tables.csv: {e}")))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn only_takes_roman_or_arabic_numerals_in_the_papers_order() {
+        assert_eq!(parse_only("I,III").unwrap(), vec![1, 3]);
+        assert_eq!(parse_only("v, 2 ,ii").unwrap(), vec![2, 5]);
+        for bad in ["VI", "0", "table-1", ",", ""] {
+            let e = parse_only(bad).unwrap_err();
+            assert!(e.to_string().contains("--only"), "{bad}: {e}");
+        }
+    }
+}

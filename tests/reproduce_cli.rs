@@ -1,0 +1,317 @@
+//! `pmsgp reproduce` and `pmsgp sweep` through the real binary, on small experiments.
+
+mod common;
+
+use common::{pmsgp, scene, stderr};
+use std::path::{Path, PathBuf};
+
+/// A folder with a table-1.toml (Table I's shape: a row without its model, a baseline, PMSGP)
+/// and a table-3.toml, each on 4-object piles with 2 trials once --quick applies.
+fn experiments(dir: &Path) -> PathBuf {
+    let exps = dir.join("experiments");
+    std::fs::create_dir_all(&exps).unwrap();
+    let mid = scene("mid-clutter");
+    let one = format!(
+        r#"name = "table-1"
+title = "Table I: small"
+scenes = ["{}"]
+seed = 3
+
+[[policies]]
+id = "ggcnn"
+label = "GG-CNN (quality-score sampling)"
+policy = "quality-argmax"
+detector_model = "absent.onnx"
+paper_gsr = {{ mid-clutter = 82.6 }}
+
+[[policies]]
+id = "random"
+label = "random antipodal"
+policy = "random-antipodal"
+
+[[policies]]
+id = "pmsgp"
+label = "PMSGP"
+policy = "pmsgp"
+segmenter = "oracle"
+paper_gsr = {{ mid-clutter = 93.5 }}
+"#,
+        mid.display()
+    );
+    std::fs::write(exps.join("table-1.toml"), one).unwrap();
+    let three = format!(
+        r#"name = "table-3"
+title = "Table III: small"
+scenes = ["{}"]
+seed = 4
+
+[[policies]]
+id = "pmsgp-no-tva"
+label = "PMSGP without TVA"
+policy = "pmsgp-no-tva"
+segmenter = "oracle"
+
+[[policies]]
+id = "pmsgp"
+label = "PMSGP"
+policy = "pmsgp"
+segmenter = "oracle"
+"#,
+        mid.display()
+    );
+    std::fs::write(exps.join("table-3.toml"), three).unwrap();
+    exps
+}
+
+fn reproduce(exps: &Path, out: &Path, extra: &[&str], env: &[(&str, &str)]) -> std::process::Output {
+    let mut args = vec![
+        "reproduce",
+        "--quick",
+        "--experiments",
+        exps.to_str().unwrap(),
+        "--renderer",
+        "cpu",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    pmsgp(&args, env)
+}
+
+fn read(path: &Path) -> String {
+    std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+/// tables.csv without its timing columns, which are the only ones that differ between runs.
+fn csv_without_timing(path: &Path) -> Vec<Vec<String>> {
+    let mut r = csv::Reader::from_path(path).unwrap();
+    let headers = r.headers().unwrap().clone();
+    r.records()
+        .map(|rec| {
+            let rec = rec.unwrap();
+            headers
+                .iter()
+                .zip(rec.iter())
+                .filter(|(h, _)| !h.ends_with("_ms"))
+                .map(|(_, v)| v.to_string())
+                .collect()
+        })
+        .collect()
+}
+
+/// tables.md from the first table to the timing section (the header has the wall time).
+fn tables_part(md: &str) -> &str {
+    let start = md.find("### ").unwrap();
+    let end = md.find("## Time per attempt").unwrap();
+    &md[start..end]
+}
+
+#[test]
+fn a_quick_reproduction_writes_the_tables_the_csv_and_the_plots_and_resumes_to_the_same_report() {
+    let d = tempfile::tempdir().unwrap();
+    let exps = experiments(d.path());
+    let out = d.path().join("out");
+    let o = reproduce(&exps, &out, &["--only", "I,III"], &[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+
+    let md = read(&out.join("tables.md"));
+    assert!(md.contains("**Quick run**"), "{md}");
+    for want in [
+        "### Table I: small",
+        "### Table III: small",
+        "| GG-CNN (quality-score sampling) | | | not run: model file not found: ",
+        "absent.onnx",
+        "| random antipodal | ",
+        "| PMSGP without TVA | ",
+        "Fisher p vs PMSGP",
+        "Failures by cause:",
+        "| I | mid-clutter | pmsgp |",
+    ] {
+        assert!(md.contains(want), "missing {want:?} in\n{md}");
+    }
+    // The paper's figure beside ours, and a p value on every row but PMSGP's.
+    let pmsgp_row = md.lines().find(|l| l.starts_with("| PMSGP |")).unwrap();
+    assert!(pmsgp_row.contains("| 93.5 | - |"), "{pmsgp_row}");
+
+    // Tidy CSV: a row per (table, policy, trial) that ran; its failures add up to the run's.
+    let rows = csv_without_timing(&out.join("tables.csv"));
+    assert_eq!(rows.len(), 4 * 2, "{rows:?}");
+    let mut r = csv::Reader::from_path(out.join("tables.csv")).unwrap();
+    let h = r.headers().unwrap().clone();
+    let col = |name: &str| h.iter().position(|c| c == name).unwrap();
+    let recs: Vec<csv::StringRecord> = r.records().map(Result::unwrap).collect();
+    for (table, scene_id, id) in [("I", "mid-clutter", "random"), ("III", "mid-clutter", "pmsgp-no-tva")] {
+        let dir = if table == "I" { "table-1" } else { "table-3" };
+        let mine: Vec<&csv::StringRecord> = recs
+            .iter()
+            .filter(|rec| &rec[col("table")] == table && &rec[col("id")] == id)
+            .collect();
+        assert_eq!(mine.len(), 2);
+        let failures: u64 = mine
+            .iter()
+            .map(|rec| rec[col("failures")].parse::<u64>().unwrap())
+            .sum();
+        let objects: u64 = mine.iter().map(|rec| rec[col("objects")].parse::<u64>().unwrap()).sum();
+        assert_eq!(objects, 8, "quick: 20 objects / 5 = 4 per trial");
+        let summary: serde_json::Value =
+            serde_json::from_str(&read(&out.join(dir).join(scene_id).join(id).join("summary.json"))).unwrap();
+        assert_eq!(summary["metrics"]["failures"], failures);
+        assert_eq!(summary["trials"], 2);
+    }
+    assert!(!out.join("table-1").join("mid-clutter").join("ggcnn").exists());
+
+    // The figures: well-formed SVG naming the policies that ran.
+    for (plot, label) in [
+        ("table-1-failures.svg", "random antipodal"),
+        ("table-1-gsr.svg", "random"),
+        ("table-3-failures.svg", "PMSGP without TVA"),
+        ("table-3-gsr.svg", "pmsgp-no-tva"),
+    ] {
+        let text = read(&out.join("plots").join(plot));
+        let doc = roxmltree::Document::parse(&text).unwrap();
+        assert!(
+            doc.descendants()
+                .any(|n| n.has_tag_name("text") && n.text().map(str::trim) == Some(label)),
+            "{plot} lacks {label:?}"
+        );
+    }
+    let resolved: serde_json::Value = serde_json::from_str(&read(&out.join("reproduce.json"))).unwrap();
+    assert_eq!(resolved["quick"], true);
+    assert_eq!(resolved["tables"], serde_json::json!(["I", "III"]));
+
+    // A resumed reproduction of a finished one runs nothing and says the same.
+    let again = reproduce(&exps, &out, &["--only", "I,III", "--resume"], &[]);
+    assert!(again.status.success(), "{}", stderr(&again));
+    let said = String::from_utf8_lossy(&again.stdout);
+    assert!(said.contains("0 trials run (8 resumed)"), "{said}");
+    let md2 = read(&out.join("tables.md"));
+    assert_eq!(tables_part(&md), tables_part(&md2));
+    assert_eq!(rows, csv_without_timing(&out.join("tables.csv")));
+}
+
+#[test]
+fn a_reproduction_gives_the_same_rows_on_one_thread_as_on_two() {
+    let d = tempfile::tempdir().unwrap();
+    let exps = experiments(d.path());
+    let (one, two) = (d.path().join("one"), d.path().join("two"));
+    let a = reproduce(&exps, &one, &["--only", "I"], &[("RAYON_NUM_THREADS", "1")]);
+    assert!(a.status.success(), "{}", stderr(&a));
+    let b = reproduce(&exps, &two, &["--only", "I"], &[("RAYON_NUM_THREADS", "2")]);
+    assert!(b.status.success(), "{}", stderr(&b));
+    assert_eq!(
+        csv_without_timing(&one.join("tables.csv")),
+        csv_without_timing(&two.join("tables.csv"))
+    );
+    for id in ["random", "pmsgp"] {
+        let rows =
+            |root: &Path| csv_without_timing(&root.join("table-1").join("mid-clutter").join(id).join("attempts.csv"));
+        assert_eq!(rows(&one), rows(&two), "{id}");
+    }
+}
+
+#[test]
+fn reproduce_rejects_a_bad_table_list_or_a_missing_experiment_before_writing() {
+    let d = tempfile::tempdir().unwrap();
+    let exps = experiments(d.path());
+    let out = d.path().join("out");
+    let o = reproduce(&exps, &out, &["--only", "I,VI"], &[]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("--only") && err.contains("VI"), "{err}");
+    // Table II's file is not in the folder: the error names it, and nothing is written.
+    let o = reproduce(&exps, &out, &["--only", "I,II"], &[]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("table-2.toml"), "{err}");
+    assert!(!out.exists());
+}
+
+fn sweep(out: &Path, policies: &str, densities: &str) -> std::process::Output {
+    let scene = scene("mid-clutter");
+    pmsgp(
+        &[
+            "sweep",
+            "--scene",
+            scene.to_str().unwrap(),
+            "--policies",
+            policies,
+            "--densities",
+            densities,
+            "--trials",
+            "1",
+            "--seed",
+            "5",
+            "--segmenter",
+            "oracle",
+            "--renderer",
+            "cpu",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        &[],
+    )
+}
+
+#[test]
+fn a_sweep_writes_gsr_against_object_count_per_policy() {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("sweep");
+    let o = sweep(&out, "random-antipodal,pmsgp", "5,2");
+    assert!(o.status.success(), "{}", stderr(&o));
+    let mut r = csv::Reader::from_path(out.join("sweep.csv")).unwrap();
+    let h = r.headers().unwrap().clone();
+    let col = |name: &str| h.iter().position(|c| c == name).unwrap();
+    let recs: Vec<csv::StringRecord> = r.records().map(Result::unwrap).collect();
+    let got: Vec<(String, String, String)> = recs
+        .iter()
+        .map(|rec| {
+            (
+                rec[col("policy")].to_string(),
+                rec[col("objects_per_trial")].to_string(),
+                rec[col("objects")].to_string(),
+            )
+        })
+        .collect();
+    let want: Vec<(String, String, String)> = [
+        ("random-antipodal", "2"),
+        ("random-antipodal", "5"),
+        ("pmsgp", "2"),
+        ("pmsgp", "5"),
+    ]
+    .iter()
+    .map(|(p, n)| (p.to_string(), n.to_string(), n.to_string()))
+    .collect();
+    assert_eq!(got, want);
+    for rec in &recs {
+        let gsr: f64 = rec[col("gsr_paper")].parse().unwrap();
+        let (lo, hi): (f64, f64) = (
+            rec[col("gsr_ci_low")].parse().unwrap(),
+            rec[col("gsr_ci_high")].parse().unwrap(),
+        );
+        assert!(lo <= gsr && gsr <= hi && gsr > 0.0, "{rec:?}");
+        // Each point's run is beneath, and agrees with the row.
+        let run = out
+            .join(&rec[col("policy")])
+            .join(format!("objects-{}", &rec[col("objects_per_trial")]));
+        let s: serde_json::Value = serde_json::from_str(&read(&run.join("summary.json"))).unwrap();
+        assert_eq!(s["metrics"]["attempts"].to_string(), rec[col("attempts")].to_string());
+    }
+    let svg = read(&out.join("sweep.svg"));
+    let doc = roxmltree::Document::parse(&svg).unwrap();
+    assert!(doc.descendants().filter(|n| n.has_tag_name("polyline")).count() >= 2);
+}
+
+#[test]
+fn a_sweep_rejects_an_unknown_policy_or_count_before_writing() {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("sweep");
+    let o = sweep(&out, "pmsgp,gqcnn", "2");
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("gqcnn"), "{err}");
+    let o = sweep(&out, "pmsgp", "2,0");
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("--densities") && err.contains('0'), "{err}");
+    assert!(!out.exists());
+}
