@@ -181,14 +181,18 @@ pub fn run(req: &ReproduceRequest, progress: &mut dyn FnMut(Progress)) -> Result
     let mut outcomes = checked.run(progress)?.into_iter();
     let (mut trials_run, mut trials_resumed) = (0, 0);
     let mut reports = Vec::new();
+    let mut every_trial = Vec::new();
     for l in &loaded {
         let runs: Vec<RunOutcome> = outcomes.by_ref().take(l.plan.runs.len()).collect();
         for r in &runs {
             trials_run += r.trials.len() as u32 - r.resumed;
             trials_resumed += r.resumed;
+            every_trial.extend(r.trials.iter().cloned());
         }
         reports.extend(table_reports(l, runs));
     }
+    let pooled = Metrics::of(&every_trial);
+    drop(every_trial);
 
     let plots_dir = req.out.join("plots");
     ensure_dir(&plots_dir)?;
@@ -200,7 +204,7 @@ pub fn run(req: &ReproduceRequest, progress: &mut dyn FnMut(Progress)) -> Result
     write_atomic(&tables_csv, &tables_csv_bytes(&reports)?)?;
     let wall_s = started.elapsed().as_secs_f64();
     let tables_md = req.out.join("tables.md");
-    let md = tables_md_text(req, &reports, wall_s, trials_run, trials_resumed);
+    let md = tables_md_text(req, &reports, &pooled, wall_s, trials_run, trials_resumed);
     write_atomic(&tables_md, md.as_bytes())?;
     Ok(ReproduceOutcome {
         tables: reports,
@@ -344,6 +348,7 @@ fn write_plots(dir: &Path, t: &TableReport) -> Result<Vec<PathBuf>> {
 fn tables_md_text(
     req: &ReproduceRequest,
     reports: &[TableReport],
+    pooled: &Metrics,
     wall_s: f64,
     trials_run: u32,
     trials_resumed: u32,
@@ -380,6 +385,14 @@ fn tables_md_text(
            all of an attempt, settling included.\n\n\
            | table | scene | policy | attempts | render | plan | exec | wall |\n\
            | --- | --- | --- | ---: | ---: | ---: | ---: | ---: |\n";
+    md += &format!(
+        "| all | | | {} | {:.0} | {:.0} | {:.0} | {:.0} |\n",
+        pooled.attempts,
+        pooled.time["render"].median_ms,
+        pooled.time["plan"].median_ms,
+        pooled.time["exec"].median_ms,
+        pooled.time["wall"].median_ms
+    );
     for t in reports {
         for run in t.runs.iter().flatten() {
             let m = &run.metrics;
@@ -396,6 +409,20 @@ fn tables_md_text(
             );
         }
     }
+    let total = |stage: &str| pooled.time[stage].total_ms / 1e3;
+    let wall = total("wall").max(1e-9);
+    let share = |stage: &str| format!("{:.0} s ({:.0} %)", total(stage), 100.0 * total(stage) / wall);
+    md += &format!(
+        "\nWhere the time goes: the attempts took {:.0} s of work in all (summed over the parallel \
+         units, including trials taken from an earlier invocation): render {}, plan {}, exec {}, \
+         settling after each attempt (and putting objects back) {}. Building each trial's pile and \
+         starting its renderer come on top.\n",
+        total("wall"),
+        share("render"),
+        share("plan"),
+        share("exec"),
+        share("settle")
+    );
     md
 }
 
