@@ -315,3 +315,69 @@ fn a_sweep_rejects_an_unknown_policy_or_count_before_writing() {
     assert!(err.contains("--densities") && err.contains('0'), "{err}");
     assert!(!out.exists());
 }
+
+#[test]
+fn a_reproduction_killed_mid_way_resumes_to_the_rows_of_an_uninterrupted_one() {
+    let d = tempfile::tempdir().unwrap();
+    let exps = experiments(d.path());
+    let (whole, killed) = (d.path().join("whole"), d.path().join("killed"));
+    let o = reproduce(&exps, &whole, &["--only", "I,III"], &[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+
+    let args = [
+        "reproduce",
+        "--quick",
+        "--only",
+        "I,III",
+        "--experiments",
+        exps.to_str().unwrap(),
+        "--renderer",
+        "cpu",
+        "--out",
+        killed.to_str().unwrap(),
+    ];
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_pmsgp"))
+        .args(args)
+        .env("RAYON_NUM_THREADS", "2")
+        .stderr(std::process::Stdio::null())
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    // Kill -9 as soon as any run has a finished trial on disk, while the others are mid-way.
+    let runs: Vec<PathBuf> = [
+        "table-1/mid-clutter/random",
+        "table-1/mid-clutter/pmsgp",
+        "table-3/mid-clutter/pmsgp",
+    ]
+    .iter()
+    .map(|r| killed.join(r).join("trials").join("trial-000.json"))
+    .collect();
+    let start = std::time::Instant::now();
+    while !runs.iter().any(|f| f.exists()) && start.elapsed() < std::time::Duration::from_secs(300) {
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(runs.iter().any(|f| f.exists()), "no trial finished");
+    assert!(!killed.join("tables.md").exists(), "killed before the report");
+
+    let mut resume = args.to_vec();
+    resume.push("--resume");
+    let o = pmsgp(&resume, &[("RAYON_NUM_THREADS", "2")]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(
+        csv_without_timing(&whole.join("tables.csv")),
+        csv_without_timing(&killed.join("tables.csv"))
+    );
+    for run in ["table-1/mid-clutter/random", "table-3/mid-clutter/pmsgp-no-tva"] {
+        assert_eq!(
+            csv_without_timing(&whole.join(run).join("attempts.csv")),
+            csv_without_timing(&killed.join(run).join("attempts.csv")),
+            "{run}"
+        );
+    }
+    assert_eq!(
+        tables_part(&read(&whole.join("tables.md"))),
+        tables_part(&read(&killed.join("tables.md")))
+    );
+}
