@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
-# The main job: five oracle trials on the mid-clutter scene (Table I's), printing the paper GSR
-# with its 95 % interval and the failures by cause. The table reproduction replaces this once
-# PMSGP and the baselines exist.
+# The main job: reproduce the paper's Tables I-V (5 trials each at the paper's object counts)
+# into out/reproduce/, with tables.md, tables.csv and plots/. Extra arguments go to
+# `pmsgp reproduce`: --quick for a minutes-long check, --only I,III, --resume after a crash.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/setup.sh
-cargo run --release --locked --quiet -- run --scene scenes/mid-clutter.toml --policy oracle --out out/oracle-mid-clutter "$@"
+cargo run --release --locked --quiet -- reproduce --out out/reproduce "$@"

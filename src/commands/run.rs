@@ -87,8 +87,24 @@ pub struct CheckedRuns<'a> {
 pub fn check_runs(reqs: &[RunRequest]) -> Result<CheckedRuns<'_>> {
     let mut plans = Vec::new();
     let mut policies = Vec::new();
+    // Starting a GPU device takes a while; one per choice tells every run what it will get.
+    let mut renderers: Vec<(RendererChoice, RendererInfo)> = Vec::new();
     for r in reqs {
-        let (plan, policy) = RunPlan::new(r)?;
+        // Input errors (trials, policy, scene) come before the renderer, whose driver may talk.
+        let (mut plan, policy) = RunPlan::new(r)?;
+        plan.renderer = match renderers.iter().find(|(c, _)| *c == r.renderer) {
+            Some((_, info)) => info.clone(),
+            None => {
+                let (renderer, fallback) = choose(r.renderer)?;
+                let info = RendererInfo {
+                    name: renderer.name(),
+                    device: renderer.device(),
+                    fallback,
+                };
+                renderers.push((r.renderer, info.clone()));
+                info
+            }
+        };
         plans.push(plan);
         policies.push(policy);
     }
@@ -189,12 +205,19 @@ struct RunPlan<'a> {
     resolved: String,
     /// What a resumed run must match: the resolved scene and the policy as configured.
     identity: String,
-    renderer: &'static str,
+    renderer: RendererInfo,
+}
+
+/// What a run reports of its renderer: the name, the device, and a fallback note.
+#[derive(Debug, Clone)]
+struct RendererInfo {
+    name: &'static str,
     device: String,
     fallback: Option<String>,
 }
 
 impl<'a> RunPlan<'a> {
+    /// Everything but the renderer, which [`check_runs`] fills in.
     fn new(req: &'a RunRequest) -> Result<(Self, Box<dyn crate::policy::Policy>)> {
         if req.trials == 0 {
             return Err(Error::Argument {
@@ -205,7 +228,6 @@ impl<'a> RunPlan<'a> {
         let policy = build_policy(&req.policy, &req.policy_config)?;
         let scene = resolve(&req.pile)?;
         let source = source_for(&scene)?;
-        let (renderer, fallback) = choose(req.renderer)?;
         let resolved = scene.resolved_toml()?;
         let identity = serde_json::json!({
             "scene": resolved,
@@ -221,9 +243,11 @@ impl<'a> RunPlan<'a> {
             protocol: ProtocolSpec::default(),
             resolved,
             identity,
-            renderer: renderer.name(),
-            device: renderer.device(),
-            fallback,
+            renderer: RendererInfo {
+                name: "",
+                device: String::new(),
+                fallback: None,
+            },
         };
         Ok((plan, policy))
     }
@@ -299,9 +323,9 @@ impl RunWriter {
             state,
             scene: plan.scene.name.clone(),
             policy,
-            renderer: plan.renderer,
-            device: plan.device.clone(),
-            fallback: plan.fallback.clone(),
+            renderer: plan.renderer.name,
+            device: plan.renderer.device.clone(),
+            fallback: plan.renderer.fallback.clone(),
             resumed: done.len() as u32,
             results: done,
         })

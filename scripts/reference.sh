@@ -1,0 +1,37 @@
+#!/usr/bin/env bash
+# Rebuilds results/reference/: runs (or, with the same folder, resumes) the full reproduction
+# of Tables I-V and copies its report (tables.md, tables.csv, reproduce.json, plots/) there
+# with a README saying which command, commit and machine produced it. The run folders stay in
+# RUN_DIR (default out/reference-run), out of git.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+run_dir=${RUN_DIR:-out/reference-run}
+scripts/setup.sh
+cargo build --release --locked --quiet
+start=$(date +%s)
+target/release/pmsgp reproduce --resume --out "$run_dir" 2> >(grep -v XDG_RUNTIME_DIR >&2)
+end=$(date +%s)
+dest=results/reference
+rm -rf "$dest"
+mkdir -p "$dest"
+cp "$run_dir/tables.md" "$run_dir/tables.csv" "$run_dir/reproduce.json" "$dest/"
+cp -r "$run_dir/plots" "$dest/plots"
+commit=$(git rev-parse --short HEAD)
+git diff --quiet HEAD -- src Cargo.toml Cargo.lock experiments scenes || commit="$commit (with uncommitted changes)"
+device=$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["renderer"]["device"])' \
+    "$(find "$run_dir" -name summary.json | head -1)")
+cat > "$dest/README.md" <<MD
+# Reference report
+
+What the harness currently says about the paper's five tables: \`tables.md\` (the tables),
+\`tables.csv\` (a row per table, scene, policy and trial), \`plots/\` (SVG figures) and
+\`reproduce.json\` (the resolved request). The run folders (attempts.csv, trials.csv and
+summary.json of every run) are not committed; \`scripts/reference.sh\` makes them again.
+
+- command: \`target/release/pmsgp reproduce --resume --out $run_dir\` (by \`scripts/reference.sh\`)
+- commit: $commit
+- machine: $(nproc) cores ($(lscpu | sed -n 's/^Model name: *//p' | head -1)), $(free -g | awk '/^Mem:/ {print $2}') GiB memory, renderer: $device
+- date: $(date -u +%Y-%m-%d)
+- wall time of this invocation: $((end - start)) s (tables.md says how many trials it ran and how many it resumed)
+MD
+echo "-> $dest"
