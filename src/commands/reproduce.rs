@@ -339,7 +339,21 @@ fn write_plots(dir: &Path, t: &TableReport) -> Result<Vec<PathBuf>> {
         .collect();
     let title = format!("Table {}: {}", TABLES[t.table - 1], t.scene);
     let failures_svg = dir.join(format!("{stem}-failures.svg"));
-    write_atomic(&failures_svg, plot::failures_per_trial(&title, &series)?.as_bytes())?;
+    // Table II's scenes as the paper's Fig. 9 (bars), the others as its Fig. 8 (lines).
+    let failures = if t.per_scene {
+        let by_id: Vec<FailureSeries> = ran
+            .iter()
+            .zip(&series)
+            .map(|((_, run), s)| FailureSeries {
+                label: &run.id,
+                failures: s.failures,
+            })
+            .collect();
+        plot::failures_bars(&title, &by_id)?
+    } else {
+        plot::failures_per_trial(&title, &series)?
+    };
+    write_atomic(&failures_svg, failures.as_bytes())?;
     let gsr_svg = dir.join(format!("{stem}-gsr.svg"));
     write_atomic(&gsr_svg, plot::gsr_bars(&title, &bars)?.as_bytes())?;
     Ok(vec![failures_svg, gsr_svg])

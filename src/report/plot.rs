@@ -102,6 +102,79 @@ pub fn failures_per_trial(title: &str, series: &[FailureSeries]) -> Result<Strin
     Ok(svg)
 }
 
+/// Grasp failures as bars, a group per policy with a bar per trial, and the mean over trials
+/// with plus and minus one standard deviation on top of each group (the paper's Fig. 9).
+pub fn failures_bars(title: &str, series: &[FailureSeries]) -> Result<String> {
+    let n = series.len().max(1);
+    let most = series
+        .iter()
+        .flat_map(|s| s.failures.iter().copied())
+        .max()
+        .unwrap_or(0);
+    let top = (most as f64 * 1.25).ceil() + 1.0;
+    let labels: Vec<String> = series.iter().map(|s| s.label.to_string()).collect();
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, SIZE).into_drawing_area();
+        root.fill(&WHITE).map_err(plot_error)?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 18))
+            .margin(16)
+            .x_label_area_size(40)
+            .y_label_area_size(56)
+            .build_cartesian_2d(-0.5f64..n as f64 - 0.5, 0f64..top)
+            .map_err(plot_error)?;
+        chart
+            .configure_mesh()
+            .y_desc("grasp failures (bars: T1, T2, ...; mean +- 1 sd)")
+            .x_labels(n)
+            .x_label_formatter(&|x| category(&labels, *x))
+            .y_label_formatter(&|y| format!("{y:.0}"))
+            .disable_x_mesh()
+            .draw()
+            .map_err(plot_error)?;
+        for (i, s) in series.iter().enumerate() {
+            let c = colour(i);
+            let k = s.failures.len().max(1) as f64;
+            let width = 0.8 / k;
+            let left = i as f64 - 0.4;
+            chart
+                .draw_series(s.failures.iter().enumerate().map(|(t, &f)| {
+                    let x0 = left + t as f64 * width;
+                    Rectangle::new(
+                        [(x0 + 0.1 * width, 0.0), (x0 + 0.9 * width, f as f64)],
+                        c.mix(0.8).filled(),
+                    )
+                }))
+                .map_err(plot_error)?;
+            let mean = s.failures.iter().sum::<u64>() as f64 / k;
+            let sd = (s.failures.iter().map(|&f| (f as f64 - mean).powi(2)).sum::<f64>() / k).sqrt();
+            chart
+                .draw_series([ErrorBar::new_vertical(
+                    i as f64,
+                    (mean - sd).max(0.0),
+                    mean,
+                    mean + sd,
+                    BLACK.stroke_width(2),
+                    14,
+                )])
+                .map_err(plot_error)?;
+        }
+        root.present().map_err(plot_error)?;
+    }
+    Ok(svg)
+}
+
+/// The label of the category at integer position `x` of a category axis; none between them.
+fn category(labels: &[String], x: f64) -> String {
+    let i = x.round();
+    if (x - i).abs() < 1e-6 && i >= 0.0 {
+        labels.get(i as usize).cloned().unwrap_or_default()
+    } else {
+        String::new()
+    }
+}
+
 /// One bar: a policy's GSR with its interval, and the paper's figure (percent) if it has one.
 pub struct GsrBar<'a> {
     pub label: &'a str,
@@ -129,14 +202,7 @@ pub fn gsr_bars(title: &str, bars: &[GsrBar]) -> Result<String> {
             .y_desc("paper GSR % (95 % interval; black dash: the paper's figure)")
             .y_label_formatter(&|y| format!("{y:.0}"))
             .x_labels(n)
-            .x_label_formatter(&|x| {
-                let i = x.round();
-                if (x - i).abs() < 1e-6 && i >= 0.0 {
-                    labels.get(i as usize).cloned().unwrap_or_default()
-                } else {
-                    String::new()
-                }
-            })
+            .x_label_formatter(&|x| category(&labels, *x))
             .disable_x_mesh()
             .draw()
             .map_err(plot_error)?;
@@ -278,6 +344,37 @@ mod tests {
         for want in ["Table I", "PMSGP", "quality-argmax", "T1", "T5", "grasp failures"] {
             assert!(t.iter().any(|s| s == want), "missing text {want:?} in {t:?}");
         }
+    }
+
+    #[test]
+    fn failure_bars_have_a_bar_per_trial_and_heights_in_proportion() {
+        let svg = failures_bars(
+            "Table II",
+            &[
+                FailureSeries {
+                    label: "pmsgp",
+                    failures: &[2, 4, 0],
+                },
+                FailureSeries {
+                    label: "dexnet4-style",
+                    failures: &[8, 6, 7],
+                },
+            ],
+        )
+        .unwrap();
+        let doc = parse(&svg);
+        let mut heights: Vec<f64> = doc
+            .descendants()
+            .filter(|n| n.has_tag_name("rect"))
+            .filter_map(|n| n.attribute("height")?.parse().ok())
+            .filter(|&h: &f64| h > 0.0 && h < SIZE.1 as f64 - 1.0)
+            .collect();
+        heights.sort_by(f64::total_cmp);
+        // Five bars with height (the zero one has none): 2, 4, 6, 7, 8 in proportion.
+        assert_eq!(heights.len(), 5, "{heights:?}");
+        assert!((heights[4] / heights[0] - 4.0).abs() < 0.05, "{heights:?}");
+        let t = texts(&doc);
+        assert!(t.iter().any(|s| s == "dexnet4-style"), "{t:?}");
     }
 
     #[test]
