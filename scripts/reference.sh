@@ -6,10 +6,15 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 run_dir=${RUN_DIR:-out/reference-run}
+# RESUME=1 carries on an interrupted reproduction in RUN_DIR. Only do so with the code that
+# made its trials: a run folder records its scene and policy configuration, not the commit.
+resume=()
+if [ "${RESUME:-0}" = 1 ]; then resume=(--resume); else rm -rf "$run_dir"; fi
 scripts/setup.sh
 cargo build --release --locked --quiet
 start=$(date +%s)
-target/release/pmsgp reproduce --resume --out "$run_dir" 2> >(grep -v XDG_RUNTIME_DIR >&2)
+target/release/pmsgp reproduce "${resume[@]}" --out "$run_dir" 2> >(grep -v XDG_RUNTIME_DIR >&2)
+wait $! || true
 end=$(date +%s)
 dest=results/reference
 rm -rf "$dest"
@@ -28,7 +33,7 @@ What the harness currently says about the paper's five tables: \`tables.md\` (th
 \`reproduce.json\` (the resolved request). The run folders (attempts.csv, trials.csv and
 summary.json of every run) are not committed; \`scripts/reference.sh\` makes them again.
 
-- command: \`target/release/pmsgp reproduce --resume --out $run_dir\` (by \`scripts/reference.sh\`)
+- command: \`target/release/pmsgp reproduce ${resume[*]} --out $run_dir\` (by \`scripts/reference.sh\`)
 - commit: $commit
 - machine: $(nproc) cores ($(lscpu | sed -n 's/^Model name: *//p' | head -1)), $(free -g | awk '/^Mem:/ {print $2}') GiB memory, renderer: $device
 - date: $(date -u +%Y-%m-%d)

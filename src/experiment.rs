@@ -151,6 +151,15 @@ impl Experiment {
                 }
             })
             .collect::<Result<Vec<_>>>()?;
+        // A scene's name names its runs' folders and its table.
+        for (i, scene) in scenes.iter().enumerate() {
+            if scenes[..i].iter().any(|s| s.name == scene.name) {
+                return Err(bad(
+                    format!("scenes[{i}]"),
+                    format!("a second scene named `{}`; each scene needs its own name", scene.name),
+                ));
+            }
+        }
         let mut entries: Vec<Entry> = Vec::new();
         for (i, p) in spec.policies.iter().enumerate() {
             let key = |k: &str| format!("policies[{i}].{k}");
@@ -310,6 +319,13 @@ detector_model = "m.onnx"
                 "policies[0].paper_gsr",
             ),
             (OK.replace("name = \"t\"", "name = \"t\"\ntrials = 0"), "trials"),
+            (
+                OK.replace(
+                    "scenes = [\"../scenes/mid-clutter.toml\"]",
+                    "scenes = [\"../scenes/mid-clutter.toml\", \"../scenes/mid-clutter.toml\"]",
+                ),
+                "scenes[1]",
+            ),
             (
                 OK.replace("name = \"t\"", "name = \"t\"\ncolour = 1"),
                 "line 3: unknown field `colour`",

@@ -401,6 +401,9 @@ fn run() -> anyhow::Result<()> {
             let bar = progress_bar();
             let done = reproduce::run(&req, &mut |p| show_progress(&bar, p))?;
             bar.finish_and_clear();
+            if let Some(note) = &done.fallback {
+                eprintln!("note: {note}");
+            }
             for t in &done.tables {
                 for (row, run) in t.rows.iter().zip(&t.runs) {
                     match run {
@@ -457,6 +460,9 @@ fn run() -> anyhow::Result<()> {
             let bar = progress_bar();
             let done = sweep::run(&req, &mut |p| show_progress(&bar, p))?;
             bar.finish_and_clear();
+            if let Some(note) = &done.fallback {
+                eprintln!("note: {note}");
+            }
             for r in &done.rows {
                 println!(
                     "{} at {} objects: paper GSR {:.1} % [{:.1}, {:.1}] ({} trials, {} attempts)",

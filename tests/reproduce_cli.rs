@@ -365,6 +365,16 @@ fn a_reproduction_killed_mid_way_resumes_to_the_rows_of_an_uninterrupted_one() {
     resume.push("--resume");
     let o = pmsgp(&resume, &[("RAYON_NUM_THREADS", "2")]);
     assert!(o.status.success(), "{}", stderr(&o));
+    // Some trials were kept, and only the others ran again.
+    let said = String::from_utf8_lossy(&o.stdout);
+    let line = said.lines().find(|l| l.contains("trials run (")).unwrap();
+    let numbers: Vec<u32> = line
+        .split(|c: char| !c.is_ascii_digit())
+        .filter_map(|w| w.parse().ok())
+        .take(2)
+        .collect();
+    let (ran, kept) = (numbers[0], numbers[1]);
+    assert!(kept > 0 && kept < 8 && ran + kept == 8, "{line}");
     assert_eq!(
         csv_without_timing(&whole.join("tables.csv")),
         csv_without_timing(&killed.join("tables.csv"))

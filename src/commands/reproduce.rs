@@ -104,6 +104,8 @@ pub struct ReproduceOutcome {
     pub trials_run: u32,
     pub trials_resumed: u32,
     pub wall_s: f64,
+    /// A line to print when the GPU was asked for implicitly and could not be had.
+    pub fallback: Option<String>,
 }
 
 /// What reproduce.json records beside the results.
@@ -161,10 +163,7 @@ pub fn run(req: &ReproduceRequest, progress: &mut dyn FnMut(Progress)) -> Result
         tables: tables.iter().map(|&t| TABLES[t - 1]).collect(),
         experiments: loaded.iter().map(|l| l.exp.file.as_path()).collect(),
         quick: req.quick,
-        trials: loaded
-            .iter()
-            .map(|l| l.plan.runs.first().map_or(l.exp.trials, |r| r.request.trials))
-            .collect(),
+        trials: loaded.iter().map(|l| l.plan.trials).collect(),
         objects: if req.quick {
             "quick: a fifth of each scene's objects, at least 4"
         } else {
@@ -178,13 +177,26 @@ pub fn run(req: &ReproduceRequest, progress: &mut dyn FnMut(Progress)) -> Result
     for l in &loaded {
         l.plan.write_experiment_file()?;
     }
+    // An earlier report in this folder must not sit beside a new, unfinished one.
+    for old in ["tables.md", "tables.csv"] {
+        let path = req.out.join(old);
+        if path.exists() {
+            std::fs::remove_file(&path).map_err(|e| Error::io(&path, e))?;
+        }
+    }
+    let plots_dir = req.out.join("plots");
+    if plots_dir.exists() {
+        std::fs::remove_dir_all(&plots_dir).map_err(|e| Error::io(&plots_dir, e))?;
+    }
     let mut outcomes = checked.run(progress)?.into_iter();
     let (mut trials_run, mut trials_resumed) = (0, 0);
     let mut reports = Vec::new();
     let mut every_trial = Vec::new();
+    let mut fallback = None;
     for l in &loaded {
         let runs: Vec<RunOutcome> = outcomes.by_ref().take(l.plan.runs.len()).collect();
         for r in &runs {
+            fallback = fallback.or_else(|| r.fallback.clone());
             trials_run += r.trials.len() as u32 - r.resumed;
             trials_resumed += r.resumed;
             every_trial.extend(r.trials.iter().cloned());
@@ -194,7 +206,6 @@ pub fn run(req: &ReproduceRequest, progress: &mut dyn FnMut(Progress)) -> Result
     let pooled = Metrics::of(&every_trial);
     drop(every_trial);
 
-    let plots_dir = req.out.join("plots");
     ensure_dir(&plots_dir)?;
     let mut plots = Vec::new();
     for t in &reports {
@@ -214,6 +225,7 @@ pub fn run(req: &ReproduceRequest, progress: &mut dyn FnMut(Progress)) -> Result
         trials_run,
         trials_resumed,
         wall_s,
+        fallback,
     })
 }
 

@@ -16,6 +16,7 @@ use serde::Serialize;
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 #[derive(Debug, Clone)]
 pub struct RunRequest {
@@ -66,8 +67,8 @@ pub fn run(req: &RunRequest, progress: &mut dyn FnMut(Progress)) -> Result<RunOu
 
 /// Runs several runs at once. Every (run, trial) is one unit on the rayon pool with its own
 /// policy, renderer and seed-derived pile, so a reproduction keeps every core busy to the end
-/// instead of waiting on each run's last trial; units are queued largest scene first (the pool
-/// takes work from outside in the order it was queued), which shortens the tail. The calling
+/// instead of waiting on each run's last trial; units are taken largest scene first, which
+/// shortens the tail, and after a failed unit nothing new starts. The calling
 /// thread writes each run's trials strictly in trial order, so every file is the same on any
 /// number of threads. Every run is validated before any folder is touched, and every folder is
 /// prepared before any unit starts.
@@ -89,7 +90,13 @@ pub fn check_runs(reqs: &[RunRequest]) -> Result<CheckedRuns<'_>> {
     let mut policies = Vec::new();
     // Starting a GPU device takes a while; one per choice tells every run what it will get.
     let mut renderers: Vec<(RendererChoice, RendererInfo)> = Vec::new();
-    for r in reqs {
+    for (i, r) in reqs.iter().enumerate() {
+        if reqs[..i].iter().any(|o| o.pile.out == r.pile.out) {
+            return Err(Error::Argument {
+                flag: "--out".into(),
+                message: format!("{}: two runs would write this folder", r.pile.out.display()),
+            });
+        }
         // Input errors (trials, policy, scene) come before the renderer, whose driver may talk.
         let (mut plan, policy) = RunPlan::new(r)?;
         plan.renderer = match renderers.iter().find(|(c, _)| *c == r.renderer) {
@@ -97,6 +104,12 @@ pub fn check_runs(reqs: &[RunRequest]) -> Result<CheckedRuns<'_>> {
             None => {
                 let (renderer, fallback) = choose(r.renderer)?;
                 let info = RendererInfo {
+                    // Every trial gets what the check got: `auto` is decided once, here.
+                    choice: match (r.renderer, renderer.name()) {
+                        (RendererChoice::Auto, "cpu") => RendererChoice::Cpu,
+                        (RendererChoice::Auto, _) => RendererChoice::Gpu,
+                        (chosen, _) => chosen,
+                    },
                     name: renderer.name(),
                     device: renderer.device(),
                     fallback,
@@ -145,26 +158,39 @@ fn run_units(plans: &[RunPlan], writers: &mut [RunWriter], progress: &mut dyn Fn
         .flat_map(|&i| (writers[i].results.len() as u32..plans[i].req.trials).map(move |t| (i, t)))
         .collect();
 
+    // Units run on threads of their own, not on the rayon pool: a rayon worker waiting in a
+    // trial's parallel loop (the CPU renderer's rows, the detector's) would otherwise pick up a
+    // whole other trial and run it on top, holding both piles and defeating largest-first.
+    let threads = rayon::current_num_threads().clamp(1, units.len().max(1));
+    let next = AtomicUsize::new(0);
+    let cancel = AtomicBool::new(false);
     let (tx, rx) = std::sync::mpsc::channel::<Event>();
     let mut failure: Option<Error> = None;
-    rayon::in_place_scope(|s| {
-        for &(run, trial) in &units {
-            let tx = tx.clone();
-            let plan = &plans[run];
-            s.spawn(move |_| {
-                let result = plan.trial(trial, &mut |row| {
-                    // The writer may have stopped on an error; the trial finishes anyway.
-                    let _ = tx.send(Event::Attempt(run, Box::new(row.clone())));
-                });
-                let _ = tx.send(Event::Done(run, trial, result));
-            });
+    std::thread::scope(|s| -> Result<()> {
+        for _ in 0..threads {
+            let (tx, next, cancel, units) = (tx.clone(), &next, &cancel, &units);
+            std::thread::Builder::new()
+                .stack_size(UNIT_STACK)
+                .spawn_scoped(s, move || loop {
+                    let Some(&(run, trial)) = units.get(next.fetch_add(1, Ordering::Relaxed)) else {
+                        break;
+                    };
+                    if cancel.load(Ordering::Relaxed) {
+                        break;
+                    }
+                    let result = plans[run].trial(trial, &mut |row| {
+                        let _ = tx.send(Event::Attempt(run, Box::new(row.clone())));
+                    });
+                    if result.is_err() {
+                        cancel.store(true, Ordering::Relaxed);
+                    }
+                    let _ = tx.send(Event::Done(run, trial, result));
+                })
+                .map_err(|e| Error::Internal(format!("starting a trial thread: {e}")))?;
         }
         drop(tx);
         let mut finished: Vec<BTreeMap<u32, TrialResult>> = plans.iter().map(|_| BTreeMap::new()).collect();
         for event in rx {
-            if failure.is_some() {
-                continue;
-            }
             let outcome = match event {
                 Event::Attempt(run, row) => {
                     progress(Progress::Attempt {
@@ -173,6 +199,8 @@ fn run_units(plans: &[RunPlan], writers: &mut [RunWriter], progress: &mut dyn Fn
                     });
                     Ok(())
                 }
+                // After a failure the units still running finish, and their trials are kept (a
+                // resumed run starts from them); nothing new starts.
                 Event::Done(run, trial, result) => result.and_then(|r| {
                     finished[run].insert(trial, r);
                     let w = &mut writers[run];
@@ -185,15 +213,20 @@ fn run_units(plans: &[RunPlan], writers: &mut [RunWriter], progress: &mut dyn Fn
                 }),
             };
             if let Err(e) = outcome {
-                failure = Some(e);
+                cancel.store(true, Ordering::Relaxed);
+                failure.get_or_insert(e);
             }
         }
-    });
+        Ok(())
+    })?;
     match failure {
         Some(e) => Err(e),
         None => Ok(()),
     }
 }
+
+/// A trial's stack: the main thread's usual 8 MiB rather than a spawned thread's 2 MiB.
+const UNIT_STACK: usize = 8 << 20;
 
 /// What the units of a run share: the request, the resolved scene and its object source.
 struct RunPlan<'a> {
@@ -211,6 +244,7 @@ struct RunPlan<'a> {
 /// What a run reports of its renderer: the name, the device, and a fallback note.
 #[derive(Debug, Clone)]
 struct RendererInfo {
+    choice: RendererChoice,
     name: &'static str,
     device: String,
     fallback: Option<String>,
@@ -244,6 +278,7 @@ impl<'a> RunPlan<'a> {
             resolved,
             identity,
             renderer: RendererInfo {
+                choice: req.renderer,
                 name: "",
                 device: String::new(),
                 fallback: None,
@@ -266,7 +301,7 @@ impl<'a> RunPlan<'a> {
         let req = self.req;
         let mut policy = build_policy(&req.policy, &req.policy_config)?;
         policy.set_debug(req.debug_dir.is_some());
-        let (mut renderer, _) = choose(req.renderer)?;
+        let (mut renderer, _) = choose(self.renderer.choice)?;
         let mut with = Clearing {
             gripper: &self.gripper,
             protocol: &self.protocol,
@@ -311,6 +346,11 @@ impl RunWriter {
             std::fs::remove_dir_all(&state).map_err(|e| Error::io(&state, e))?;
         }
         ensure_dir(&state)?;
+        // The summary of an earlier run in this folder would sit beside new, partial rows.
+        let summary = out.join("summary.json");
+        if summary.exists() {
+            std::fs::remove_file(&summary).map_err(|e| Error::io(&summary, e))?;
+        }
         write_atomic(&state.join("run.json"), plan.identity.as_bytes())?;
         if let Some(dir) = &req.debug_dir {
             ensure_dir(dir)?;
@@ -425,8 +465,14 @@ fn resumed(state: &Path, identity: &str, trials: u32) -> Result<Vec<TrialResult>
         let Ok(text) = std::fs::read_to_string(&path) else {
             break;
         };
-        let result: TrialResult =
-            serde_json::from_str(&text).map_err(|e| mismatch(&format!("{}: unreadable ({e})", path.display())))?;
+        // Written atomically, so an unreadable one is from a crash (or another version): that
+        // trial and the rest run again.
+        let Ok(result) = serde_json::from_str::<TrialResult>(&text) else {
+            break;
+        };
+        if result.trial != t {
+            return Err(mismatch(&format!("{}: holds trial {}", path.display(), result.trial)));
+        }
         done.push(result);
     }
     Ok(done)
@@ -709,6 +755,8 @@ pub struct PlannedRun {
 #[derive(Debug)]
 pub struct ExperimentPlan {
     pub runs: Vec<PlannedRun>,
+    /// Trials per row, overrides applied.
+    pub trials: u32,
     /// (row id, the missing files), one per skipped row.
     pub skipped: Vec<(String, Vec<PathBuf>)>,
     out: PathBuf,
@@ -791,6 +839,7 @@ pub fn plan_experiment(
     }
     Ok(ExperimentPlan {
         runs,
+        trials,
         skipped,
         out: out.to_path_buf(),
         text,
@@ -822,4 +871,47 @@ pub fn run_experiment(
         runs,
         skipped: plan.skipped,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn trial(t: u32) -> TrialResult {
+        TrialResult {
+            trial: t,
+            seed: t as u64,
+            objects: 1,
+            rows: Vec::new(),
+            end: crate::trial::TrialEnd::Cleared,
+            pile_settled: true,
+            put_back_at_start: 0,
+        }
+    }
+
+    #[test]
+    fn resuming_keeps_the_readable_prefix_and_reruns_from_a_torn_trial_file() {
+        let d = tempfile::tempdir().unwrap();
+        let state = d.path();
+        std::fs::write(state.join("run.json"), "id").unwrap();
+        for t in 0..4 {
+            std::fs::write(
+                state.join(format!("trial-{t:03}.json")),
+                serde_json::to_string(&trial(t)).unwrap(),
+            )
+            .unwrap();
+        }
+        assert_eq!(resumed(state, "id", 4).unwrap().len(), 4);
+        assert_eq!(resumed(state, "id", 3).unwrap().len(), 3, "only the run's own trials");
+        // A crash mid-write (or another version) leaves trial 2 unreadable: 0 and 1 are kept.
+        std::fs::write(state.join("trial-002.json"), "{\"trial\": 2, \"se").unwrap();
+        assert_eq!(resumed(state, "id", 4).unwrap().len(), 2);
+        // Another run's folder is refused, and so is a file holding the wrong trial.
+        assert!(resumed(state, "other", 4).is_err());
+        std::fs::write(state.join("trial-001.json"), serde_json::to_string(&trial(3)).unwrap()).unwrap();
+        assert!(resumed(state, "id", 4)
+            .unwrap_err()
+            .to_string()
+            .contains("holds trial 3"));
+    }
 }

@@ -56,6 +56,8 @@ pub struct SweepRow {
 #[derive(Debug)]
 pub struct SweepOutcome {
     pub rows: Vec<SweepRow>,
+    /// A line to print when the GPU was asked for implicitly and could not be had.
+    pub fallback: Option<String>,
     pub csv: PathBuf,
     pub svg: PathBuf,
 }
@@ -155,7 +157,13 @@ pub fn run(req: &SweepRequest, progress: &mut dyn FnMut(Progress)) -> Result<Swe
     let title = format!("{scene}: GSR against clutter ({} trials per point)", req.trials);
     let svg = req.out.join("sweep.svg");
     write_atomic(&svg, plot::gsr_against_objects(&title, &series)?.as_bytes())?;
-    Ok(SweepOutcome { rows, csv, svg })
+    let fallback = outcomes.iter().find_map(|o| o.fallback.clone());
+    Ok(SweepOutcome {
+        rows,
+        fallback,
+        csv,
+        svg,
+    })
 }
 
 fn row(req: &RunRequest, o: &RunOutcome) -> SweepRow {
