@@ -387,7 +387,7 @@ fn tables_md_text(
         );
     }
     let resumed = if trials_resumed > 0 {
-        format!(" (and {trials_resumed} taken from an interrupted invocation)")
+        format!(" (and {trials_resumed} taken from an earlier invocation, `--resume`)")
     } else {
         String::new()
     };
