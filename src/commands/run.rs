@@ -171,20 +171,19 @@ fn run_units(plans: &[RunPlan], writers: &mut [RunWriter], progress: &mut dyn Fn
             let (tx, next, cancel, units) = (tx.clone(), &next, &cancel, &units);
             std::thread::Builder::new()
                 .stack_size(UNIT_STACK)
-                .spawn_scoped(s, move || loop {
-                    let Some(&(run, trial)) = units.get(next.fetch_add(1, Ordering::Relaxed)) else {
-                        break;
-                    };
-                    if cancel.load(Ordering::Relaxed) {
-                        break;
+                .spawn_scoped(s, move || {
+                    while let Some(&(run, trial)) = units.get(next.fetch_add(1, Ordering::Relaxed)) {
+                        if cancel.load(Ordering::Relaxed) {
+                            break;
+                        }
+                        let result = plans[run].trial(trial, &mut |row| {
+                            let _ = tx.send(Event::Attempt(run, Box::new(row.clone())));
+                        });
+                        if result.is_err() {
+                            cancel.store(true, Ordering::Relaxed);
+                        }
+                        let _ = tx.send(Event::Done(run, trial, result));
                     }
-                    let result = plans[run].trial(trial, &mut |row| {
-                        let _ = tx.send(Event::Attempt(run, Box::new(row.clone())));
-                    });
-                    if result.is_err() {
-                        cancel.store(true, Ordering::Relaxed);
-                    }
-                    let _ = tx.send(Event::Done(run, trial, result));
                 })
                 .map_err(|e| Error::Internal(format!("starting a trial thread: {e}")))?;
         }
