@@ -13,8 +13,7 @@ if [ "${RESUME:-0}" = 1 ]; then resume=(--resume); else rm -rf "$run_dir"; fi
 scripts/setup.sh
 cargo build --release --locked --quiet
 start=$(date +%s)
-target/release/pmsgp reproduce "${resume[@]}" --out "$run_dir" 2> >(grep -v XDG_RUNTIME_DIR >&2)
-wait $! || true
+target/release/pmsgp reproduce "${resume[@]}" --out "$run_dir" 2>&1 | { grep -v XDG_RUNTIME_DIR || true; }
 end=$(date +%s)
 dest=results/reference
 rm -rf "$dest"
