@@ -5,6 +5,7 @@
 
 use crate::error::{Error, Result};
 use crate::trial::metrics::Rate;
+use plotters::coord::ranged1d::AsRangedCoord;
 use plotters::prelude::*;
 
 const SIZE: (u32, u32) = (900, 520);
@@ -30,6 +31,34 @@ fn colour(i: usize) -> RGBColor {
     })
 }
 
+/// An SVG of the report's size: a white page, `title`, axes `x` by `y`, and what `draw` adds.
+fn svg_chart<X: AsRangedCoord, Y: AsRangedCoord>(
+    title: &str,
+    x: X,
+    y: Y,
+    legend_at: Option<SeriesLabelPosition>,
+    draw: impl FnOnce(&mut ChartContext<'_, SVGBackend<'_>, Cartesian2d<X::CoordDescType, Y::CoordDescType>>) -> Result<()>,
+) -> Result<String> {
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, SIZE).into_drawing_area();
+        root.fill(&WHITE).map_err(plot_error)?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 18))
+            .margin(16)
+            .x_label_area_size(40)
+            .y_label_area_size(56)
+            .build_cartesian_2d(x, y)
+            .map_err(plot_error)?;
+        draw(&mut chart)?;
+        if let Some(at) = legend_at {
+            legend(&mut chart, at)?;
+        }
+        root.present().map_err(plot_error)?;
+    }
+    Ok(svg)
+}
+
 fn legend<'a, CT: plotters::coord::CoordTranslate>(
     chart: &mut ChartContext<'a, SVGBackend<'a>, CT>,
     at: SeriesLabelPosition,
@@ -43,6 +72,14 @@ fn legend<'a, CT: plotters::coord::CoordTranslate>(
         .map_err(plot_error)
 }
 
+fn most_failures(series: &[FailureSeries]) -> u64 {
+    series
+        .iter()
+        .flat_map(|s| s.failures.iter().copied())
+        .max()
+        .unwrap_or(0)
+}
+
 /// One policy's failures in each trial, T1 first.
 pub struct FailureSeries<'a> {
     pub label: &'a str,
@@ -53,23 +90,10 @@ pub struct FailureSeries<'a> {
 pub fn failures_per_trial(title: &str, series: &[FailureSeries]) -> Result<String> {
     let trials = series.iter().map(|s| s.failures.len()).max().unwrap_or(0).max(1);
     // Whole failures on an integer axis, with head-room for the legend.
-    let most = series
-        .iter()
-        .flat_map(|s| s.failures.iter().copied())
-        .max()
-        .unwrap_or(0);
+    let most = most_failures(series);
     let top = (most as f64 * 1.25).ceil() as i64 + 1;
-    let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, SIZE).into_drawing_area();
-        root.fill(&WHITE).map_err(plot_error)?;
-        let mut chart = ChartBuilder::on(&root)
-            .caption(title, ("sans-serif", 18))
-            .margin(16)
-            .x_label_area_size(40)
-            .y_label_area_size(56)
-            .build_cartesian_2d(0.5f64..trials as f64 + 0.5, 0i64..top)
-            .map_err(plot_error)?;
+    let (x, y) = (0.5f64..trials as f64 + 0.5, 0i64..top);
+    svg_chart(title, x, y, Some(SeriesLabelPosition::UpperRight), |chart| {
         chart
             .configure_mesh()
             .x_desc("trial")
@@ -96,34 +120,18 @@ pub fn failures_per_trial(title: &str, series: &[FailureSeries]) -> Result<Strin
                 .draw_series(points.into_iter().map(|p| Circle::new(p, 5, c.filled())))
                 .map_err(plot_error)?;
         }
-        legend(&mut chart, SeriesLabelPosition::UpperRight)?;
-        root.present().map_err(plot_error)?;
-    }
-    Ok(svg)
+        Ok(())
+    })
 }
 
 /// Grasp failures as bars, a group per policy with a bar per trial, and the mean over trials
 /// with plus and minus one standard deviation on top of each group (the paper's Fig. 9).
 pub fn failures_bars(title: &str, series: &[FailureSeries]) -> Result<String> {
     let n = series.len().max(1);
-    let most = series
-        .iter()
-        .flat_map(|s| s.failures.iter().copied())
-        .max()
-        .unwrap_or(0);
+    let most = most_failures(series);
     let top = (most as f64 * 1.25).ceil() + 1.0;
     let labels: Vec<String> = series.iter().map(|s| s.label.to_string()).collect();
-    let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, SIZE).into_drawing_area();
-        root.fill(&WHITE).map_err(plot_error)?;
-        let mut chart = ChartBuilder::on(&root)
-            .caption(title, ("sans-serif", 18))
-            .margin(16)
-            .x_label_area_size(40)
-            .y_label_area_size(56)
-            .build_cartesian_2d(-0.5f64..n as f64 - 0.5, 0f64..top)
-            .map_err(plot_error)?;
+    svg_chart(title, -0.5f64..n as f64 - 0.5, 0f64..top, None, |chart| {
         chart
             .configure_mesh()
             .y_desc("grasp failures (bars: T1, T2, ...; mean +- 1 sd)")
@@ -160,9 +168,8 @@ pub fn failures_bars(title: &str, series: &[FailureSeries]) -> Result<String> {
                 )])
                 .map_err(plot_error)?;
         }
-        root.present().map_err(plot_error)?;
-    }
-    Ok(svg)
+        Ok(())
+    })
 }
 
 /// The label of the category at integer position `x` of a category axis; none between them.
@@ -185,18 +192,8 @@ pub struct GsrBar<'a> {
 /// GSR per policy: bars with 95 % interval error bars, the paper's figure as a black dash.
 pub fn gsr_bars(title: &str, bars: &[GsrBar]) -> Result<String> {
     let n = bars.len().max(1);
-    let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, SIZE).into_drawing_area();
-        root.fill(&WHITE).map_err(plot_error)?;
-        let labels: Vec<String> = bars.iter().map(|b| b.label.to_string()).collect();
-        let mut chart = ChartBuilder::on(&root)
-            .caption(title, ("sans-serif", 18))
-            .margin(16)
-            .x_label_area_size(40)
-            .y_label_area_size(56)
-            .build_cartesian_2d(-0.5f64..n as f64 - 0.5, 0f64..105f64)
-            .map_err(plot_error)?;
+    let labels: Vec<String> = bars.iter().map(|b| b.label.to_string()).collect();
+    svg_chart(title, -0.5f64..n as f64 - 0.5, 0f64..105f64, None, |chart| {
         chart
             .configure_mesh()
             .y_desc("paper GSR % (95 % interval; black dash: the paper's figure)")
@@ -235,9 +232,8 @@ pub fn gsr_bars(title: &str, bars: &[GsrBar]) -> Result<String> {
                     .map_err(plot_error)?;
             }
         }
-        root.present().map_err(plot_error)?;
-    }
-    Ok(svg)
+        Ok(())
+    })
 }
 
 /// One policy's GSR at each object count of a sweep.
@@ -254,17 +250,8 @@ pub fn gsr_against_objects(title: &str, series: &[SweepSeries]) -> Result<String
         .max()
         .unwrap_or(1)
         .max(1) as f64;
-    let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, SIZE).into_drawing_area();
-        root.fill(&WHITE).map_err(plot_error)?;
-        let mut chart = ChartBuilder::on(&root)
-            .caption(title, ("sans-serif", 18))
-            .margin(16)
-            .x_label_area_size(40)
-            .y_label_area_size(56)
-            .build_cartesian_2d(0f64..most * 1.08, 0f64..105f64)
-            .map_err(plot_error)?;
+    let (x, y) = (0f64..most * 1.08, 0f64..105f64);
+    svg_chart(title, x, y, Some(SeriesLabelPosition::LowerLeft), |chart| {
         chart
             .configure_mesh()
             .x_desc("objects in the pile")
@@ -300,10 +287,8 @@ pub fn gsr_against_objects(title: &str, series: &[SweepSeries]) -> Result<String
                 }))
                 .map_err(plot_error)?;
         }
-        legend(&mut chart, SeriesLabelPosition::LowerLeft)?;
-        root.present().map_err(plot_error)?;
-    }
-    Ok(svg)
+        Ok(())
+    })
 }
 
 #[cfg(test)]
