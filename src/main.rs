@@ -29,7 +29,15 @@ struct PileArgs {
     /// Scene file (TOML), e.g. scenes/high-clutter-household.toml.
     #[arg(long, value_name = "FILE")]
     scene: PathBuf,
-    /// Experiment seed; overrides the scene's `seed`. Same seed, same pile, byte for byte.
+    #[command(flatten)]
+    overrides: SceneOverrides,
+}
+
+/// A scene's overrides and the output folder (shared by pile, render and run).
+#[derive(Args)]
+struct SceneOverrides {
+    /// Experiment seed; overrides the scene's (or an experiment's) `seed`. Same seed, same
+    /// results, byte for byte apart from timings.
     #[arg(long, value_name = "N")]
     seed: Option<u64>,
     /// Number of objects (1-500); overrides the scene's `objects.count`.
@@ -43,15 +51,21 @@ struct PileArgs {
     out: PathBuf,
 }
 
+impl SceneOverrides {
+    fn request(self, scene: PathBuf) -> PileRequest {
+        PileRequest {
+            scene,
+            seed: self.seed,
+            objects: self.objects,
+            mesh_dir: self.mesh_dir,
+            out: self.out,
+        }
+    }
+}
+
 impl From<PileArgs> for PileRequest {
     fn from(a: PileArgs) -> Self {
-        PileRequest {
-            scene: a.scene,
-            seed: a.seed,
-            objects: a.objects,
-            mesh_dir: a.mesh_dir,
-            out: a.out,
-        }
+        a.overrides.request(a.scene)
     }
 }
 
@@ -151,18 +165,8 @@ enum Command {
         /// DIR/<scene>/<id>/; instead of --scene and --policy.
         #[arg(long, value_name = "FILE", conflicts_with_all = ["scene", "policy", "segmenter", "detector", "sam_encoder", "sam_decoder", "detector_model", "crop", "objects", "mesh_dir", "debug_dir"])]
         experiment: Option<PathBuf>,
-        /// Experiment seed; overrides the scene's (or the experiment's) `seed`.
-        #[arg(long, value_name = "N")]
-        seed: Option<u64>,
-        /// Number of objects (1-500); overrides the scene's `objects.count`.
-        #[arg(long, value_name = "N")]
-        objects: Option<u32>,
-        /// Folder of URDF, OBJ or STL files that replaces the scene's object mix.
-        #[arg(long, value_name = "DIR")]
-        mesh_dir: Option<PathBuf>,
-        /// Output folder, created if missing.
-        #[arg(long, value_name = "DIR")]
-        out: PathBuf,
+        #[command(flatten)]
+        overrides: SceneOverrides,
         /// Policy by registry name: oracle, pmsgp, pmsgp-no-tva, pmsgp-no-cps, pmsgp-no-msp,
         /// pmsgp-no-gac, pmsgp-no-ogr, quality-argmax, dexnet4-style, graspnet-planar-style,
         /// mask-guided, random-antipodal.
@@ -322,10 +326,7 @@ fn run() -> anyhow::Result<()> {
         Command::Run {
             scene,
             experiment,
-            seed,
-            objects,
-            mesh_dir,
-            out,
+            overrides,
             policy,
             parts,
             trials,
@@ -339,12 +340,12 @@ fn run() -> anyhow::Result<()> {
                 let bar = progress_bar();
                 let opts = run::ExperimentOptions {
                     trials,
-                    seed,
+                    seed: overrides.seed,
                     quick: false,
                     renderer,
                     resume,
                 };
-                let done = run::run_experiment(&exp, &out, &opts, &mut |p| show_progress(&bar, p))?;
+                let done = run::run_experiment(&exp, &overrides.out, &opts, &mut |p| show_progress(&bar, p))?;
                 bar.finish_and_clear();
                 for (id, files) in &done.skipped {
                     let files: Vec<String> = files.iter().map(|f| f.display().to_string()).collect();
@@ -359,13 +360,7 @@ fn run() -> anyhow::Result<()> {
                 anyhow::bail!("give --scene and --policy, or --experiment");
             };
             let req = RunRequest {
-                pile: PileRequest {
-                    scene,
-                    seed,
-                    objects,
-                    mesh_dir,
-                    out,
-                },
+                pile: overrides.request(scene),
                 policy,
                 policy_config: parts.config(),
                 trials: trials.unwrap_or(5),

@@ -411,28 +411,23 @@ fn tables_md_text(
            all of an attempt, settling included.\n\n\
            | table | scene | policy | attempts | render | plan | exec | wall |\n\
            | --- | --- | --- | ---: | ---: | ---: | ---: | ---: |\n";
-    md += &format!(
-        "| all | | | {} | {:.0} | {:.0} | {:.0} | {:.0} |\n",
-        pooled.attempts,
-        pooled.time["render"].median_ms,
-        pooled.time["plan"].median_ms,
-        pooled.time["exec"].median_ms,
-        pooled.time["wall"].median_ms
-    );
+    // `cells`: the row's table, scene and policy cells.
+    let row = |cells: &str, m: &Metrics| {
+        let median = |stage: &str| m.time[stage].median_ms;
+        format!(
+            "{cells} {} | {:.0} | {:.0} | {:.0} | {:.0} |\n",
+            m.attempts,
+            median("render"),
+            median("plan"),
+            median("exec"),
+            median("wall")
+        )
+    };
+    md += &row("| all | | |", pooled);
     for t in reports {
         for run in t.runs.iter().flatten() {
-            let m = &run.metrics;
-            md += &format!(
-                "| {} | {} | {} | {} | {:.0} | {:.0} | {:.0} | {:.0} |\n",
-                TABLES[t.table - 1],
-                t.scene,
-                run.id,
-                m.attempts,
-                m.time["render"].median_ms,
-                m.time["plan"].median_ms,
-                m.time["exec"].median_ms,
-                m.time["wall"].median_ms
-            );
+            let cells = format!("| {} | {} | {} |", TABLES[t.table - 1], t.scene, run.id);
+            md += &row(&cells, &run.metrics);
         }
     }
     let total = |stage: &str| pooled.time[stage].total_ms / 1e3;

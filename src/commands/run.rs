@@ -772,8 +772,9 @@ pub struct ExperimentOutcome {
 
 /// Every scene of an experiment with every policy row, into `out/<scene>/<id>/`. A row whose
 /// model files do not exist is skipped and reported (a table says so rather than run another
-/// detector in its place); every other row's policy is built (model files loaded) here, so a
-/// bad row fails the whole experiment before anything is written.
+/// detector in its place). Nothing is built or written here: [`check_runs`] builds every run's
+/// policy (model files loaded) before anything is written, so a bad row fails the whole
+/// experiment up front.
 pub fn plan_experiment(
     exp: &crate::experiment::Experiment,
     out: &Path,
@@ -789,7 +790,6 @@ pub fn plan_experiment(
     for (i, e) in exp.entries.iter().enumerate() {
         let missing = e.missing_models();
         if missing.is_empty() {
-            build_policy(&e.policy, &e.config)?;
             rows.push(i);
         } else {
             skipped.push((e.id.clone(), missing.into_iter().map(Path::to_path_buf).collect()));
