@@ -61,15 +61,50 @@ pub enum Error {
     /// The ONNX Runtime library is missing or cannot be loaded; the message names the fix.
     #[error("{0}")]
     Runtime(String),
+    /// The simulation failed where no retry helps: a scene whose pile blows up (non-finite or
+    /// impossibly fast bodies) on every build. The scene's values are the input at fault.
+    #[error("{}: seed {seed}: {message}", file.display())]
+    Physics { file: PathBuf, seed: u64, message: String },
+    /// A trial unit panicked (the physics engine, a policy, ONNX Runtime): a bug, not the
+    /// user's input. The trials finished before it are written; `--resume` re-runs this one.
+    #[error(
+        "internal error: run {run}: trial {trial} (seed {seed}) panicked: {message}; the trials before it are written, --resume re-runs it"
+    )]
+    TrialPanicked {
+        run: String,
+        trial: u32,
+        seed: u64,
+        message: String,
+    },
     /// A bug or an impossible state inside the harness, not the user's input.
     #[error("internal error: {0}")]
     Internal(String),
 }
 
+/// A message from a parser (toml's, an XML reader's) as one line of readable length: its
+/// whitespace collapsed, and a value quoted from a huge input cut to its first 160 characters.
+pub fn one_line(message: impl std::fmt::Display) -> String {
+    shorten(message, 240)
+}
+
+/// `message` on one line of at most about `max` characters: the first two thirds and the last
+/// quarter of it are kept, what lies between is counted.
+pub fn shorten(message: impl std::fmt::Display, max: usize) -> String {
+    let line = message.to_string().split_whitespace().collect::<Vec<_>>().join(" ");
+    let chars = line.chars().count();
+    if chars <= max {
+        return line;
+    }
+    let (head, tail) = (max * 2 / 3, max / 4);
+    let first: String = line.chars().take(head).collect();
+    let last: String = line.chars().skip(chars - tail).collect();
+    format!("{first} ... ({} characters left out) ... {last}", chars - head - tail)
+}
+
 impl Error {
     /// True when the error is the user's input (exit code 2) rather than the harness (exit 1).
     pub fn is_input_error(&self) -> bool {
-        !matches!(self, Error::Internal(_))
+        !matches!(self, Error::Internal(_) | Error::TrialPanicked { .. })
     }
 
     pub(crate) fn io(path: impl AsRef<Path>, source: std::io::Error) -> Self {
@@ -108,5 +143,23 @@ impl Error {
             location: location.into(),
             message: message.into(),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn a_huge_message_is_one_short_line() {
+        let long = format!(
+            "invalid type: string \"{}\", expected u64\n at line 3",
+            "x".repeat(100_000)
+        );
+        let line = super::one_line(&long);
+        assert!(line.chars().count() < 300 && !line.contains('\n'), "{line}");
+        assert!(
+            line.starts_with("invalid type") && line.ends_with("at line 3"),
+            "{line}"
+        );
+        assert_eq!(super::one_line("a\n  b"), "a b");
     }
 }

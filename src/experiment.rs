@@ -128,7 +128,7 @@ impl Experiment {
                 Some(span) => format!("line {}", crate::scene::line_of(text, span.start)),
                 None => "experiment".to_string(),
             };
-            bad(location, e.message().split_whitespace().collect::<Vec<_>>().join(" "))
+            bad(location, crate::error::one_line(e.message()))
         })?;
         let base = path.parent().unwrap_or(Path::new("."));
         if spec.trials == 0 {

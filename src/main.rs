@@ -185,6 +185,10 @@ enum Command {
         /// trials are kept, unfinished ones run again; no row is lost or written twice.
         #[arg(long)]
         resume: bool,
+        /// With --resume: carry on although another build of pmsgp made the finished trials;
+        /// the builds are recorded in trials/run.json and summary.json.
+        #[arg(long, requires = "resume")]
+        resume_any_build: bool,
         /// Write a picture of every plan here (pmsgp and its ablations): the aligned view with
         /// M_f and M_r outlined and the CPS prompts; the candidates, MGA's survivors and g*.
         #[arg(long, value_name = "DIR")]
@@ -205,6 +209,10 @@ enum Command {
         /// Carry on an interrupted reproduction in the same --out (finished trials are kept).
         #[arg(long)]
         resume: bool,
+        /// With --resume: carry on although another build of pmsgp made the finished trials;
+        /// the builds are recorded in trials/run.json and summary.json.
+        #[arg(long, requires = "resume")]
+        resume_any_build: bool,
         /// The folder of table-1.toml ... table-5.toml.
         #[arg(long, value_name = "DIR", default_value = "experiments")]
         experiments: PathBuf,
@@ -242,9 +250,21 @@ enum Command {
         /// Carry on an interrupted sweep in the same --out.
         #[arg(long)]
         resume: bool,
+        /// With --resume: carry on although another build of pmsgp made the finished trials;
+        /// the builds are recorded in trials/run.json and summary.json.
+        #[arg(long, requires = "resume")]
+        resume_any_build: bool,
         /// Output folder, created if missing.
         #[arg(long, value_name = "DIR")]
         out: PathBuf,
+    },
+    /// Read scene and experiment files as a run would (scenes resolved, mesh folders loaded,
+    /// policies built with their model files) and write nothing: exit 0 when every file is
+    /// usable, 2 naming the first problem.
+    Check {
+        /// Scene or experiment files (an experiment has `[[policies]]`).
+        #[arg(value_name = "FILE", required = true)]
+        files: Vec<PathBuf>,
     },
     /// Print the default value of every scene key, as a scene file.
     Defaults,
@@ -259,12 +279,34 @@ fn renderer_choice(name: Option<&str>) -> RendererChoice {
 }
 
 fn main() -> ExitCode {
-    match run() {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
+    // The last line of defence: a panic anywhere (a bug) is one line and exit 1, not a
+    // backtrace; RUST_BACKTRACE=1 shows it as usual.
+    let outcome = if std::env::var_os("RUST_BACKTRACE").is_some() {
+        Ok(run())
+    } else {
+        pmsgp::guard::catch(run)
+    };
+    match outcome {
+        Ok(Ok(())) => ExitCode::SUCCESS,
+        Ok(Err(e)) => {
             let input = e.downcast_ref::<pmsgp::Error>().is_some_and(|e| e.is_input_error());
-            eprintln!("error: {e:#}");
+            // Messages quote what the user gave; a 200 kB value is still one readable line.
+            eprintln!("error: {}", pmsgp::error::shorten(format!("{e:#}"), 1500));
             ExitCode::from(if input { 2 } else { 1 })
+        }
+        Err(p) => {
+            eprintln!("error: internal error (a bug in pmsgp; please report it): panicked: {p}");
+            ExitCode::from(1)
+        }
+    }
+}
+
+/// Prints notes once each, in order (runs of one mesh folder share its notes).
+fn print_notes<'a>(notes: impl IntoIterator<Item = &'a String>) {
+    let mut seen = std::collections::BTreeSet::new();
+    for n in notes {
+        if seen.insert(n.as_str()) {
+            eprintln!("note: {n}");
         }
     }
 }
@@ -274,6 +316,7 @@ fn run() -> anyhow::Result<()> {
         Command::Pile { pile: args } => {
             let req = PileRequest::from(args);
             let done = pile::run(&req)?;
+            print_notes(&done.notes);
             let r = &done.report;
             let mix: Vec<String> = done.by_category.iter().map(|(c, n)| format!("{n} {c}")).collect();
             println!(
@@ -332,6 +375,7 @@ fn run() -> anyhow::Result<()> {
             trials,
             renderer,
             resume,
+            resume_any_build,
             debug_dir,
         } => {
             let renderer = renderer_choice(renderer.as_deref());
@@ -344,9 +388,11 @@ fn run() -> anyhow::Result<()> {
                     quick: false,
                     renderer,
                     resume,
+                    resume_any_build,
                 };
                 let done = run::run_experiment(&exp, &overrides.out, &opts, &mut |p| show_progress(&bar, p))?;
                 bar.finish_and_clear();
+                print_notes(done.runs.iter().flat_map(|r| &r.notes));
                 for (id, files) in &done.skipped {
                     let files: Vec<String> = files.iter().map(|f| f.display().to_string()).collect();
                     eprintln!("note: row `{id}` skipped: model file not found: {}", files.join(", "));
@@ -367,16 +413,19 @@ fn run() -> anyhow::Result<()> {
                 renderer,
                 debug_dir,
                 resume,
+                resume_any_build,
             };
             let bar = progress_bar();
             let done = run::run(&req, &mut |p| show_progress(&bar, p))?;
             bar.finish_and_clear();
+            print_notes(&done.notes);
             print_run(&done);
         }
         Command::Reproduce {
             quick,
             only,
             resume,
+            resume_any_build,
             experiments,
             renderer,
             out,
@@ -389,6 +438,7 @@ fn run() -> anyhow::Result<()> {
                 },
                 quick,
                 resume,
+                resume_any_build,
                 renderer: renderer_choice(renderer.as_deref()),
                 out,
                 command: command_line(),
@@ -439,6 +489,7 @@ fn run() -> anyhow::Result<()> {
             parts,
             renderer,
             resume,
+            resume_any_build,
             out,
         } => {
             let req = SweepRequest {
@@ -450,6 +501,7 @@ fn run() -> anyhow::Result<()> {
                 policy_config: parts.config(),
                 renderer: renderer_choice(renderer.as_deref()),
                 resume,
+                resume_any_build,
                 out,
             };
             let bar = progress_bar();
@@ -471,6 +523,39 @@ fn run() -> anyhow::Result<()> {
                 );
             }
             println!("-> {}, {}", done.csv.display(), done.svg.display());
+        }
+        Command::Check { files } => {
+            use pmsgp::commands::check::{check, Checked};
+            for f in &files {
+                match check(f)? {
+                    Checked::Scene {
+                        file,
+                        name,
+                        objects,
+                        notes,
+                    } => {
+                        print_notes(&notes);
+                        println!("{}: scene `{name}`, {objects} objects: ok", file.display());
+                    }
+                    Checked::Experiment {
+                        file,
+                        name,
+                        runs,
+                        skipped,
+                    } => {
+                        let skipped = if skipped.is_empty() {
+                            String::new()
+                        } else {
+                            format!(
+                                " ({} skipped for want of model files: {})",
+                                skipped.len(),
+                                skipped.join(", ")
+                            )
+                        };
+                        println!("{}: experiment `{name}`, {runs} runs{skipped}: ok", file.display());
+                    }
+                }
+            }
         }
         Command::Defaults => {
             let text = toml::to_string(&pmsgp::scene::SceneSpec::default()).context("serialising defaults")?;

@@ -29,6 +29,8 @@ pub enum Stream {
     PutBack = 7,
     /// A policy's own random choices in attempt `index` (random-antipodal, dexnet4-style).
     Policy = 8,
+    /// The seed of rebuild `index` (>= 1) of a pile whose physics blew up.
+    Rebuild = 9,
 }
 
 /// SplitMix64 finaliser: a bijective mix with good avalanche, used to combine seed parts.

@@ -15,6 +15,7 @@ use crate::error::{Error, Result};
 use crate::rng::{rng_for, Stream};
 use crate::scene::ObjectsSpec;
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+use parry3d::bounding_volume::BoundingVolume as _;
 use parry3d::shape::SharedShape;
 use parry3d::transformation::vhacd::VHACDParameters;
 use rand::Rng as _;
@@ -33,13 +34,61 @@ pub struct RawMesh {
 /// millimetres, and would make nonsense physics.
 const MAX_EXTENT: f32 = 0.6;
 
+/// Smallest object extent accepted after scaling: 5 mm, below anything a parallel-jaw gripper
+/// picks from clutter. A smaller one is almost always a unit slip (a mesh in metres given a
+/// millimetre scale, or a file in kilometres), and its physics would be a speck.
+const MIN_EXTENT: f32 = 0.005;
+
+/// A collision shape and, when the usual way of making it failed, what was used instead.
+#[derive(Debug, Clone)]
+pub struct Decomposition {
+    pub shape: SharedShape,
+    /// One line: what was used and why (`convex hull (VHACD panicked: ...)`); None when the
+    /// mesh got its convex hull or VHACD decomposition at the usual parameters.
+    pub fallback: Option<String>,
+}
+
+/// A decomposed mesh at one scale, with the mesh the renderer draws.
+#[derive(Clone)]
+struct Scaled {
+    shape: SharedShape,
+    visual: Arc<VisualMesh>,
+    fallback: Option<String>,
+}
+
+/// How non-convex meshes are decomposed: the scene's `objects.vhacd_*` keys.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct VhacdSpec {
+    pub resolution: u32,
+    pub max_hulls: u32,
+}
+
+impl VhacdSpec {
+    pub fn of(spec: &ObjectsSpec) -> VhacdSpec {
+        VhacdSpec {
+            resolution: spec.vhacd_resolution,
+            max_hulls: spec.vhacd_max_hulls,
+        }
+    }
+}
+
+impl Default for VhacdSpec {
+    fn default() -> Self {
+        VhacdSpec::of(&ObjectsSpec::default())
+    }
+}
+
 /// Meshes loaded so far, keyed by canonical path (raw) and by path and scale (shapes).
 #[derive(Default)]
 pub struct MeshCache {
+    /// How non-convex meshes are decomposed.
+    pub vhacd: VhacdSpec,
     raw: HashMap<PathBuf, Arc<RawMesh>>,
-    shapes: HashMap<(PathBuf, [u32; 3]), (SharedShape, Arc<VisualMesh>)>,
+    shapes: HashMap<(PathBuf, [u32; 3]), Scaled>,
     /// Number of mesh files read from disk.
     pub files_read: usize,
+    /// One `FILE: what was used instead` line per mesh and scale that needed a fallback.
+    pub notes: Vec<String>,
 }
 
 impl MeshCache {
@@ -60,34 +109,134 @@ impl MeshCache {
         Ok((mesh, key))
     }
 
-    /// Collision shape and visual mesh of a file at a scale, computed once.
-    pub fn scaled(&mut self, path: &Path, scale: Vector3<f32>) -> Result<(SharedShape, Arc<VisualMesh>)> {
+    /// Collision shape and visual mesh of a file at a scale, computed once; the third value is
+    /// the fallback used, if any.
+    pub fn scaled(
+        &mut self,
+        path: &Path,
+        scale: Vector3<f32>,
+    ) -> Result<(SharedShape, Arc<VisualMesh>, Option<String>)> {
         let (raw, canonical) = self.raw_keyed(path)?;
         let key = (canonical, scale.map(f32::to_bits).into());
         if let Some(v) = self.shapes.get(&key) {
-            return Ok(v.clone());
+            return Ok((v.shape.clone(), v.visual.clone(), v.fallback.clone()));
         }
-        let vertices: Vec<Point3<f32>> = raw
-            .vertices
-            .iter()
-            .map(|p| Point3::from(p.coords.component_mul(&scale)))
-            .collect();
-        let ext = extent(&vertices);
-        if ext > MAX_EXTENT {
-            return Err(Error::mesh(
-                path,
-                "scale",
-                format!("the mesh is {ext:.2} m across after scaling; is it in millimetres? set a scale"),
-            ));
+        let (visual, d) = scaled_decomposition(path, &raw, scale, self.vhacd)?;
+        if let Some(f) = &d.fallback {
+            self.notes.push(format!("{}: {f}", path.display()));
         }
-        let shape = decompose(path, &vertices, &raw.indices)?;
-        let visual = Arc::new(VisualMesh {
-            vertices,
-            indices: raw.indices.clone(),
-        });
-        self.shapes.insert(key, (shape.clone(), visual.clone()));
-        Ok((shape, visual))
+        let v = Scaled {
+            shape: d.shape,
+            visual: Arc::new(visual),
+            fallback: d.fallback,
+        };
+        self.shapes.insert(key, v.clone());
+        Ok((v.shape, v.visual, v.fallback))
     }
+}
+
+/// Checks a raw mesh, scales it, checks its size and decomposes it: everything between a file's
+/// contents and a collision shape. Never panics: see [`decompose`].
+pub fn scaled_decomposition(
+    path: &Path,
+    raw: &RawMesh,
+    scale: Vector3<f32>,
+    vhacd: VhacdSpec,
+) -> Result<(VisualMesh, Decomposition)> {
+    check_mesh(path, raw)?;
+    let raw = &compact(raw);
+    let vertices: Vec<Point3<f32>> = raw
+        .vertices
+        .iter()
+        .map(|p| Point3::from(p.coords.component_mul(&scale)))
+        .collect();
+    if let Some(k) = vertices.iter().position(|p| !p.coords.iter().all(|c| c.is_finite())) {
+        return Err(Error::mesh(
+            path,
+            "scale",
+            format!("vertex {k} is not finite after scaling; give a smaller scale"),
+        ));
+    }
+    let ext = extent(&vertices);
+    if ext > MAX_EXTENT {
+        return Err(Error::mesh(
+            path,
+            "scale",
+            format!("the mesh is {ext:.2} m across after scaling; is it in millimetres? set a scale"),
+        ));
+    }
+    let d = decompose(path, &vertices, &raw.indices, vhacd)?;
+    let visual = VisualMesh {
+        vertices,
+        indices: raw.indices.clone(),
+    };
+    Ok((visual, d))
+}
+
+/// An object under [`MIN_EXTENT`] across is refused with the `scale` hint. Checked on whole
+/// objects: one mesh of a URDF may be a small detail of a large object.
+fn check_min_extent(path: &Path, ext: f32) -> Result<()> {
+    if ext < MIN_EXTENT {
+        return Err(Error::mesh(
+            path,
+            "scale",
+            format!(
+                "the object is {:.2} mm across after scaling, under the 5 mm a gripper can pick; \
+                 is it in metres with a millimetre scale? set a scale",
+                ext * 1e3
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// The mesh without vertices that no triangle uses, as an OBJ loader reads it: a stray point
+/// is not part of the surface, and must not widen its hull.
+fn compact(raw: &RawMesh) -> RawMesh {
+    let mut map = vec![u32::MAX; raw.vertices.len()];
+    let mut vertices = Vec::new();
+    let indices = raw
+        .indices
+        .iter()
+        .map(|t| {
+            t.map(|i| {
+                let slot = &mut map[i as usize];
+                if *slot == u32::MAX {
+                    *slot = vertices.len() as u32;
+                    vertices.push(raw.vertices[i as usize]);
+                }
+                *slot
+            })
+        })
+        .collect();
+    RawMesh { vertices, indices }
+}
+
+/// A mesh has triangles, finite vertices, and indices that name vertices.
+fn check_mesh(path: &Path, raw: &RawMesh) -> Result<()> {
+    if raw.indices.is_empty() {
+        return Err(Error::mesh(path, "mesh", "has no triangles"));
+    }
+    if let Some(k) = raw
+        .vertices
+        .iter()
+        .position(|p| !p.coords.iter().all(|c| c.is_finite()))
+    {
+        return Err(Error::mesh(
+            path,
+            format!("vertex {k}"),
+            "vertex is not a finite number",
+        ));
+    }
+    let n = raw.vertices.len();
+    if let Some(k) = raw.indices.iter().position(|t| t.iter().any(|&i| i as usize >= n)) {
+        return Err(Error::mesh(
+            path,
+            format!("triangle {k}"),
+            format!("names a vertex beyond the mesh's {n}"),
+        ));
+    }
+    Ok(())
 }
 
 fn extent(v: &[Point3<f32>]) -> f32 {
@@ -115,26 +264,173 @@ fn mesh_volume(v: &[Point3<f32>], idx: &[[u32; 3]]) -> f32 {
         .abs()
 }
 
-/// Convex hull for (nearly) convex meshes, VHACD for the rest.
-pub fn decompose(path: &Path, vertices: &[Point3<f32>], indices: &[[u32; 3]]) -> Result<SharedShape> {
-    let convex =
-        hull(vertices).map_err(|_| Error::mesh(path, "mesh", "degenerate: its triangles enclose no volume"))?;
+/// The VHACD parameters tried in turn. The first are the scene's; parry's VHACD can panic
+/// inside its convex hulls on some voxelisations (an `InternalError` unwrapped in
+/// `convex_hull3`), and another grid, or exact hulls of the cut pieces, changes the point sets
+/// it hulls, so the next usually works.
+fn vhacd_attempts(spec: VhacdSpec) -> [(VHACDParameters, String); 3] {
+    let usual = VHACDParameters {
+        resolution: spec.resolution,
+        max_convex_hulls: spec.max_hulls,
+        ..VHACDParameters::default()
+    };
+    let finer = (spec.resolution * 3 / 4).max(8);
+    let half = (spec.resolution / 2).max(8);
+    [
+        (usual, format!("VHACD at resolution {}", spec.resolution)),
+        (
+            VHACDParameters {
+                resolution: finer,
+                ..usual
+            },
+            format!("VHACD at resolution {finer}"),
+        ),
+        (
+            VHACDParameters {
+                resolution: half,
+                convex_hull_approximation: false,
+                ..usual
+            },
+            format!("VHACD at resolution {half} with exact hulls"),
+        ),
+    ]
+}
+
+/// A convex piece parry can collide: a polyhedron needs faces (its contact code indexes the
+/// first one, and panics on a polyhedron without any) and at least a tetrahedron's corners.
+fn whole_piece(s: &SharedShape) -> bool {
+    s.as_convex_polyhedron()
+        .is_none_or(|c| c.faces().len() >= 4 && c.points().len() >= 4)
+}
+
+/// VHACD's pieces made anew as the convex hulls of their own corners, without those parry
+/// cannot collide. VHACD assembles each piece from triangles it takes to be a convex,
+/// outward-facing hull; on messy input some are neither (measured: a 7-vertex soup's piece let
+/// the table 10 mm into it, its hull rests on it), and some have no faces at all, which parry's
+/// contact code indexes and panics on.
+fn whole_pieces(shape: SharedShape) -> Option<SharedShape> {
+    let mut kept: Pieces = Vec::new();
+    for (pose, piece) in super::shapes::convex_pieces(&shape) {
+        let rebuilt = match piece.as_convex_polyhedron() {
+            Some(c) => match crate::guard::catch(|| hull(c.points())) {
+                Ok(Ok(h)) => h,
+                _ => continue,
+            },
+            None => piece,
+        };
+        if whole_piece(&rebuilt) {
+            kept.push((pose, rebuilt));
+        }
+    }
+    if kept.is_empty() {
+        return None;
+    }
+    crate::guard::catch(|| SharedShape::compound(kept)).ok()
+}
+
+/// A usable solid: finite inertia (what rapier divides by) and a volume no rounding error
+/// makes: over a millionth of its bounding cube. A flat triangle's "hull" can come out with a
+/// volume of 1e-12 m^3, and as a body it would have an absurd density; the thinnest real object
+/// (a sheet of card 0.3 mm thick, 20 cm across) is at 1e-3.
+fn usable(shape: &SharedShape) -> bool {
+    let pieces = super::shapes::convex_pieces(shape);
+    if pieces.is_empty() || !pieces.iter().all(|(_, s)| whole_piece(s)) {
+        return false;
+    }
+    let mp = shape.mass_properties(1.0);
+    let v = mp.mass();
+    let size = shape.compute_local_aabb().extents().max();
+    v.is_finite()
+        && size.is_finite()
+        && v > 1e-6 * size.powi(3)
+        && mp.principal_inertia().iter().all(|i| i.is_finite() && *i >= 0.0)
+}
+
+/// Convex hull for (nearly) convex meshes, VHACD for the rest. Third-party geometry runs behind
+/// [`crate::guard::catch`]: when VHACD panics or yields nothing usable, other parameters are
+/// tried, then the mesh's convex hull is used, and the result says so. Only a mesh whose convex
+/// hull cannot be made (flat, a line, or a hull that panics) is an error.
+pub fn decompose(
+    path: &Path,
+    vertices: &[Point3<f32>],
+    indices: &[[u32; 3]],
+    vhacd: VhacdSpec,
+) -> Result<Decomposition> {
+    let degenerate = || Error::mesh(path, "mesh", "degenerate: its triangles enclose no volume");
+    let try_hull = |points: &[Point3<f32>]| match crate::guard::catch(|| hull(points)) {
+        Ok(Ok(c)) if usable(&c) => Ok(c),
+        Ok(_) => Err(None),
+        Err(p) => Err(Some(p.message)),
+    };
+    // parry's hull gives up on some point sets through rounding alone ("exiting an unfinished
+    // work"); the same vertices welded to a 1/10000 of the mesh's size hull fine.
+    let mut hull_note = None;
+    let convex = match try_hull(vertices) {
+        Ok(c) => c,
+        Err(first) => {
+            let welded = weld(vertices, extent(vertices) * 1e-4);
+            match try_hull(&welded) {
+                Ok(c) => {
+                    let why = first
+                        .map(|m| format!("parry panicked: {m}"))
+                        .unwrap_or("it failed".into());
+                    hull_note = Some(format!(
+                        "the hull of its vertices welded at 1e-4 of its size (the exact hull: {why})"
+                    ));
+                    c
+                }
+                Err(None) => return Err(degenerate()),
+                Err(Some(m)) => {
+                    return Err(Error::mesh(
+                        path,
+                        "mesh",
+                        format!("its convex hull cannot be computed (parry panicked: {m})"),
+                    ))
+                }
+            }
+        }
+    };
     let hull_volume = volume(convex.as_ref());
-    if hull_volume <= 0.0 {
-        return Err(Error::mesh(path, "mesh", "degenerate: its triangles enclose no volume"));
+    if !(hull_volume.is_finite() && hull_volume > 0.0) {
+        return Err(degenerate());
     }
     // Within 5 % of its hull it is convex for every purpose of a grasp.
     if mesh_volume(vertices, indices) >= 0.95 * hull_volume {
-        return Ok(convex);
+        return Ok(Decomposition {
+            shape: convex,
+            fallback: hull_note,
+        });
     }
-    let params = VHACDParameters {
-        resolution: 64,
-        max_convex_hulls: 32,
-        ..VHACDParameters::default()
-    };
-    let shape = SharedShape::convex_decomposition_with_params(vertices, indices, &params);
-    let parts = shape.as_compound().map(|c| c.shapes().len()).unwrap_or(1);
-    Ok(if parts == 0 { convex } else { shape })
+    let mut failures: Vec<String> = Vec::new();
+    for (k, (params, name)) in vhacd_attempts(vhacd).into_iter().enumerate() {
+        let why =
+            match crate::guard::catch(|| SharedShape::convex_decomposition_with_params(vertices, indices, &params)) {
+                Ok(shape) => {
+                    if let Some(shape) = whole_pieces(shape).filter(usable) {
+                        let fallback = (k > 0).then(|| format!("{name} (after {})", failures.join("; ")));
+                        return Ok(Decomposition { shape, fallback });
+                    }
+                    "no usable pieces".to_string()
+                }
+                Err(p) => format!("panicked: {}", p.message),
+            };
+        failures.push(format!("{name}: {why}"));
+    }
+    let hull = hull_note.unwrap_or_else(|| "convex hull".into());
+    Ok(Decomposition {
+        shape: convex,
+        fallback: Some(format!("{hull} (after {})", failures.join("; "))),
+    })
+}
+
+/// Vertices snapped to a grid of `step` with repeats dropped, in first-seen order.
+fn weld(vertices: &[Point3<f32>], step: f32) -> Vec<Point3<f32>> {
+    let mut seen = std::collections::HashSet::new();
+    vertices
+        .iter()
+        .map(|p| p.map(|c| (c / step).round() * step))
+        .filter(|p| seen.insert(p.coords.map(f32::to_bits).data.0))
+        .collect()
 }
 
 /// Reads an OBJ or STL file, rejecting non-finite vertices and meshes without triangles.
@@ -145,9 +441,7 @@ pub fn read_mesh(path: &Path) -> Result<RawMesh> {
         Some("stl") => read_stl(path)?,
         _ => return Err(Error::mesh(path, "file", "unsupported mesh format: give .obj or .stl")),
     };
-    if mesh.indices.is_empty() {
-        return Err(Error::mesh(path, "mesh", "has no triangles"));
-    }
+    check_mesh(path, &mesh)?;
     Ok(mesh)
 }
 
@@ -226,6 +520,10 @@ pub struct MeshDirSource {
     pub templates: Vec<ObjectModel>,
     /// Mesh files read from disk (each once).
     pub mesh_files_read: usize,
+    /// SHA-256 of every URDF and mesh file read, by path.
+    pub inputs: std::collections::BTreeMap<String, String>,
+    /// One line per mesh whose collision shape needed a fallback.
+    pub notes: Vec<String>,
 }
 
 impl MeshDirSource {
@@ -248,7 +546,10 @@ impl MeshDirSource {
                 .unwrap_or_default()
         };
         let urdfs: Vec<&PathBuf> = files.iter().filter(|p| ext(p) == "urdf").collect();
-        let mut cache = MeshCache::default();
+        let mut cache = MeshCache {
+            vhacd: VhacdSpec::of(spec),
+            ..MeshCache::default()
+        };
         let mut templates = Vec::new();
         for path in &urdfs {
             templates.push(load_urdf(path, spec, &mut cache)?);
@@ -267,9 +568,21 @@ impl MeshDirSource {
                 message: "holds no .urdf, .obj or .stl file".into(),
             });
         }
+        // Keyed relative to the folder, so the same folder elsewhere is the same input.
+        let canonical_dir = std::fs::canonicalize(dir).unwrap_or_else(|_| dir.to_path_buf());
+        let mut inputs = std::collections::BTreeMap::new();
+        for path in urdfs.iter().copied().chain(cache.raw.keys()) {
+            let key = path
+                .strip_prefix(dir)
+                .or_else(|_| path.strip_prefix(&canonical_dir))
+                .unwrap_or(path);
+            inputs.insert(key.display().to_string(), crate::provenance::sha256_file(path)?);
+        }
         Ok(MeshDirSource {
             templates,
             mesh_files_read: cache.files_read,
+            inputs,
+            notes: cache.notes,
         })
     }
 }
@@ -277,6 +590,14 @@ impl MeshDirSource {
 impl ObjectSource for MeshDirSource {
     fn name(&self) -> &'static str {
         "mesh-dir"
+    }
+
+    fn inputs(&self) -> std::collections::BTreeMap<String, String> {
+        self.inputs.clone()
+    }
+
+    fn notes(&self) -> Vec<String> {
+        self.notes.clone()
     }
 
     /// Draws each object uniformly from the folder's files; instances share shapes and meshes.
@@ -296,14 +617,20 @@ fn stem(path: &Path) -> String {
         .unwrap_or_default()
 }
 
-fn single_part(
-    name: String,
+/// What an imported object is made of: its one collision shape, what is drawn, and how the
+/// shape was made when a fallback was needed.
+struct Imported {
     shape: SharedShape,
     visual: Arc<VisualMesh>,
-    mass: f32,
-    friction: f32,
-    color: [u8; 3],
-) -> ObjectModel {
+    fallback: Option<String>,
+}
+
+fn single_part(name: String, imported: Imported, mass: f32, friction: f32, color: [u8; 3]) -> ObjectModel {
+    let Imported {
+        shape,
+        visual,
+        fallback,
+    } = imported;
     ObjectModel {
         category: Category::Mesh,
         name,
@@ -322,29 +649,46 @@ fn single_part(
             color,
             texture: Texture::Plain,
         },
+        collision_fallback: fallback,
     }
 }
 
 fn load_bare_mesh(path: &Path, spec: &ObjectsSpec, cache: &mut MeshCache) -> Result<ObjectModel> {
-    let (shape, visual) = cache.scaled(path, Vector3::repeat(spec.mesh_scale))?;
+    let raw = cache.raw(path)?;
+    let model = mesh_object(path, &raw, spec)?;
+    if let Some(f) = &model.collision_fallback {
+        cache.notes.push(format!("{}: {f}", path.display()));
+    }
+    Ok(model)
+}
+
+/// A bare mesh (the contents of `path`) as an object: scaled by `mesh_scale`, checked for size,
+/// decomposed, with the scene's mass and friction and a colour from its name. Never panics: a
+/// mesh ends as an object (perhaps with a [`ObjectModel::collision_fallback`]) or a typed error.
+pub fn mesh_object(path: &Path, raw: &RawMesh, spec: &ObjectsSpec) -> Result<ObjectModel> {
+    let (visual, d) = scaled_decomposition(path, raw, Vector3::repeat(spec.mesh_scale), VhacdSpec::of(spec))?;
+    check_min_extent(path, extent(&visual.vertices))?;
+    let visual = Arc::new(visual);
     // A stable colour from the name, so the same file looks the same in every run.
     let h = stem(path)
         .bytes()
         .fold(0u32, |h, b| h.wrapping_mul(31).wrapping_add(b as u32));
     let color = super::hsv((h % 360) as f32 / 360.0, 0.5, 0.8);
+    let imported = Imported {
+        shape: d.shape,
+        visual,
+        fallback: d.fallback,
+    };
     Ok(single_part(
         stem(path),
-        shape,
-        visual,
+        imported,
         spec.mesh_mass,
         spec.mesh_friction,
         color,
     ))
 }
 
-fn one_line(s: impl std::fmt::Display) -> String {
-    s.to_string().split_whitespace().collect::<Vec<_>>().join(" ")
-}
+use crate::error::one_line;
 
 fn pose_of(origin: &urdf_rs::Pose) -> Isometry3<f32> {
     let [x, y, z] = origin.xyz.0.map(|v| v as f32);
@@ -366,14 +710,15 @@ fn mesh_path(urdf: &Path, filename: &str) -> PathBuf {
     }
 }
 
-/// Collision pieces of one URDF geometry, in the link frame after `pose`.
+/// Collision pieces of one URDF geometry, in the link frame after `pose`, its mesh, and the
+/// fallback its mesh file needed, if any.
 fn geometry(
     urdf: &Path,
     pose: Isometry3<f32>,
     g: &urdf_rs::Geometry,
     cache: &mut MeshCache,
     location: &str,
-) -> Result<(Pieces, VisualMesh)> {
+) -> Result<(Pieces, VisualMesh, Option<String>)> {
     let z_to_y = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f32::consts::FRAC_PI_2);
     let positive = |v: f64, what: &str| -> Result<f32> {
         if v.is_finite() && v > 0.0 {
@@ -422,14 +767,15 @@ fn geometry(
                     format!("mesh file {} not found", file.display()),
                 ));
             }
-            let (shape, visual) = cache.scaled(&file, s)?;
+            let (shape, visual, fallback) = cache.scaled(&file, s)?;
             let mut v = VisualMesh::default();
             v.append(&pose, &visual.vertices, &visual.indices);
             let pieces = super::shapes::convex_pieces(&shape)
                 .into_iter()
                 .map(|(p, s)| (pose * p, s))
                 .collect();
-            return Ok((pieces, v));
+            let fallback = fallback.map(|f| format!("{}: {f}", file.display()));
+            return Ok((pieces, v, fallback));
         }
     };
     let mut v = VisualMesh::default();
@@ -439,7 +785,7 @@ fn geometry(
         .into_iter()
         .map(|(p, s)| (pose * p, s))
         .collect();
-    Ok((pieces, v))
+    Ok((pieces, v, None))
 }
 
 /// Poses of every link in the root link's frame, joints at zero.
@@ -499,18 +845,21 @@ pub fn load_urdf(path: &Path, spec: &ObjectsSpec, cache: &mut MeshCache) -> Resu
     let mut pieces = Vec::new();
     let mut visual = VisualMesh::default();
     let mut color = None;
+    let mut fallbacks: Vec<String> = Vec::new();
     for link in &robot.links {
         let link_pose = poses[&link.name];
         for (k, c) in link.collision.iter().enumerate() {
             let loc = format!("link {} collision {k}", link.name);
-            let (p, _) = geometry(path, link_pose * pose_of(&c.origin), &c.geometry, cache, &loc)?;
+            let (p, _, fallback) = geometry(path, link_pose * pose_of(&c.origin), &c.geometry, cache, &loc)?;
             pieces.extend(p);
+            fallbacks.extend(fallback);
         }
         for (k, v) in link.visual.iter().enumerate() {
             let loc = format!("link {} visual {k}", link.name);
-            let (p, mesh) = geometry(path, link_pose * pose_of(&v.origin), &v.geometry, cache, &loc)?;
+            let (p, mesh, fallback) = geometry(path, link_pose * pose_of(&v.origin), &v.geometry, cache, &loc)?;
             if !has_collision {
                 pieces.extend(p);
+                fallbacks.extend(fallback);
             }
             visual.append(&Isometry3::identity(), &mesh.vertices, &mesh.indices);
             if color.is_none() {
@@ -550,12 +899,25 @@ pub fn load_urdf(path: &Path, spec: &ObjectsSpec, cache: &mut MeshCache) -> Resu
         .map(|c| c.rgba.0.map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8))
         .map(|c| [c[0], c[1], c[2]])
         .unwrap_or([180, 180, 180]);
+    let size = pieces
+        .iter()
+        .map(|(pose, s)| s.compute_aabb(pose))
+        .reduce(|a, b| a.merged(&b))
+        .map(|b| b.extents().max())
+        .unwrap_or(0.0);
+    check_min_extent(path, size)?;
     let shape = if pieces.len() == 1 && pieces[0].0 == Isometry3::identity() {
         pieces.remove(0).1
     } else {
         SharedShape::compound(pieces)
     };
-    Ok(single_part(stem(path), shape, Arc::new(visual), mass, friction, color))
+    fallbacks.dedup();
+    let imported = Imported {
+        shape,
+        visual: Arc::new(visual),
+        fallback: (!fallbacks.is_empty()).then(|| fallbacks.join("; ")),
+    };
+    Ok(single_part(stem(path), imported, mass, friction, color))
 }
 
 #[cfg(test)]

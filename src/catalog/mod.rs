@@ -147,6 +147,9 @@ pub struct ObjectModel {
     pub parts: Vec<Part>,
     pub joints: Vec<Joint>,
     pub appearance: Appearance,
+    /// How the collision shape was made when the usual way failed (imported meshes only), e.g.
+    /// `convex hull (after VHACD at resolution 64: panicked: ...)`; None for every other object.
+    pub collision_fallback: Option<String>,
 }
 
 impl ObjectModel {
@@ -216,6 +219,7 @@ pub(crate) fn rigid(
         }],
         joints: vec![],
         appearance,
+        collision_fallback: None,
     }
 }
 
@@ -265,6 +269,15 @@ pub trait ObjectSource: Send + Sync {
     fn name(&self) -> &'static str;
     /// `count` objects for the experiment seed, in drop order.
     fn objects(&self, count: u32, seed: u64) -> Result<Vec<ObjectModel>>;
+    /// SHA-256 of every file the objects are read from, by path: part of what decides a run's
+    /// results. Empty for generated objects.
+    fn inputs(&self) -> std::collections::BTreeMap<String, String> {
+        Default::default()
+    }
+    /// One line per object file whose collision shape needed a fallback (`FILE: what was used`).
+    fn notes(&self) -> Vec<String> {
+        Vec::new()
+    }
 }
 
 /// The procedural categories in fixed proportions.

@@ -101,5 +101,6 @@ pub(super) fn generate(rng: &mut Rng, index: u64) -> Result<ObjectModel> {
             color,
             texture: Texture::Plain,
         },
+        collision_fallback: None,
     })
 }

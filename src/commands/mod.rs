@@ -1,8 +1,10 @@
 //! The subcommands' logic, independent of argument parsing: each takes a validated request and
 //! returns what it did, so the binary only parses, prints and maps errors to exit codes.
 
+pub mod check;
 pub mod pile;
 pub mod render;
 pub mod reproduce;
+pub mod resume;
 pub mod run;
 pub mod sweep;

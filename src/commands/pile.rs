@@ -1,8 +1,9 @@
 //! `pmsgp pile`: settle one pile and write `pile.json` beside the resolved scene.
 
+use crate::catalog::source_for;
 use crate::error::Result;
 use crate::output::{ensure_dir, write_atomic};
-use crate::pile::{build_from_scene, PileReport};
+use crate::pile::{build_with, PileReport};
 use crate::scene::Scene;
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -27,6 +28,8 @@ pub struct PileOutcome {
     pub wall_s: f32,
     pub by_category: BTreeMap<String, usize>,
     pub pile_json: PathBuf,
+    /// One line per object file whose collision shape needed a fallback.
+    pub notes: Vec<String>,
 }
 
 /// Resolves the request into a scene: the file, then the command-line overrides.
@@ -50,9 +53,10 @@ pub fn run(req: &PileRequest) -> Result<PileOutcome> {
     let scene = resolve(req)?;
     let resolved = scene.resolved_toml()?;
     let start = Instant::now();
-    let (pile, source) = build_from_scene(&scene)?;
+    let source = source_for(&scene)?;
+    let pile = build_with(&scene, source.as_ref())?;
     let wall_s = start.elapsed().as_secs_f32();
-    let report = PileReport::new(&pile, &scene.name, scene.spec.seed, source);
+    let report = PileReport::new(&pile, &scene.name, scene.spec.seed, source.name());
     let json = serde_json::to_string_pretty(&report)
         .map_err(|e| crate::error::Error::Internal(format!("serialising pile.json: {e}")))?;
 
@@ -72,5 +76,6 @@ pub fn run(req: &PileRequest) -> Result<PileOutcome> {
         by_category,
         report,
         pile_json,
+        notes: source.notes(),
     })
 }

@@ -36,6 +36,8 @@ pub struct ReproduceRequest {
     pub only: Vec<usize>,
     pub quick: bool,
     pub resume: bool,
+    /// With `resume`: carry on runs made by another build (recorded).
+    pub resume_any_build: bool,
     pub renderer: RendererChoice,
     pub out: PathBuf,
     /// The command line as typed, for the report's header.
@@ -144,6 +146,7 @@ pub fn run(req: &ReproduceRequest, progress: &mut dyn FnMut(Progress)) -> Result
         quick: req.quick,
         renderer: req.renderer,
         resume: req.resume,
+        resume_any_build: req.resume_any_build,
     };
     let mut loaded = Vec::new();
     for &t in &tables {
@@ -469,6 +472,7 @@ struct CsvRow<'a> {
     collision: u64,
     wrong_object: u64,
     unreachable: u64,
+    physics_error: u64,
     median_render_ms: String,
     median_plan_ms: String,
     median_exec_ms: String,
@@ -502,6 +506,7 @@ fn tables_csv_bytes(reports: &[TableReport]) -> Result<Vec<u8>> {
                     collision: cause(3),
                     wrong_object: cause(4),
                     unreachable: cause(5),
+                    physics_error: cause(6),
                     median_render_ms: ms("render"),
                     median_plan_ms: ms("plan"),
                     median_exec_ms: ms("exec"),

@@ -4,11 +4,13 @@
 
 use super::pile::{resolve, PileRequest};
 use super::render::{choose, RendererChoice};
+use super::resume::{resumed, ResumeRules, RunIdentity, RunJson};
 use crate::catalog::source_for;
 use crate::error::{Error, Result};
 use crate::execution::{GripperSpec, Outcome};
 use crate::output::{ensure_dir, write_atomic};
 use crate::policy::{build_policy, PolicyConfig};
+use crate::provenance::{sha256_file, Build};
 use crate::scene::SceneSpec;
 use crate::trial::metrics::CAUSES;
 use crate::trial::{run_trial, AttemptRow, Clearing, Metrics, ProtocolSpec, TrialResult};
@@ -32,6 +34,8 @@ pub struct RunRequest {
     /// Carry on an interrupted run in the same output folder: finished trials are kept (from
     /// `trials/trial-NNN.json`), the rest run again.
     pub resume: bool,
+    /// With `resume`: carry on a run whose trials another build of pmsgp made (recorded).
+    pub resume_any_build: bool,
 }
 
 /// What a run reports while it goes, for a progress display.
@@ -55,6 +59,8 @@ pub struct RunOutcome {
     pub trials: Vec<TrialResult>,
     /// How many of them an earlier, interrupted invocation had finished (`--resume`).
     pub resumed: u32,
+    /// One line per object file whose collision shape needed a fallback.
+    pub notes: Vec<String>,
 }
 
 /// Runs the trials. Everything that can be wrong with the input (trials, policy, scene, mesh
@@ -74,6 +80,12 @@ pub fn run(req: &RunRequest, progress: &mut dyn FnMut(Progress)) -> Result<RunOu
 /// prepared before any unit starts.
 pub fn run_many(reqs: &[RunRequest], progress: &mut dyn FnMut(Progress)) -> Result<Vec<RunOutcome>> {
     check_runs(reqs)?.run(progress)
+}
+
+/// Checks one run's input as [`check_runs`] does (policy built, scene resolved, object and
+/// model files read and hashed) without choosing a renderer or looking at its folder.
+pub fn check_request(req: &RunRequest) -> Result<()> {
+    RunPlan::new(req).map(|_| ())
 }
 
 /// Runs whose input has been checked (policies built, scenes resolved, renderer found, resumed
@@ -121,7 +133,7 @@ pub fn check_runs(reqs: &[RunRequest]) -> Result<CheckedRuns<'_>> {
         plans.push(plan);
         policies.push(policy);
     }
-    let done = plans.iter().map(RunPlan::resumed).collect::<Result<_>>()?;
+    let done = plans.iter_mut().map(RunPlan::resumed).collect::<Result<_>>()?;
     Ok(CheckedRuns { plans, policies, done })
 }
 
@@ -176,9 +188,14 @@ fn run_units(plans: &[RunPlan], writers: &mut [RunWriter], progress: &mut dyn Fn
                         if cancel.load(Ordering::Relaxed) {
                             break;
                         }
-                        let result = plans[run].trial(trial, &mut |row| {
-                            let _ = tx.send(Event::Attempt(run, Box::new(row.clone())));
-                        });
+                        // A panic in the unit (the physics engine, a policy, ONNX Runtime) ends
+                        // this unit, not the process: the trials before it are still written.
+                        let result = crate::guard::catch(|| {
+                            plans[run].trial(trial, &mut |row| {
+                                let _ = tx.send(Event::Attempt(run, Box::new(row.clone())));
+                            })
+                        })
+                        .unwrap_or_else(|p| Err(plans[run].panicked(trial, p)));
                         if result.is_err() {
                             cancel.store(true, Ordering::Relaxed);
                         }
@@ -224,6 +241,10 @@ fn run_units(plans: &[RunPlan], writers: &mut [RunWriter], progress: &mut dyn Fn
     }
 }
 
+fn to_value(v: &impl Serialize) -> Result<String> {
+    serde_json::to_string(v).map_err(|e| Error::Internal(format!("run.json: {e}")))
+}
+
 /// A trial's stack: the main thread's usual 8 MiB rather than a spawned thread's 2 MiB.
 const UNIT_STACK: usize = 8 << 20;
 
@@ -235,8 +256,9 @@ struct RunPlan<'a> {
     gripper: GripperSpec,
     protocol: ProtocolSpec,
     resolved: String,
-    /// What a resumed run must match: the resolved scene and the policy as configured.
-    identity: String,
+    /// What decides the results and the build, as trials/run.json records them; a resumed run
+    /// must match.
+    run_json: RunJson,
     renderer: RendererInfo,
 }
 
@@ -262,20 +284,32 @@ impl<'a> RunPlan<'a> {
         let scene = resolve(&req.pile)?;
         let source = source_for(&scene)?;
         let resolved = scene.resolved_toml()?;
-        let identity = serde_json::json!({
-            "scene": resolved,
-            "policy": req.policy,
-            "config": req.policy_config,
-        })
-        .to_string();
+        let (gripper, protocol) = (GripperSpec::default(), ProtocolSpec::default());
+        let mut models = BTreeMap::new();
+        let m = &req.policy_config.models;
+        for path in [&m.sam_encoder, &m.sam_decoder, &m.detector_model]
+            .into_iter()
+            .flatten()
+        {
+            models.insert(path.display().to_string(), sha256_file(path)?);
+        }
+        let identity = RunIdentity {
+            scene: resolved.clone(),
+            policy: req.policy.clone(),
+            config: to_value(&req.policy_config)?,
+            gripper: to_value(&gripper)?,
+            protocol: to_value(&protocol)?,
+            models,
+            objects: source.inputs(),
+        };
         let plan = RunPlan {
             req,
             scene,
             source,
-            gripper: GripperSpec::default(),
-            protocol: ProtocolSpec::default(),
+            gripper,
+            protocol,
             resolved,
-            identity,
+            run_json: RunJson::new(identity),
             renderer: RendererInfo {
                 choice: req.renderer,
                 name: "",
@@ -286,12 +320,32 @@ impl<'a> RunPlan<'a> {
         Ok((plan, policy))
     }
 
-    /// The trials an interrupted run already finished, when resuming.
-    fn resumed(&self) -> Result<Vec<TrialResult>> {
+    /// The trials an interrupted run already finished, when resuming (and the builds that made
+    /// them, into `run_json`).
+    fn resumed(&mut self) -> Result<Vec<TrialResult>> {
         if self.req.resume {
-            resumed(&self.req.pile.out.join("trials"), &self.identity, self.req.trials)
+            let rules = ResumeRules {
+                trials: self.req.trials,
+                any_build: self.req.resume_any_build,
+            };
+            resumed(&self.req.pile.out.join("trials"), &mut self.run_json, rules)
         } else {
             Ok(Vec::new())
+        }
+    }
+
+    /// The error of trial `trial`'s unit, which panicked.
+    fn panicked(&self, trial: u32, p: crate::guard::Panic) -> Error {
+        Error::TrialPanicked {
+            run: format!(
+                "{} on {} ({})",
+                self.req.policy,
+                self.scene.name,
+                self.req.pile.out.display()
+            ),
+            trial,
+            seed: crate::trial::trial_seed(self.scene.spec.seed, trial),
+            message: p.to_string(),
         }
     }
 
@@ -350,7 +404,9 @@ impl RunWriter {
         if summary.exists() {
             std::fs::remove_file(&summary).map_err(|e| Error::io(&summary, e))?;
         }
-        write_atomic(&state.join("run.json"), plan.identity.as_bytes())?;
+        let run_json =
+            serde_json::to_string_pretty(&plan.run_json).map_err(|e| Error::Internal(format!("run.json: {e}")))?;
+        write_atomic(&state.join("run.json"), format!("{run_json}\n").as_bytes())?;
         if let Some(dir) = &req.debug_dir {
             ensure_dir(dir)?;
         }
@@ -396,6 +452,9 @@ impl RunWriter {
         let metrics = Metrics::of(&self.results);
         let summary = Summary {
             pmsgp_version: env!("CARGO_PKG_VERSION"),
+            build: Build::current(),
+            earlier_builds: &plan.run_json.earlier_builds,
+            results_hash: &plan.run_json.results_hash,
             command: "run",
             policy: PolicyJson {
                 name: self.policy.name(),
@@ -406,6 +465,7 @@ impl RunWriter {
             scene_file: &scene.file,
             scene: &scene.spec,
             object_source: plan.source.name(),
+            collision_fallbacks: plan.source.notes(),
             renderer: RendererJson {
                 name: self.renderer,
                 device: self.device.clone(),
@@ -439,42 +499,9 @@ impl RunWriter {
             out: self.out,
             trials: self.results,
             resumed: self.resumed,
+            notes: plan.source.notes(),
         })
     }
-}
-
-/// The finished trials of an interrupted run in `state` (a prefix 0..k, as trials are written in
-/// order), after checking that the run there is this one.
-fn resumed(state: &Path, identity: &str, trials: u32) -> Result<Vec<TrialResult>> {
-    let mismatch = |why: &str| Error::Argument {
-        flag: "--resume".into(),
-        message: format!("{}: {why}; run without --resume or use another --out", state.display()),
-    };
-    let Ok(previous) = std::fs::read_to_string(state.join("run.json")) else {
-        return Ok(Vec::new());
-    };
-    if previous != identity {
-        return Err(mismatch(
-            "this folder holds a run of another scene or policy configuration",
-        ));
-    }
-    let mut done = Vec::new();
-    for t in 0..trials {
-        let path = state.join(format!("trial-{t:03}.json"));
-        let Ok(text) = std::fs::read_to_string(&path) else {
-            break;
-        };
-        // Written atomically, so an unreadable one is from a crash (or another version): that
-        // trial and the rest run again.
-        let Ok(result) = serde_json::from_str::<TrialResult>(&text) else {
-            break;
-        };
-        if result.trial != t {
-            return Err(mismatch(&format!("{}: holds trial {}", path.display(), result.trial)));
-        }
-        done.push(result);
-    }
-    Ok(done)
 }
 
 /// What units send the writing thread: attempts as they finish (for progress) and whole trials.
@@ -483,10 +510,17 @@ enum Event {
     Done(usize, u32, Result<TrialResult>),
 }
 
-/// A CSV file written row by row.
+/// A CSV file written row by row: rows are formatted in memory and written and synced at each
+/// flush. After a failed write the file is cut back to its last flushed length, so it never
+/// ends in a torn row or half a trial.
 struct CsvFile {
     path: PathBuf,
-    writer: csv::Writer<File>,
+    file: File,
+    /// Rows formatted since the last flush (the header first, in a new file).
+    pending: Vec<u8>,
+    header: bool,
+    /// Bytes on disk after the last successful flush.
+    flushed: u64,
 }
 
 impl CsvFile {
@@ -494,23 +528,38 @@ impl CsvFile {
         let file = File::create(path).map_err(|e| Error::io(path, e))?;
         Ok(CsvFile {
             path: path.to_path_buf(),
-            writer: csv::Writer::from_writer(file),
+            file,
+            pending: Vec::new(),
+            header: false,
+            flushed: 0,
         })
     }
 
     fn row(&mut self, row: &impl Serialize) -> Result<()> {
-        self.writer.serialize(row).map_err(|e| self.error(e))
+        let bad = |e: &dyn std::fmt::Display| Error::Internal(format!("{}: {e}", self.path.display()));
+        let mut w = csv::WriterBuilder::new()
+            .has_headers(!self.header)
+            .from_writer(std::mem::take(&mut self.pending));
+        w.serialize(row).map_err(|e| bad(&e))?;
+        self.pending = w.into_inner().map_err(|e| bad(&e))?;
+        self.header = true;
+        Ok(())
     }
 
     fn flush(&mut self) -> Result<()> {
-        self.writer.flush().map_err(|e| Error::io(&self.path, e))?;
-        self.writer.get_ref().sync_data().map_err(|e| Error::io(&self.path, e))
-    }
-
-    fn error(&self, e: csv::Error) -> Error {
-        match e.into_kind() {
-            csv::ErrorKind::Io(io) => Error::io(&self.path, io),
-            other => Error::Internal(format!("{}: {other:?}", self.path.display())),
+        let bytes = std::mem::take(&mut self.pending);
+        let written = std::io::Write::write_all(&mut self.file, &bytes).and_then(|()| self.file.sync_data());
+        match written {
+            Ok(()) => {
+                self.flushed += bytes.len() as u64;
+                Ok(())
+            }
+            Err(e) => {
+                // Best effort: a device such as /dev/full cannot be cut, and holds nothing.
+                let _ = self.file.set_len(self.flushed);
+                let _ = std::io::Seek::seek(&mut self.file, std::io::SeekFrom::Start(self.flushed));
+                Err(Error::io(&self.path, e))
+            }
         }
     }
 }
@@ -550,6 +599,8 @@ struct AttemptCsv<'a> {
     /// What the fingers held once closed; how far above the planned height the descent stopped.
     held: String,
     stopped_short_mm: String,
+    /// What blew up, on a `physics_error` attempt.
+    physics_error: String,
     manual_removal: Option<u32>,
     put_back: String,
     objects_left: usize,
@@ -594,6 +645,7 @@ fn attempt_csv<'a>(names: &Names<'a>, row: &AttemptRow) -> AttemptCsv<'a> {
         lifted: ids(&r.lifted),
         held: ids(&r.held),
         stopped_short_mm: opt(r.command.map(|_| r.stopped_short * 1e3), 1),
+        physics_error: r.physics_error.clone().unwrap_or_default(),
         manual_removal: row.manual_removal,
         put_back: ids(&row.put_back),
         objects_left: row.objects_left,
@@ -631,7 +683,7 @@ struct TrialCsv<'a> {
     gsr_paper: String,
     success_rate: String,
     declutter_rate: String,
-    /// `cleared` or `capped`.
+    /// `cleared`, `capped` or `physics_error`.
     end: &'static str,
     no_grasp: u64,
     empty: u64,
@@ -639,6 +691,7 @@ struct TrialCsv<'a> {
     collision: u64,
     wrong_object: u64,
     unreachable: u64,
+    physics_error: u64,
     median_plan_ms: f64,
     median_render_ms: f64,
     median_exec_ms: f64,
@@ -670,6 +723,7 @@ fn trial_csv<'a>(names: &Names<'a>, t: &TrialResult) -> TrialCsv<'a> {
         collision: cause(3),
         wrong_object: cause(4),
         unreachable: cause(5),
+        physics_error: cause(6),
         median_plan_ms: median("plan"),
         median_render_ms: median("render"),
         median_exec_ms: median("exec"),
@@ -705,12 +759,20 @@ struct TrialJson {
 #[derive(Serialize)]
 struct Summary<'a> {
     pmsgp_version: &'static str,
+    /// The build that wrote this summary, and those that made earlier trials of a run resumed
+    /// with `--resume-any-build`.
+    build: Build,
+    earlier_builds: &'a [Build],
+    /// SHA-256 of everything that decides the results (trials/run.json's identity).
+    results_hash: &'a str,
     command: &'static str,
     policy: PolicyJson,
     scene_name: &'a str,
     scene_file: &'a Path,
     scene: &'a SceneSpec,
     object_source: &'static str,
+    /// Object files whose collision shape needed a fallback, and what was used.
+    collision_fallbacks: Vec<String>,
     renderer: RendererJson,
     seed: u64,
     trials: u32,
@@ -730,6 +792,8 @@ pub struct ExperimentOptions {
     pub quick: bool,
     pub renderer: RendererChoice,
     pub resume: bool,
+    /// With `resume`: carry on runs made by another build (recorded).
+    pub resume_any_build: bool,
 }
 
 /// A quick run's trials per row.
@@ -832,6 +896,7 @@ pub fn plan_experiment(
                     renderer: opts.renderer,
                     debug_dir: None,
                     resume: opts.resume,
+                    resume_any_build: opts.resume_any_build,
                 },
             });
         }
@@ -870,47 +935,4 @@ pub fn run_experiment(
         runs,
         skipped: plan.skipped,
     })
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn trial(t: u32) -> TrialResult {
-        TrialResult {
-            trial: t,
-            seed: t as u64,
-            objects: 1,
-            rows: Vec::new(),
-            end: crate::trial::TrialEnd::Cleared,
-            pile_settled: true,
-            put_back_at_start: 0,
-        }
-    }
-
-    #[test]
-    fn resuming_keeps_the_readable_prefix_and_reruns_from_a_torn_trial_file() {
-        let d = tempfile::tempdir().unwrap();
-        let state = d.path();
-        std::fs::write(state.join("run.json"), "id").unwrap();
-        for t in 0..4 {
-            std::fs::write(
-                state.join(format!("trial-{t:03}.json")),
-                serde_json::to_string(&trial(t)).unwrap(),
-            )
-            .unwrap();
-        }
-        assert_eq!(resumed(state, "id", 4).unwrap().len(), 4);
-        assert_eq!(resumed(state, "id", 3).unwrap().len(), 3, "only the run's own trials");
-        // A crash mid-write (or another version) leaves trial 2 unreadable: 0 and 1 are kept.
-        std::fs::write(state.join("trial-002.json"), "{\"trial\": 2, \"se").unwrap();
-        assert_eq!(resumed(state, "id", 4).unwrap().len(), 2);
-        // Another run's folder is refused, and so is a file holding the wrong trial.
-        assert!(resumed(state, "other", 4).is_err());
-        std::fs::write(state.join("trial-001.json"), serde_json::to_string(&trial(3)).unwrap()).unwrap();
-        assert!(resumed(state, "id", 4)
-            .unwrap_err()
-            .to_string()
-            .contains("holds trial 3"));
-    }
 }

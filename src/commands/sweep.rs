@@ -30,6 +30,8 @@ pub struct SweepRequest {
     pub policy_config: PolicyConfig,
     pub renderer: RendererChoice,
     pub resume: bool,
+    /// With `resume`: carry on runs made by another build (recorded).
+    pub resume_any_build: bool,
     pub out: PathBuf,
 }
 
@@ -111,6 +113,7 @@ pub fn run(req: &SweepRequest, progress: &mut dyn FnMut(Progress)) -> Result<Swe
                 renderer: req.renderer,
                 debug_dir: None,
                 resume: req.resume,
+                resume_any_build: req.resume_any_build,
             });
         }
     }

@@ -106,6 +106,10 @@ pub enum FailureCause {
     WrongObject,
     /// Outside the workspace or the height limits.
     Unreachable,
+    /// The simulation blew up during the grasp or the settling after it (non-finite or
+    /// impossibly fast bodies, or the engine panicked): the harness's failure, not the policy's
+    /// success. The pile is put back to its state before the attempt.
+    PhysicsError,
 }
 
 impl FailureCause {
@@ -117,6 +121,7 @@ impl FailureCause {
             FailureCause::Collision => "collision",
             FailureCause::WrongObject => "wrong_object",
             FailureCause::Unreachable => "unreachable",
+            FailureCause::PhysicsError => "physics_error",
         }
     }
 }

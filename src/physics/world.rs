@@ -13,6 +13,37 @@ use rapier3d::prelude::*;
 /// `user_data` of colliders that belong to no object (table, walls): instance id 0.
 pub const STATIC_ID: u32 = 0;
 
+/// Speed no point of a body in a table-top pile or a grasp reaches, m/s: an object falling
+/// 20 m reaches it, one dropped into a pile 5 cm up reaches 1 m/s and the gripper moves at
+/// 0.15 m/s. Faster is the solver blowing up (an absurd step, mass ratio or penetration).
+pub const MAX_SPEED: f32 = 20.0;
+/// Below this angular speed (rad/s) no point of a table-top object can reach [`MAX_SPEED`]
+/// (20 m/s at 10 cm from the centre), so the exact point speed is not computed.
+const SPIN_TO_CHECK: f32 = 200.0;
+
+/// The simulation failed: a body's state went non-finite or faster than any real pile, or the
+/// engine panicked. Latched by [`PhysicsWorld::step`]; after it the world no longer steps.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PhysicsFault {
+    /// Object id of the body (0 when it is no body's, `u32::MAX` for the gripper).
+    pub object: u32,
+    /// The step at which it was seen.
+    pub step: u64,
+    /// One line: what was seen.
+    pub what: String,
+}
+
+impl std::fmt::Display for PhysicsFault {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let who = match self.object {
+            0 => "the world".to_string(),
+            u32::MAX => "the gripper".to_string(),
+            id => format!("object {id}"),
+        };
+        write!(f, "{who} at step {}: {}", self.step, self.what)
+    }
+}
+
 /// What the harness remembers about each dynamic body.
 #[derive(Debug, Clone, Copy)]
 pub struct BodyInfo {
@@ -39,6 +70,30 @@ pub struct PhysicsWorld {
     /// Steps taken since creation.
     pub steps: u64,
     ccd_enabled: bool,
+    fault: Option<PhysicsFault>,
+}
+
+/// A copy of the world to go back to (the state before a grasp). The pipeline holds only
+/// scratch buffers and is made anew.
+impl Clone for PhysicsWorld {
+    fn clone(&self) -> Self {
+        Self {
+            gravity: self.gravity,
+            params: self.params,
+            bodies: self.bodies.clone(),
+            colliders: self.colliders.clone(),
+            impulse_joints: self.impulse_joints.clone(),
+            multibody_joints: self.multibody_joints.clone(),
+            islands: self.islands.clone(),
+            broad_phase: self.broad_phase.clone(),
+            narrow_phase: self.narrow_phase.clone(),
+            ccd: self.ccd.clone(),
+            pipeline: PhysicsPipeline::new(),
+            steps: self.steps,
+            ccd_enabled: self.ccd_enabled,
+            fault: self.fault.clone(),
+        }
+    }
 }
 
 impl PhysicsWorld {
@@ -66,26 +121,104 @@ impl PhysicsWorld {
             pipeline: PhysicsPipeline::new(),
             steps: 0,
             ccd_enabled: spec.ccd,
+            fault: None,
         }
     }
 
-    /// Advances the world by one step of `params.dt`.
+    /// Advances the world by one step of `params.dt`, then checks every dynamic body (see
+    /// [`PhysicsFault`]). A world with a fault does not step again: stepping non-finite state
+    /// only spreads it, and can make the engine panic.
     pub fn step(&mut self) {
-        self.pipeline.step(
-            &self.gravity,
-            &self.params,
-            &mut self.islands,
-            &mut self.broad_phase,
-            &mut self.narrow_phase,
-            &mut self.bodies,
-            &mut self.colliders,
-            &mut self.impulse_joints,
-            &mut self.multibody_joints,
-            &mut self.ccd,
-            &(),
-            &(),
-        );
+        if self.fault.is_some() {
+            return;
+        }
+        let stepped = crate::guard::catch(|| {
+            self.pipeline.step(
+                &self.gravity,
+                &self.params,
+                &mut self.islands,
+                &mut self.broad_phase,
+                &mut self.narrow_phase,
+                &mut self.bodies,
+                &mut self.colliders,
+                &mut self.impulse_joints,
+                &mut self.multibody_joints,
+                &mut self.ccd,
+                &(),
+                &(),
+            )
+        });
         self.steps += 1;
+        self.fault = match stepped {
+            Ok(()) => self.check_bodies(),
+            Err(p) => Some(PhysicsFault {
+                object: 0,
+                step: self.steps,
+                what: format!("the physics engine panicked: {p}"),
+            }),
+        };
+    }
+
+    /// The first fault seen, if any.
+    pub fn fault(&self) -> Option<&PhysicsFault> {
+        self.fault.as_ref()
+    }
+
+    /// Marks the world as failed (tests provoke faults with it).
+    pub fn set_fault(&mut self, object: u32, what: impl Into<String>) {
+        self.fault = Some(PhysicsFault {
+            object,
+            step: self.steps,
+            what: what.into(),
+        });
+    }
+
+    /// The first moving body with non-finite state, or with a point faster than [`MAX_SPEED`].
+    fn check_bodies(&self) -> Option<PhysicsFault> {
+        self.bodies
+            .iter()
+            .filter(|(_, rb)| rb.is_dynamic() && rb.is_enabled() && !rb.is_sleeping())
+            .find_map(|(_, rb)| {
+                let (v, w) = (rb.linvel().norm(), rb.angvel().norm());
+                let p = rb.position();
+                let finite = v.is_finite()
+                    && w.is_finite()
+                    && p.translation.vector.iter().all(|c| c.is_finite())
+                    && p.rotation.coords.iter().all(|c| c.is_finite());
+                let fastest = if finite && w > SPIN_TO_CHECK {
+                    v + self.spin_speed(rb)
+                } else {
+                    v
+                };
+                let what = if !finite {
+                    "its pose or velocity is not finite".to_string()
+                } else if fastest > MAX_SPEED {
+                    format!("a point of it moves at {fastest:.0} m/s, over the {MAX_SPEED} m/s no real pile reaches")
+                } else {
+                    return None;
+                };
+                Some(PhysicsFault {
+                    object: rb.user_data as u32,
+                    step: self.steps,
+                    what,
+                })
+            })
+    }
+
+    /// The fastest speed of the corners of a body's colliders' boxes from its rotation alone:
+    /// a needle spinning about its own axis is not fast, one tumbling end over end may be.
+    fn spin_speed(&self, rb: &RigidBody) -> f32 {
+        let w_local = rb.position().rotation.inverse() * rb.angvel();
+        let com = rb.mass_properties().local_mprops.local_com;
+        rb.colliders()
+            .iter()
+            .filter_map(|h| self.colliders.get(*h))
+            .flat_map(|c| {
+                let at = c.position_wrt_parent().copied().unwrap_or_else(Isometry3::identity);
+                c.shape().compute_aabb(&at).vertices()
+            })
+            .map(|corner| w_local.cross(&(corner - com)).norm())
+            .fold(0.0, f32::max)
     }
 
     /// A fixed box (table, wall) with half extents `half` at `pose`.

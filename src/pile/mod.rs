@@ -18,7 +18,7 @@ mod report;
 pub use report::{PileObjectReport, PileReport};
 
 use crate::catalog::{ObjectModel, ObjectSource};
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::physics::{BodyInfo, PhysicsWorld};
 use crate::rng::{rng_for, Stream};
 use crate::scene::{DropSpec, PhysicsSpec, Scene};
@@ -45,6 +45,11 @@ pub struct Pile {
     pub fell_off: Vec<u32>,
     /// Those objects, their bodies out of the world, kept so a trial can put them back.
     pub off_table: Vec<PileObject>,
+    /// The seed its objects and drops were drawn from: the scene's, or a rebuild's when the
+    /// physics blew up while building with it (see [`build_with`]).
+    pub seed: u64,
+    /// How many builds blew up before this one.
+    pub rebuilds: u32,
 }
 
 /// Length of a settle window: a quarter second of simulated time.
@@ -52,7 +57,8 @@ fn window_steps(step_hz: f32) -> u32 {
     (step_hz / 4.0).ceil() as u32
 }
 
-/// Drops `objects` as `scene` says and settles them.
+/// Drops `objects` as `scene` says and settles them. A build whose physics blew up returns the
+/// pile with its world's [`crate::physics::PhysicsWorld::fault`] set; [`build_with`] retries.
 pub fn build(scene: &Scene, objects: Vec<ObjectModel>) -> Pile {
     let spec = &scene.spec;
     let seed = spec.seed;
@@ -178,12 +184,40 @@ pub fn build(scene: &Scene, objects: Vec<ObjectModel>) -> Pile {
         settle_steps: steps,
         fell_off: off.iter().map(|o| o.id).collect(),
         off_table: off,
+        seed,
+        rebuilds: 0,
     }
+}
+
+/// A pile's state to go back to: its world and which bodies each object has (putting an object
+/// back gives it new ones).
+#[derive(Clone)]
+pub struct PileSnapshot {
+    world: PhysicsWorld,
+    bodies: Vec<(u32, Vec<BodyInfo>)>,
 }
 
 /// What the clearing protocol does to a pile between grasps: take objects away, put strays
 /// back, and let it settle again.
 impl Pile {
+    /// The state now, for [`Pile::restore`].
+    pub fn snapshot(&self) -> PileSnapshot {
+        PileSnapshot {
+            world: self.world.clone(),
+            bodies: self.objects.iter().map(|o| (o.id, o.bodies.clone())).collect(),
+        }
+    }
+
+    /// Goes back to a snapshot of this pile (objects taken away since come back).
+    pub fn restore(&mut self, snapshot: PileSnapshot) {
+        self.world = snapshot.world;
+        for (id, bodies) in snapshot.bodies {
+            if let Some(o) = self.objects.iter_mut().find(|o| o.id == id) {
+                o.bodies = bodies;
+            }
+        }
+    }
+
     /// Whether object `o` is still in the world (not lifted away, not removed by hand).
     pub fn is_present(&self, o: &PileObject) -> bool {
         o.bodies
@@ -431,9 +465,40 @@ pub fn build_from_scene(scene: &Scene) -> Result<(Pile, &'static str)> {
     Ok((build_with(scene, source.as_ref())?, source.name()))
 }
 
+/// Builds a pile whose physics blew up at most this many times before it is an error.
+pub const MAX_BUILDS: u32 = 3;
+
 /// Builds the pile from an object source already loaded (a run loads a mesh folder once for
-/// all its trials).
+/// all its trials). A build whose physics blows up (see [`crate::physics::PhysicsFault`]) is
+/// retried with the next seed stream, `derive_seed(seed, Rebuild, k)`, and after
+/// [`MAX_BUILDS`] builds is an error naming the scene and seed.
 pub fn build_with(scene: &Scene, source: &dyn ObjectSource) -> Result<Pile> {
-    let objects = source.objects(scene.spec.objects.count, scene.spec.seed)?;
-    Ok(build(scene, objects))
+    let seed = scene.spec.seed;
+    let mut faults = Vec::new();
+    for k in 0..MAX_BUILDS {
+        let seed_k = if k == 0 {
+            seed
+        } else {
+            crate::rng::derive_seed(seed, Stream::Rebuild, k as u64)
+        };
+        let attempt = scene.clone().with_seed(seed_k);
+        let objects = source.objects(attempt.spec.objects.count, seed_k)?;
+        let mut pile = build(&attempt, objects);
+        match pile.world.fault() {
+            None => {
+                pile.rebuilds = k;
+                return Ok(pile);
+            }
+            Some(f) => faults.push(format!("seed {seed_k}: {f}")),
+        }
+    }
+    Err(Error::Physics {
+        file: scene.file.clone(),
+        seed,
+        message: format!(
+            "the physics blew up in all {MAX_BUILDS} builds of the pile ({}); check physics.step_hz, \
+             physics.gravity and the objects' masses and sizes",
+            faults.join("; ")
+        ),
+    })
 }

@@ -15,6 +15,13 @@ pub struct PileReport {
     pub settle_steps: u32,
     /// How many objects left the table (they are not in `objects`).
     pub fell_off: u32,
+    /// Builds whose physics blew up before this one, each retried with the next seed stream;
+    /// written only when there were any.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub rebuilds: u32,
+    /// The seed the objects and drops were drawn from, when a rebuild changed it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub built_with_seed: Option<u64>,
     pub objects: Vec<PileObjectReport>,
 }
 
@@ -28,6 +35,13 @@ pub struct PileObjectReport {
     pub translation: [f32; 3],
     /// Unit quaternion [x, y, z, w].
     pub rotation: [f32; 4],
+    /// How its collision shape was made when the usual way failed (imported meshes only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub collision_fallback: Option<String>,
+}
+
+fn is_zero(n: &u32) -> bool {
+    *n == 0
 }
 
 impl PileReport {
@@ -47,6 +61,7 @@ impl PileReport {
                     name: o.model.name.clone(),
                     translation: [t.x, t.y, t.z],
                     rotation: [q.x, q.y, q.z, q.w],
+                    collision_fallback: o.model.collision_fallback.clone(),
                 }
             })
             .collect();
@@ -57,6 +72,8 @@ impl PileReport {
             settled: pile.settled,
             settle_steps: pile.settle_steps,
             fell_off: pile.fell_off.len() as u32,
+            rebuilds: pile.rebuilds,
+            built_with_seed: (pile.seed != seed).then_some(pile.seed),
             objects,
         }
     }

@@ -10,6 +10,7 @@
 
 pub mod baselines;
 pub mod debug;
+pub mod fault;
 pub mod oracle;
 pub mod pmsgp;
 pub mod tva;
@@ -85,6 +86,16 @@ impl<'a> Observation<'a> {
     /// attempt, so a sampling policy repeats itself exactly on any number of threads.
     pub fn policy_rng(&self) -> crate::rng::Rng {
         crate::rng::rng_for(self.seed, crate::rng::Stream::Policy, self.view_base / 16)
+    }
+
+    /// The trial's seed (the pile's, the sensor's and the calibration's).
+    pub fn seed(&self) -> u64 {
+        self.seed
+    }
+
+    /// The attempt being planned, 0-based within the trial.
+    pub fn attempt(&self) -> u64 {
+        self.view_base / 16
     }
 
     /// Where the camera is now.
@@ -239,6 +250,9 @@ pub fn policy_by_name(name: &str) -> Result<Box<dyn Policy>> {
 pub fn build_policy(name: &str, config: &PolicyConfig) -> Result<Box<dyn Policy>> {
     if name == "oracle" {
         return Ok(Box::new(oracle::OraclePolicy::default()));
+    }
+    if name == fault::NAME {
+        return Ok(Box::new(fault::PanicAt::default()));
     }
     use baselines::*;
     let segmenter = || crate::segment::segmenter_by_name(&config.segmenter, &config.models);

@@ -55,7 +55,7 @@ impl Scene {
                 None => "scene".to_string(),
             };
             // toml's messages can span lines; the contract is one line.
-            let message = e.message().split_whitespace().collect::<Vec<_>>().join(" ");
+            let message = crate::error::one_line(e.message());
             Error::scene(path, location, message)
         })?;
         Self::from_spec(path, spec)
@@ -174,6 +174,20 @@ fn validate(path: &Path, s: &SceneSpec) -> Result<()> {
             Err(Error::scene(path, key, format!("{v} must be a finite number >= 0")))
         }
     };
+    if let Some(name) = &s.name {
+        // It names result folders (experiments write DIR/<scene>/<row>/).
+        let ok = !name.is_empty()
+            && name.len() <= 100
+            && name.chars().all(|c| c.is_alphanumeric() || "-_.".contains(c))
+            && !name.starts_with('.');
+        if !ok {
+            let shown: String = name.chars().take(40).collect();
+            return err(
+                "name",
+                format!("`{shown}`: use up to 100 letters, digits, -, _ and . (it names a folder)"),
+            );
+        }
+    }
     let o = &s.objects;
     if o.count == 0 || o.count > MAX_OBJECTS {
         return err(
@@ -184,6 +198,20 @@ fn validate(path: &Path, s: &SceneSpec) -> Result<()> {
     pos("objects.mesh_scale", o.mesh_scale)?;
     pos("objects.mesh_mass", o.mesh_mass)?;
     nonneg("objects.mesh_friction", o.mesh_friction)?;
+    if !(8..=512).contains(&o.vhacd_resolution) {
+        return Err(Error::scene(
+            path,
+            "objects.vhacd_resolution",
+            format!("{} is out of range: give 8 to 512", o.vhacd_resolution),
+        ));
+    }
+    if !(1..=1024).contains(&o.vhacd_max_hulls) {
+        return Err(Error::scene(
+            path,
+            "objects.vhacd_max_hulls",
+            format!("{} is out of range: give 1 to 1024", o.vhacd_max_hulls),
+        ));
+    }
 
     let t = &s.table;
     pos("table.size", t.size[0])?;
@@ -283,8 +311,13 @@ fn validate(path: &Path, s: &SceneSpec) -> Result<()> {
             format!("{} is out of range: give 1 to 1000", p.contact_hz),
         );
     }
-    if p.max_settle_steps == 0 {
-        return err("physics.max_settle_steps", "must be at least 1".into());
+    // A million steps is over two hours of simulated time at 120 Hz: more is a typo, and a
+    // pile that never settles would run for days.
+    if p.max_settle_steps == 0 || p.max_settle_steps > 1_000_000 {
+        return err(
+            "physics.max_settle_steps",
+            format!("{} is out of range: give 1 to 1000000", p.max_settle_steps),
+        );
     }
     nonneg("physics.gravity", p.gravity)?;
     Ok(())

@@ -81,6 +81,13 @@ pub struct ObjectsSpec {
     pub mesh_mass: f32,
     /// Friction coefficient of bare OBJ/STL meshes and of URDFs that give none. Default 0.5.
     pub mesh_friction: f32,
+    /// Voxels per axis of the VHACD convex decomposition of non-convex imported meshes, 8 to
+    /// 512. Default 64 (VHACD's own 3-D default). When VHACD fails on a mesh, 3/4 of it and then
+    /// half of it with exact hulls are tried, then the mesh's convex hull, with a note.
+    pub vhacd_resolution: u32,
+    /// Most convex pieces VHACD may make of one mesh, 1 to 1024. Default 32: enough for a
+    /// mug's handle, few enough that collision detection in a 100-object pile stays fast.
+    pub vhacd_max_hulls: u32,
 }
 
 /// The eye-in-hand camera: pinhole intrinsics and the home pose (looking straight down).
@@ -188,6 +195,8 @@ impl Default for ObjectsSpec {
             mesh_scale: 1.0,
             mesh_mass: 0.1,
             mesh_friction: 0.5,
+            vhacd_resolution: 64,
+            vhacd_max_hulls: 32,
         }
     }
 }

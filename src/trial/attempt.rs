@@ -27,6 +27,9 @@ pub struct AttemptRecord {
     /// stopped (metres): why a grasp failed, in numbers.
     pub held: Vec<u32>,
     pub stopped_short: f32,
+    /// What blew up, when the outcome is `physics_error`.
+    #[serde(default)]
+    pub physics_error: Option<String>,
     /// The policy's picture of its plan, when it was asked for one (written as a PNG, not
     /// kept in the trial's JSON).
     #[serde(skip)]
@@ -76,6 +79,7 @@ pub fn attempt(
             lifted: vec![],
             held: vec![],
             stopped_short: 0.0,
+            physics_error: None,
             debug_image,
             plan,
             render,
@@ -118,6 +122,7 @@ pub fn attempt(
         lifted: done.lifted,
         held: done.held,
         stopped_short: done.stopped_short,
+        physics_error: None,
         debug_image,
         plan,
         render,

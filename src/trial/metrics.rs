@@ -86,13 +86,14 @@ impl StageTime {
 }
 
 /// Every failure cause, in the order result files list them.
-pub const CAUSES: [FailureCause; 6] = [
+pub const CAUSES: [FailureCause; 7] = [
     FailureCause::NoGrasp,
     FailureCause::Empty,
     FailureCause::Slipped,
     FailureCause::Collision,
     FailureCause::WrongObject,
     FailureCause::Unreachable,
+    FailureCause::PhysicsError,
 ];
 
 /// Counts and rates over one or more trials.
@@ -112,6 +113,9 @@ pub struct Metrics {
     pub put_back: u64,
     /// Trials that hit the attempt cap instead of clearing the table.
     pub capped_trials: u64,
+    /// Trials that ended early because the physics blew up again from the state restored after
+    /// a `physics_error` attempt (flagged in tables).
+    pub physics_error_trials: u64,
     pub gsr_paper: Rate,
     pub success_rate: Rate,
     pub declutter_rate: Rate,
@@ -170,6 +174,10 @@ impl Metrics {
             capped_trials: trials
                 .iter()
                 .filter(|t| t.end == super::protocol::TrialEnd::Capped)
+                .count() as u64,
+            physics_error_trials: trials
+                .iter()
+                .filter(|t| t.end == super::protocol::TrialEnd::PhysicsError)
                 .count() as u64,
             gsr_paper: Rate::new(objects, objects + failures),
             success_rate: Rate::new(successes, attempts),

@@ -9,4 +9,4 @@ pub(crate) mod test_piles;
 
 pub use attempt::{attempt, AttemptRecord};
 pub use metrics::{wilson, Metrics, Rate};
-pub use protocol::{run_trial, AttemptRow, Clearing, ProtocolSpec, TrialEnd, TrialResult};
+pub use protocol::{run_trial, trial_seed, AttemptRow, Clearing, ProtocolSpec, TrialEnd, TrialResult};

@@ -14,13 +14,18 @@
 //!    the topmost object, so a policy that sees nothing cannot loop until the cap.
 //! 5. **Settle**, then **put back** objects pushed off the table or out of the camera's home
 //!    view into the pile area, and settle again.
+//!
+//! When the physics blows up during phases 2-5 ([`crate::physics::PhysicsFault`]), the attempt
+//! is recorded as a `physics_error` failure against its target, the pile goes back to its state
+//! before the attempt, and the protocol goes on from there; if it blows up again from that
+//! state, the trial ends `physics_error`.
 
 use super::attempt::{attempt, AttemptRecord};
 use crate::camera::sensor::CalibrationError;
 use crate::camera::Camera;
 use crate::catalog::ObjectSource;
-use crate::error::Result;
-use crate::execution::{GripperSpec, Outcome};
+use crate::error::{Error, Result};
+use crate::execution::{FailureCause, GripperSpec, Outcome};
 use crate::pile::{build_with, Pile};
 use crate::policy::Policy;
 use crate::render::{Renderer, SceneGeometry};
@@ -67,6 +72,8 @@ impl ProtocolSpec {
 pub enum TrialEnd {
     Cleared,
     Capped,
+    /// The physics blew up again from the state restored after a `physics_error` attempt.
+    PhysicsError,
 }
 
 impl TrialEnd {
@@ -74,6 +81,7 @@ impl TrialEnd {
         match self {
             TrialEnd::Cleared => "cleared",
             TrialEnd::Capped => "capped",
+            TrialEnd::PhysicsError => "physics_error",
         }
     }
 }
@@ -111,6 +119,10 @@ pub struct TrialResult {
     pub pile_settled: bool,
     /// Objects that fell off while the pile was built and were put back before the first attempt.
     pub put_back_at_start: usize,
+    /// Builds of the pile whose physics blew up before this one (each retried with the next
+    /// seed stream).
+    #[serde(default)]
+    pub pile_rebuilds: u32,
 }
 
 /// The pile seed of trial `trial` of an experiment seeded `seed`.
@@ -169,9 +181,16 @@ pub fn clear_pile(
     let objects = pile.objects.len();
     let calibration = CalibrationError::sample(&spec.sensor, seed, 0);
 
+    if let Some(f) = pile.world.fault() {
+        return Err(Error::Physics {
+            file: scene.file.clone(),
+            seed,
+            message: format!("the physics blew up while the pile settled before the first attempt: {f}"),
+        });
+    }
+
     let cap = protocol.cap(objects);
-    let mut failures: BTreeMap<u32, u32> = BTreeMap::new();
-    let mut targetless_in_a_row = 0;
+    let mut counts = FailureCounts::default();
     let mut rows = Vec::new();
     let end = loop {
         let on_table = pile.present_ids();
@@ -183,7 +202,9 @@ pub fn clear_pile(
         }
         let index = rows.len() as u32;
         let start = Instant::now();
-        let record = attempt(
+        // The state to go back to if the physics blows up during this attempt.
+        let before = pile.snapshot();
+        let mut record = attempt(
             scene,
             &mut pile,
             with.renderer,
@@ -193,43 +214,32 @@ pub fn clear_pile(
             index as u64,
         )?;
         let t = Instant::now();
-        pile.remove(&record.lifted);
-
-        let mut manual_removal = None;
-        if let Outcome::Failure(_) = record.outcome {
-            match record.target.filter(|t| on_table.contains(t)) {
-                Some(target) => {
-                    targetless_in_a_row = 0;
-                    let n = failures.entry(target).or_default();
-                    *n += 1;
-                    if *n >= protocol.failures_before_removal && pile.present_ids().contains(&target) {
-                        manual_removal = Some(target);
-                    }
-                }
-                None => {
-                    targetless_in_a_row += 1;
-                    if targetless_in_a_row >= protocol.failures_before_removal {
-                        targetless_in_a_row = 0;
-                        manual_removal = topmost(&pile);
-                    }
-                }
-            }
-        } else {
-            targetless_in_a_row = 0;
+        let mut fault = pile.world.fault().map(ToString::to_string);
+        if fault.is_some() {
+            pile.restore(before.clone());
+            void(&mut record);
         }
+        pile.remove(&record.lifted);
+        let mut manual_removal = judge(&record, &on_table, &mut counts, &pile, protocol);
         if let Some(id) = manual_removal {
             pile.remove(&[id]);
         }
-
-        pile.resettle(&spec.physics, settle_steps);
-        let put_back = strays(&pile, scene);
-        if !put_back.is_empty() {
-            let mut rng = rng_for(seed, Stream::PutBack, index as u64 + 1);
-            for &id in &put_back {
-                pile.put_back(id, &spec.drop, &mut rng);
+        let mut put_back = tidy(&mut pile, scene, settle_steps, index);
+        if let (None, Some(f)) = (&fault, pile.world.fault()) {
+            // It blew up while settling after the grasp: the grasp's outcome is void too.
+            fault = Some(f.to_string());
+            pile.restore(before);
+            let judged = !record.outcome.is_success();
+            void(&mut record);
+            if !judged {
+                manual_removal = judge(&record, &on_table, &mut counts, &pile, protocol);
             }
-            pile.resettle(&spec.physics, settle_steps);
+            if let Some(id) = manual_removal {
+                pile.remove(&[id]);
+            }
+            put_back = tidy(&mut pile, scene, settle_steps, index);
         }
+        record.physics_error = fault;
         let row = AttemptRow {
             trial,
             attempt: index,
@@ -243,6 +253,10 @@ pub fn clear_pile(
         };
         on_attempt(&row)?;
         rows.push(row);
+        if pile.world.fault().is_some() {
+            // It blew up again from the state restored before this attempt: the trial ends here.
+            break TrialEnd::PhysicsError;
+        }
     };
     Ok(TrialResult {
         trial,
@@ -252,7 +266,69 @@ pub fn clear_pile(
         end,
         pile_settled,
         put_back_at_start: fallen.len(),
+        pile_rebuilds: pile.rebuilds,
     })
+}
+
+/// What the protocol counts between attempts to decide manual removals.
+#[derive(Default)]
+struct FailureCounts {
+    per_object: BTreeMap<u32, u32>,
+    targetless_in_a_row: u32,
+}
+
+/// Phase 4: counts a failure against its target (or the trial) and says which object, if any,
+/// the operator removes by hand now.
+fn judge(
+    record: &AttemptRecord,
+    on_table: &[u32],
+    counts: &mut FailureCounts,
+    pile: &Pile,
+    protocol: &ProtocolSpec,
+) -> Option<u32> {
+    if record.outcome.is_success() {
+        counts.targetless_in_a_row = 0;
+        return None;
+    }
+    match record.target.filter(|t| on_table.contains(t)) {
+        Some(target) => {
+            counts.targetless_in_a_row = 0;
+            let n = counts.per_object.entry(target).or_default();
+            *n += 1;
+            (*n >= protocol.failures_before_removal && pile.present_ids().contains(&target)).then_some(target)
+        }
+        None => {
+            counts.targetless_in_a_row += 1;
+            if counts.targetless_in_a_row >= protocol.failures_before_removal {
+                counts.targetless_in_a_row = 0;
+                topmost(pile)
+            } else {
+                None
+            }
+        }
+    }
+}
+
+/// Phase 5: settle, put strays back into the pile area, settle again; returns what was put back.
+fn tidy(pile: &mut Pile, scene: &Scene, settle_steps: u32, index: u32) -> Vec<u32> {
+    let spec = &scene.spec;
+    pile.resettle(&spec.physics, settle_steps);
+    let put_back = strays(pile, scene);
+    if !put_back.is_empty() {
+        let mut rng = rng_for(spec.seed, Stream::PutBack, index as u64 + 1);
+        for &id in &put_back {
+            pile.put_back(id, &spec.drop, &mut rng);
+        }
+        pile.resettle(&spec.physics, settle_steps);
+    }
+    put_back
+}
+
+/// Turns an attempt the physics blew up in into a `physics_error` failure: nothing came up.
+fn void(record: &mut AttemptRecord) {
+    record.outcome = Outcome::Failure(FailureCause::PhysicsError);
+    record.lifted.clear();
+    record.held.clear();
 }
 
 /// The highest object on the table (what an operator would take first).

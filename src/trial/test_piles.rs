@@ -65,5 +65,7 @@ pub fn pile_of_boxes(scene: &Scene, boxes: &[BoxAt]) -> Pile {
         settle_steps: 120,
         fell_off: vec![],
         off_table: vec![],
+        seed: 0,
+        rebuilds: 0,
     }
 }

@@ -60,10 +60,20 @@ fn clear_with(
     protocol: &ProtocolSpec,
     on: &mut dyn FnMut(&AttemptRow) -> Result<()>,
 ) -> TrialResult {
+    clear_with_gripper(pile, policy, protocol, &GripperSpec::default(), on)
+}
+
+fn clear_with_gripper(
+    pile: Pile,
+    policy: &mut dyn Policy,
+    protocol: &ProtocolSpec,
+    gripper: &GripperSpec,
+    on: &mut dyn FnMut(&AttemptRow) -> Result<()>,
+) -> TrialResult {
     let scene = default_scene();
     let mut renderer = CpuRenderer::new();
     let mut with = Clearing {
-        gripper: &GripperSpec::default(),
+        gripper,
         protocol,
         renderer: &mut renderer,
         policy,
@@ -222,4 +232,50 @@ fn a_trial_is_the_same_for_the_same_seed() {
             .collect::<Vec<_>>()
     };
     assert_eq!(format!("{:?}", run()), format!("{:?}", run()));
+}
+
+#[test]
+fn an_attempt_the_physics_blows_up_in_is_a_physics_error_and_the_pile_goes_back() {
+    // A gripper moving 1 km/s: it crosses its whole path in one step and flings what it meets
+    // (or its own fingers) faster than anything in a pile moves.
+    let scene = default_scene();
+    let pile = pile_of_boxes(&scene, &[BoxAt::small(-0.1, 0.0, 0.3), BoxAt::small(0.12, 0.05, 1.2)]);
+    let wild = GripperSpec {
+        speed: 1000.0,
+        ..GripperSpec::default()
+    };
+    let mut oracle = policy_by_name("oracle").unwrap();
+    let mut after_first = None;
+    let t = clear_with_gripper(pile, oracle.as_mut(), &ProtocolSpec::default(), &wild, &mut |r| {
+        after_first.get_or_insert(r.objects_left);
+        Ok(())
+    });
+    let first = &t.rows[0].record;
+    assert_eq!(first.outcome, Outcome::Failure(FailureCause::PhysicsError));
+    assert!(first.lifted.is_empty() && first.physics_error.is_some(), "{first:?}");
+    assert!(first.physics_error.as_deref().unwrap().contains("m/s"), "{first:?}");
+    // Nothing came up: both objects are back where they were and the protocol went on.
+    assert_eq!(after_first, Some(2));
+    assert_eq!(t.end, TrialEnd::Cleared, "three failures each, then removed by hand");
+    let m = Metrics::of(std::slice::from_ref(&t));
+    assert_eq!((m.successes, m.failures_by_cause["physics_error"]), (0, 6));
+    assert_eq!(m.manual_removals, 2);
+}
+
+#[test]
+fn a_pile_that_blows_up_again_from_its_restored_state_ends_the_trial_flagged() {
+    // A 1 mg box resting on the table: its contact alone blows up at the next step, and again
+    // from the state before the attempt.
+    let scene = default_scene();
+    let mut pile = pile_of_boxes(&scene, &[BoxAt::small(-0.1, 0.0, 0.3), BoxAt::small(0.12, 0.05, 1.2)]);
+    let body = pile.objects[0].bodies[0].handle;
+    let collider = pile.world.bodies[body].colliders()[0];
+    pile.world.colliders[collider].set_mass(1e-6);
+    let mut oracle = policy_by_name("oracle").unwrap();
+    let t = clear(pile, oracle.as_mut(), &ProtocolSpec::default());
+    assert_eq!(t.end, TrialEnd::PhysicsError);
+    assert_eq!(t.rows.len(), 1);
+    assert_eq!(t.rows[0].record.outcome, Outcome::Failure(FailureCause::PhysicsError));
+    let m = Metrics::of(&[t]);
+    assert_eq!((m.physics_error_trials, m.successes), (1, 0));
 }
