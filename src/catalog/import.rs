@@ -356,6 +356,22 @@ pub fn decompose(
     indices: &[[u32; 3]],
     vhacd: VhacdSpec,
 ) -> Result<Decomposition> {
+    decompose_with(path, vertices, indices, vhacd, &|v, i, p| {
+        SharedShape::convex_decomposition_with_params(v, i, p)
+    })
+}
+
+/// A VHACD implementation (parry's, or a test's that fails on purpose).
+type Vhacd<'a> = dyn Fn(&[Point3<f32>], &[[u32; 3]], &VHACDParameters) -> SharedShape + 'a;
+
+/// [`decompose`] with the VHACD to call.
+fn decompose_with(
+    path: &Path,
+    vertices: &[Point3<f32>],
+    indices: &[[u32; 3]],
+    vhacd: VhacdSpec,
+    run_vhacd: &Vhacd<'_>,
+) -> Result<Decomposition> {
     let degenerate = || Error::mesh(path, "mesh", "degenerate: its triangles enclose no volume");
     let try_hull = |points: &[Point3<f32>]| match crate::guard::catch(|| hull(points)) {
         Ok(Ok(c)) if usable(&c) => Ok(c),
@@ -403,17 +419,16 @@ pub fn decompose(
     }
     let mut failures: Vec<String> = Vec::new();
     for (k, (params, name)) in vhacd_attempts(vhacd).into_iter().enumerate() {
-        let why =
-            match crate::guard::catch(|| SharedShape::convex_decomposition_with_params(vertices, indices, &params)) {
-                Ok(shape) => {
-                    if let Some(shape) = whole_pieces(shape).filter(usable) {
-                        let fallback = (k > 0).then(|| format!("{name} (after {})", failures.join("; ")));
-                        return Ok(Decomposition { shape, fallback });
-                    }
-                    "no usable pieces".to_string()
+        let why = match crate::guard::catch(|| run_vhacd(vertices, indices, &params)) {
+            Ok(shape) => {
+                if let Some(shape) = whole_pieces(shape).filter(usable) {
+                    let fallback = (k > 0).then(|| format!("{name} (after {})", failures.join("; ")));
+                    return Ok(Decomposition { shape, fallback });
                 }
-                Err(p) => format!("panicked: {}", p.message),
-            };
+                "no usable pieces".to_string()
+            }
+            Err(p) => format!("panicked: {}", p.message),
+        };
         failures.push(format!("{name}: {why}"));
     }
     let hull = hull_note.unwrap_or_else(|| "convex hull".into());
@@ -1050,6 +1065,74 @@ mod tests {
             "collision-only files are drawn as their collision"
         );
         assert!((m.mass() - 0.1).abs() < 1e-6, "no inertial: the scene's mesh_mass");
+    }
+
+    /// An L-shaped solid (two boxes' corners): far from convex, so VHACD is asked.
+    fn l_shape() -> (Vec<Point3<f32>>, Vec<[u32; 3]>) {
+        let text = box_obj([0.06, 0.02, 0.02], [0.0; 3]) + &box_obj([0.02, 0.02, 0.06], [-0.02, 0.0, 0.04]);
+        let d = tempfile::tempdir().unwrap();
+        let path = d.path().join("l.obj");
+        // The second box's faces index its own 8 vertices.
+        let text: String = text
+            .lines()
+            .enumerate()
+            .map(|(n, l)| match (n >= 20, l.strip_prefix("f ")) {
+                (true, Some(rest)) => {
+                    let idx: Vec<usize> = rest.split(' ').map(|i| i.parse::<usize>().unwrap() + 8).collect();
+                    format!("f {} {} {}\n", idx[0], idx[1], idx[2])
+                }
+                _ => format!("{l}\n"),
+            })
+            .collect();
+        std::fs::write(&path, text).unwrap();
+        let raw = read_mesh(&path).unwrap();
+        (raw.vertices, raw.indices)
+    }
+
+    #[test]
+    fn a_mesh_vhacd_panics_on_is_retried_then_gets_its_convex_hull_and_says_so() {
+        let (v, i) = l_shape();
+        let calls = std::cell::Cell::new(0);
+        // VHACD as parry 0.25.3 fails on some real-world meshes.
+        let failing = |_: &[Point3<f32>], _: &[[u32; 3]], _: &VHACDParameters| -> SharedShape {
+            calls.set(calls.get() + 1);
+            panic!("called `Result::unwrap()` on an `Err` value: InternalError(\"Internal error: exiting an unfinished work.\")")
+        };
+        let d = decompose_with(Path::new("odd.obj"), &v, &i, VhacdSpec::default(), &failing).unwrap();
+        assert_eq!(calls.get(), 3, "three parameter sets are tried");
+        let note = d.fallback.expect("the fallback is recorded");
+        assert!(
+            note.starts_with("convex hull (after VHACD at resolution 64: panicked: called"),
+            "{note}"
+        );
+        assert!(
+            note.contains("VHACD at resolution 32 with exact hulls: panicked"),
+            "{note}"
+        );
+        assert!(d.shape.as_convex_polyhedron().is_some(), "the mesh's hull");
+    }
+
+    #[test]
+    fn a_second_vhacd_parameter_set_is_used_when_the_first_panics() {
+        let (v, i) = l_shape();
+        let first = std::cell::Cell::new(true);
+        let flaky = |v: &[Point3<f32>], i: &[[u32; 3]], p: &VHACDParameters| -> SharedShape {
+            if first.replace(false) {
+                panic!("exiting an unfinished work");
+            }
+            SharedShape::convex_decomposition_with_params(v, i, p)
+        };
+        let d = decompose_with(Path::new("odd.obj"), &v, &i, VhacdSpec::default(), &flaky).unwrap();
+        assert_eq!(
+            d.fallback.as_deref(),
+            Some("VHACD at resolution 48 (after VHACD at resolution 64: panicked: exiting an unfinished work)")
+        );
+        assert!(super::super::shapes::convex_pieces(&d.shape).len() >= 2);
+        // Parry's own VHACD decomposes it at the usual parameters, with no note.
+        assert!(decompose(Path::new("l.obj"), &v, &i, VhacdSpec::default())
+            .unwrap()
+            .fallback
+            .is_none());
     }
 
     #[test]
