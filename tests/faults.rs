@@ -300,3 +300,33 @@ fn a_mesh_under_5_mm_is_rejected_with_the_scale_hint() {
     }
     assert!(!out.exists());
 }
+
+#[test]
+fn the_real_world_mesh_that_crashed_vhacd_loads_with_a_note() {
+    // pybullet_data/random_urdfs/702: parry's VHACD panics on it at resolution 64.
+    let dir = repo().join("tests/corpus/pybullet-702");
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("out");
+    let s = scene("mid-clutter");
+    let o = pmsgp_on(
+        "pile",
+        &s,
+        &["--mesh-dir", dir.to_str().unwrap(), "--objects", "3"],
+        &out,
+        &[],
+    );
+    let err = errors(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        err.contains("702.obj: VHACD at resolution 48 (after VHACD at resolution 64: panicked: ")
+            && err.contains("exiting an unfinished work"),
+        "{err}"
+    );
+    let pile: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("pile.json")).unwrap()).unwrap();
+    let objects = pile["objects"].as_array().unwrap();
+    assert!(!objects.is_empty());
+    assert!(objects.iter().all(|o| o["collision_fallback"]
+        .as_str()
+        .is_some_and(|f| f.contains("resolution 48"))));
+}
