@@ -2,6 +2,8 @@
 //! - `one_grasp_50_object_pile`: one grasp executed, the physics cost of an attempt. The grasp
 //!   aims at the topmost object's bounding-box centre, closing across its narrower horizontal
 //!   extent.
+//! - `snapshot_50_object_pile`: the copy of the pile the protocol takes before every attempt,
+//!   to go back to if the physics blows up.
 //! - `oracle_attempt_50_object_pile`: a whole attempt with the oracle: home render, alignment
 //!   renders, planning, eq. 1-3, execution (GPU renderer, the CPU one where there is no adapter).
 
@@ -63,6 +65,8 @@ fn grasp(c: &mut Criterion) {
             BatchSize::PerIteration,
         )
     });
+    let settled = build_from_scene(&scene).expect("pile").0;
+    group.bench_function("snapshot_50_object_pile", |b| b.iter(|| settled.snapshot()));
     // Setup and timed part both need the renderer; they never run at the same time.
     let renderer = std::cell::RefCell::new(choose(RendererChoice::Auto).expect("a renderer").0);
     let mut policy = policy_by_name("oracle").expect("oracle is registered");
