@@ -9,7 +9,8 @@
 
 use std::cell::{Cell, RefCell};
 use std::panic::{AssertUnwindSafe, PanicHookInfo};
-use std::sync::Once;
+use std::sync::atomic::{AtomicU32, Ordering};
+use std::sync::{Mutex, Once};
 
 /// A caught panic.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -36,6 +37,12 @@ thread_local! {
     static LOCATION: RefCell<Option<String>> = const { RefCell::new(None) };
 }
 
+/// How many [`catch`] calls are running in the process. A panic on a helper thread (a rayon
+/// worker of the code under `catch`) travels back to the caller, which reports it: it is quiet
+/// too, and its location is kept here for the caller.
+static QUIET_ANYWHERE: AtomicU32 = AtomicU32::new(0);
+static LAST_LOCATION: Mutex<Option<String>> = Mutex::new(None);
+
 static HOOK: Once = Once::new();
 
 /// Wraps the process's panic hook once: quiet inside [`catch`], the previous hook elsewhere.
@@ -43,10 +50,15 @@ fn install_hook() {
     HOOK.call_once(|| {
         let previous = std::panic::take_hook();
         std::panic::set_hook(Box::new(move |info: &PanicHookInfo| {
-            if QUIET.with(Cell::get) > 0 {
+            let quiet = QUIET.with(Cell::get) > 0 || QUIET_ANYWHERE.load(Ordering::SeqCst) > 0;
+            if quiet {
                 let at = info.location().map(|l| format!("{}:{}", l.file(), l.line()));
+                if let Ok(mut last) = LAST_LOCATION.lock() {
+                    last.clone_from(&at);
+                }
                 LOCATION.with(|l| *l.borrow_mut() = at);
-            } else {
+            }
+            if !quiet {
                 previous(info);
             }
         }));
@@ -63,9 +75,11 @@ fn install_hook() {
 pub fn catch<T>(f: impl FnOnce() -> T) -> Result<T, Panic> {
     install_hook();
     QUIET.with(|q| q.set(q.get() + 1));
+    QUIET_ANYWHERE.fetch_add(1, Ordering::SeqCst);
     // Whatever `f` touched is dropped or discarded by the caller on failure: no state it may
     // have left half-updated is looked at again.
     let result = std::panic::catch_unwind(AssertUnwindSafe(f));
+    QUIET_ANYWHERE.fetch_sub(1, Ordering::SeqCst);
     QUIET.with(|q| q.set(q.get() - 1));
     result.map_err(|payload| {
         let message = payload
@@ -73,9 +87,11 @@ pub fn catch<T>(f: impl FnOnce() -> T) -> Result<T, Panic> {
             .map(|s| s.to_string())
             .or_else(|| payload.downcast_ref::<String>().cloned())
             .unwrap_or_else(|| "a panic without a message".into());
+        let here = LOCATION.with(|l| l.borrow_mut().take());
+        let elsewhere = || LAST_LOCATION.lock().ok().and_then(|l| l.clone());
         Panic {
             message: message.split_whitespace().collect::<Vec<_>>().join(" "),
-            location: LOCATION.with(|l| l.borrow_mut().take()),
+            location: here.or_else(elsewhere),
         }
     })
 }
@@ -88,6 +104,18 @@ mod tests {
     fn a_caught_panic_keeps_its_message_and_location() {
         let p = catch(|| -> () { panic!("two\nlines {}", 2) }).unwrap_err();
         assert_eq!(p.message, "two lines 2");
+        assert!(p.location.as_deref().is_some_and(|l| l.contains("guard.rs")), "{p:?}");
+    }
+
+    #[test]
+    fn a_panic_on_a_worker_thread_comes_back_with_its_message() {
+        let p = catch(|| {
+            rayon::scope(|s| {
+                s.spawn(|_| panic!("in a worker"));
+            })
+        })
+        .unwrap_err();
+        assert_eq!(p.message, "in a worker");
         assert!(p.location.as_deref().is_some_and(|l| l.contains("guard.rs")), "{p:?}");
     }
 
