@@ -70,7 +70,7 @@ fn install_hook() {
 /// ```
 /// let caught = pmsgp::guard::catch(|| -> u32 { panic!("bad input") }).unwrap_err();
 /// assert_eq!(caught.message, "bad input");
-/// assert_eq!(pmsgp::guard::catch(|| 7).unwrap(), 7);
+/// assert_eq!(pmsgp::guard::catch(|| 7), Ok(7));
 /// ```
 pub fn catch<T>(f: impl FnOnce() -> T) -> Result<T, Panic> {
     install_hook();

@@ -47,6 +47,22 @@ pub fn sha256_file(path: &Path) -> Result<String> {
     Ok(hex(&hasher.finalize()))
 }
 
+/// SHA-256 of files, each read once however many runs name it: a reproduction's runs share
+/// model files of hundreds of megabytes.
+#[derive(Debug, Default)]
+pub struct FileHashes(std::collections::HashMap<std::path::PathBuf, String>);
+
+impl FileHashes {
+    pub fn sha256(&mut self, path: &Path) -> Result<String> {
+        if let Some(h) = self.0.get(path) {
+            return Ok(h.clone());
+        }
+        let h = sha256_file(path)?;
+        self.0.insert(path.to_path_buf(), h.clone());
+        Ok(h)
+    }
+}
+
 fn hex(bytes: &[u8]) -> String {
     bytes.iter().map(|b| format!("{b:02x}")).collect()
 }

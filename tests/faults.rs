@@ -128,8 +128,12 @@ fn a_pile_whose_physics_blows_up_on_every_build_is_an_error_naming_scene_and_see
     assert!(!out.exists(), "nothing is written");
 }
 
+fn read_json(path: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
 fn edit_json(path: &Path, edit: impl FnOnce(&mut serde_json::Value)) {
-    let mut v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    let mut v = read_json(path);
     edit(&mut v);
     std::fs::write(path, serde_json::to_string_pretty(&v).unwrap()).unwrap();
 }
@@ -143,15 +147,14 @@ fn runs_record_their_build_and_a_resume_by_another_build_is_refused_unless_asked
     let o_str = out.to_str().unwrap();
     let o = pmsgp(&run_args("oracle", "1", o_str, s, &[]), &[]);
     assert!(o.status.success(), "{}", errors(&o));
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let summary: serde_json::Value = read_json(&out.join("summary.json"));
     let build = &summary["build"];
     assert_eq!(build["version"], env!("CARGO_PKG_VERSION"));
     assert!(build["revision"].as_str().is_some_and(|r| !r.is_empty()), "{build}");
     let hash = summary["results_hash"].as_str().unwrap();
     assert_eq!(hash.len(), 64, "a sha256: {hash}");
     let run_json = out.join("trials").join("run.json");
-    let recorded: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&run_json).unwrap()).unwrap();
+    let recorded = read_json(&run_json);
     assert_eq!(recorded["results_hash"], hash);
 
     // As if another build had made the finished trial.
@@ -168,8 +171,7 @@ fn runs_record_their_build_and_a_resume_by_another_build_is_refused_unless_asked
         &[],
     );
     assert!(o.status.success(), "{}", errors(&o));
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let summary: serde_json::Value = read_json(&out.join("summary.json"));
     assert_eq!(
         summary["earlier_builds"][0]["revision"], "v0.0.0-other",
         "{}",
@@ -272,8 +274,7 @@ fn a_mesh_that_needs_a_fallback_loads_with_a_note_and_pile_json_says_which() {
         notes[0].contains("odd.obj") && notes[0].contains("after VHACD"),
         "{err}"
     );
-    let pile: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("pile.json")).unwrap()).unwrap();
+    let pile: serde_json::Value = read_json(&out.join("pile.json"));
     for o in pile["objects"].as_array().unwrap() {
         let fallback = o.get("collision_fallback");
         assert_eq!(fallback.is_some(), o["name"] == "odd", "{o}");
@@ -322,8 +323,7 @@ fn the_real_world_mesh_that_crashed_vhacd_loads_with_a_note() {
             && err.contains("exiting an unfinished work"),
         "{err}"
     );
-    let pile: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("pile.json")).unwrap()).unwrap();
+    let pile: serde_json::Value = read_json(&out.join("pile.json"));
     let objects = pile["objects"].as_array().unwrap();
     assert!(!objects.is_empty());
     assert!(objects.iter().all(|o| o["collision_fallback"]

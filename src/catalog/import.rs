@@ -48,12 +48,23 @@ pub struct Decomposition {
     pub fallback: Option<String>,
 }
 
-/// A decomposed mesh at one scale, with the mesh the renderer draws.
+/// What an imported object or mesh is made of: one collision shape, what is drawn, and how the
+/// shape was made when a fallback was needed. The cache keeps one per mesh file and scale.
 #[derive(Clone)]
-struct Scaled {
-    shape: SharedShape,
-    visual: Arc<VisualMesh>,
-    fallback: Option<String>,
+pub struct Imported {
+    pub shape: SharedShape,
+    pub visual: Arc<VisualMesh>,
+    pub fallback: Option<String>,
+}
+
+impl Imported {
+    fn of(visual: VisualMesh, d: Decomposition) -> Imported {
+        Imported {
+            shape: d.shape,
+            visual: Arc::new(visual),
+            fallback: d.fallback,
+        }
+    }
 }
 
 /// How non-convex meshes are decomposed: the scene's `objects.vhacd_*` keys.
@@ -84,7 +95,7 @@ pub struct MeshCache {
     /// How non-convex meshes are decomposed.
     pub vhacd: VhacdSpec,
     raw: HashMap<PathBuf, Arc<RawMesh>>,
-    shapes: HashMap<(PathBuf, [u32; 3]), Scaled>,
+    shapes: HashMap<(PathBuf, [u32; 3]), Imported>,
     /// Number of mesh files read from disk.
     pub files_read: usize,
     /// One `FILE: what was used instead` line per mesh and scale that needed a fallback.
@@ -92,12 +103,7 @@ pub struct MeshCache {
 }
 
 impl MeshCache {
-    /// The raw mesh of a file, reading it only the first time.
-    pub fn raw(&mut self, path: &Path) -> Result<Arc<RawMesh>> {
-        self.raw_keyed(path).map(|(m, _)| m)
-    }
-
-    /// The raw mesh and its canonical path, so callers need not resolve the path again.
+    /// The raw mesh of a file and its canonical path, reading it only the first time.
     fn raw_keyed(&mut self, path: &Path) -> Result<(Arc<RawMesh>, PathBuf)> {
         let key = std::fs::canonicalize(path).map_err(|e| Error::io(path, e))?;
         if let Some(m) = self.raw.get(&key) {
@@ -109,29 +115,21 @@ impl MeshCache {
         Ok((mesh, key))
     }
 
-    /// Collision shape and visual mesh of a file at a scale, computed once; the third value is
-    /// the fallback used, if any.
-    pub fn scaled(
-        &mut self,
-        path: &Path,
-        scale: Vector3<f32>,
-    ) -> Result<(SharedShape, Arc<VisualMesh>, Option<String>)> {
+    /// Collision shape and visual mesh of a file at a scale, computed once; a fallback it
+    /// needed is noted in [`MeshCache::notes`].
+    pub fn scaled(&mut self, path: &Path, scale: Vector3<f32>) -> Result<Imported> {
         let (raw, canonical) = self.raw_keyed(path)?;
         let key = (canonical, scale.map(f32::to_bits).into());
         if let Some(v) = self.shapes.get(&key) {
-            return Ok((v.shape.clone(), v.visual.clone(), v.fallback.clone()));
+            return Ok(v.clone());
         }
         let (visual, d) = scaled_decomposition(path, &raw, scale, self.vhacd)?;
         if let Some(f) = &d.fallback {
             self.notes.push(format!("{}: {f}", path.display()));
         }
-        let v = Scaled {
-            shape: d.shape,
-            visual: Arc::new(visual),
-            fallback: d.fallback,
-        };
+        let v = Imported::of(visual, d);
         self.shapes.insert(key, v.clone());
-        Ok((v.shape, v.visual, v.fallback))
+        Ok(v)
     }
 }
 
@@ -150,7 +148,7 @@ pub fn scaled_decomposition(
         .iter()
         .map(|p| Point3::from(p.coords.component_mul(&scale)))
         .collect();
-    if let Some(k) = vertices.iter().position(|p| !p.coords.iter().all(|c| c.is_finite())) {
+    if let Some(k) = first_non_finite(&vertices) {
         return Err(Error::mesh(
             path,
             "scale",
@@ -212,16 +210,16 @@ fn compact(raw: &RawMesh) -> RawMesh {
     RawMesh { vertices, indices }
 }
 
+fn first_non_finite(v: &[Point3<f32>]) -> Option<usize> {
+    v.iter().position(|p| !p.coords.iter().all(|c| c.is_finite()))
+}
+
 /// A mesh has triangles, finite vertices, and indices that name vertices.
 fn check_mesh(path: &Path, raw: &RawMesh) -> Result<()> {
     if raw.indices.is_empty() {
         return Err(Error::mesh(path, "mesh", "has no triangles"));
     }
-    if let Some(k) = raw
-        .vertices
-        .iter()
-        .position(|p| !p.coords.iter().all(|c| c.is_finite()))
-    {
+    if let Some(k) = first_non_finite(&raw.vertices) {
         return Err(Error::mesh(
             path,
             format!("vertex {k}"),
@@ -632,14 +630,6 @@ fn stem(path: &Path) -> String {
         .unwrap_or_default()
 }
 
-/// What an imported object is made of: its one collision shape, what is drawn, and how the
-/// shape was made when a fallback was needed.
-struct Imported {
-    shape: SharedShape,
-    visual: Arc<VisualMesh>,
-    fallback: Option<String>,
-}
-
 fn single_part(name: String, imported: Imported, mass: f32, friction: f32, color: [u8; 3]) -> ObjectModel {
     let Imported {
         shape,
@@ -669,31 +659,26 @@ fn single_part(name: String, imported: Imported, mass: f32, friction: f32, color
 }
 
 fn load_bare_mesh(path: &Path, spec: &ObjectsSpec, cache: &mut MeshCache) -> Result<ObjectModel> {
-    let raw = cache.raw(path)?;
-    let model = mesh_object(path, &raw, spec)?;
-    if let Some(f) = &model.collision_fallback {
-        cache.notes.push(format!("{}: {f}", path.display()));
-    }
-    Ok(model)
+    let imported = cache.scaled(path, Vector3::repeat(spec.mesh_scale))?;
+    bare_object(path, imported, spec)
 }
 
-/// A bare mesh (the contents of `path`) as an object: scaled by `mesh_scale`, checked for size,
-/// decomposed, with the scene's mass and friction and a colour from its name. Never panics: a
-/// mesh ends as an object (perhaps with a [`ObjectModel::collision_fallback`]) or a typed error.
+/// A bare mesh (the contents of `path`) as an object, as a mesh folder loads it: scaled by
+/// `mesh_scale`, checked for size, decomposed. Never panics: a mesh ends as an object (perhaps
+/// with a [`ObjectModel::collision_fallback`]) or a typed error.
 pub fn mesh_object(path: &Path, raw: &RawMesh, spec: &ObjectsSpec) -> Result<ObjectModel> {
     let (visual, d) = scaled_decomposition(path, raw, Vector3::repeat(spec.mesh_scale), VhacdSpec::of(spec))?;
-    check_min_extent(path, extent(&visual.vertices))?;
-    let visual = Arc::new(visual);
-    // A stable colour from the name, so the same file looks the same in every run.
+    bare_object(path, Imported::of(visual, d), spec)
+}
+
+/// A decomposed bare mesh as an object of its own: the size check, the scene's mass and
+/// friction, and a stable colour from its name (the same file looks the same in every run).
+fn bare_object(path: &Path, imported: Imported, spec: &ObjectsSpec) -> Result<ObjectModel> {
+    check_min_extent(path, extent(&imported.visual.vertices))?;
     let h = stem(path)
         .bytes()
         .fold(0u32, |h, b| h.wrapping_mul(31).wrapping_add(b as u32));
     let color = super::hsv((h % 360) as f32 / 360.0, 0.5, 0.8);
-    let imported = Imported {
-        shape: d.shape,
-        visual,
-        fallback: d.fallback,
-    };
     Ok(single_part(
         stem(path),
         imported,
@@ -782,7 +767,11 @@ fn geometry(
                     format!("mesh file {} not found", file.display()),
                 ));
             }
-            let (shape, visual, fallback) = cache.scaled(&file, s)?;
+            let Imported {
+                shape,
+                visual,
+                fallback,
+            } = cache.scaled(&file, s)?;
             let mut v = VisualMesh::default();
             v.append(&pose, &visual.vertices, &visual.indices);
             let pieces = super::shapes::convex_pieces(&shape)

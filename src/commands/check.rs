@@ -3,7 +3,7 @@
 //! nothing, so a long job can be checked in CI before it starts. Exit 0 when every file is
 //! usable, 2 with the first problem, as every other command.
 
-use super::run::{check_request, plan_experiment, ExperimentOptions};
+use super::run::{check_requests, plan_experiment, ExperimentOptions};
 use crate::catalog::source_for;
 use crate::error::{Error, Result};
 use crate::experiment::Experiment;
@@ -46,9 +46,8 @@ pub fn check(path: &Path) -> Result<Checked> {
     }
     let exp = Experiment::load(path)?;
     let plan = plan_experiment(&exp, Path::new("."), &ExperimentOptions::default())?;
-    for run in &plan.runs {
-        check_request(&run.request)?;
-    }
+    let requests: Vec<_> = plan.runs.iter().map(|r| r.request.clone()).collect();
+    check_requests(&requests)?;
     Ok(Checked::Experiment {
         file: path.to_path_buf(),
         name: exp.name.clone(),

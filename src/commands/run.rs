@@ -10,7 +10,7 @@ use crate::error::{Error, Result};
 use crate::execution::{GripperSpec, Outcome};
 use crate::output::{ensure_dir, write_atomic};
 use crate::policy::{build_policy, PolicyConfig};
-use crate::provenance::{sha256_file, Build};
+use crate::provenance::{Build, FileHashes};
 use crate::scene::SceneSpec;
 use crate::trial::metrics::CAUSES;
 use crate::trial::{run_trial, AttemptRow, Clearing, Metrics, ProtocolSpec, TrialResult};
@@ -82,10 +82,11 @@ pub fn run_many(reqs: &[RunRequest], progress: &mut dyn FnMut(Progress)) -> Resu
     check_runs(reqs)?.run(progress)
 }
 
-/// Checks one run's input as [`check_runs`] does (policy built, scene resolved, object and
-/// model files read and hashed) without choosing a renderer or looking at its folder.
-pub fn check_request(req: &RunRequest) -> Result<()> {
-    RunPlan::new(req).map(|_| ())
+/// Checks runs' input as [`check_runs`] does (policy built, scene resolved, object and model
+/// files read and hashed) without choosing a renderer or looking at their folders.
+pub fn check_requests(reqs: &[RunRequest]) -> Result<()> {
+    let mut hashes = FileHashes::default();
+    reqs.iter().try_for_each(|r| RunPlan::new(r, &mut hashes).map(|_| ()))
 }
 
 /// Runs whose input has been checked (policies built, scenes resolved, renderer found, resumed
@@ -102,6 +103,7 @@ pub fn check_runs(reqs: &[RunRequest]) -> Result<CheckedRuns<'_>> {
     let mut policies = Vec::new();
     // Starting a GPU device takes a while; one per choice tells every run what it will get.
     let mut renderers: Vec<(RendererChoice, RendererInfo)> = Vec::new();
+    let mut hashes = FileHashes::default();
     for (i, r) in reqs.iter().enumerate() {
         if reqs[..i].iter().any(|o| o.pile.out == r.pile.out) {
             return Err(Error::Argument {
@@ -110,7 +112,7 @@ pub fn check_runs(reqs: &[RunRequest]) -> Result<CheckedRuns<'_>> {
             });
         }
         // Input errors (trials, policy, scene) come before the renderer, whose driver may talk.
-        let (mut plan, policy) = RunPlan::new(r)?;
+        let (mut plan, policy) = RunPlan::new(r, &mut hashes)?;
         plan.renderer = match renderers.iter().find(|(c, _)| *c == r.renderer) {
             Some((_, info)) => info.clone(),
             None => {
@@ -241,7 +243,8 @@ fn run_units(plans: &[RunPlan], writers: &mut [RunWriter], progress: &mut dyn Fn
     }
 }
 
-fn to_value(v: &impl Serialize) -> Result<String> {
+/// JSON text of a part of a run's identity.
+fn json_text(v: &impl Serialize) -> Result<String> {
     serde_json::to_string(v).map_err(|e| Error::Internal(format!("run.json: {e}")))
 }
 
@@ -273,7 +276,7 @@ struct RendererInfo {
 
 impl<'a> RunPlan<'a> {
     /// Everything but the renderer, which [`check_runs`] fills in.
-    fn new(req: &'a RunRequest) -> Result<(Self, Box<dyn crate::policy::Policy>)> {
+    fn new(req: &'a RunRequest, hashes: &mut FileHashes) -> Result<(Self, Box<dyn crate::policy::Policy>)> {
         if req.trials == 0 {
             return Err(Error::Argument {
                 flag: "--trials".into(),
@@ -291,14 +294,14 @@ impl<'a> RunPlan<'a> {
             .into_iter()
             .flatten()
         {
-            models.insert(path.display().to_string(), sha256_file(path)?);
+            models.insert(path.display().to_string(), hashes.sha256(path)?);
         }
         let identity = RunIdentity {
             scene: resolved.clone(),
             policy: req.policy.clone(),
-            config: to_value(&req.policy_config)?,
-            gripper: to_value(&gripper)?,
-            protocol: to_value(&protocol)?,
+            config: json_text(&req.policy_config)?,
+            gripper: json_text(&gripper)?,
+            protocol: json_text(&protocol)?,
             models,
             objects: source.inputs(),
         };

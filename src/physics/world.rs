@@ -164,15 +164,6 @@ impl PhysicsWorld {
         self.fault.as_ref()
     }
 
-    /// Marks the world as failed (tests provoke faults with it).
-    pub fn set_fault(&mut self, object: u32, what: impl Into<String>) {
-        self.fault = Some(PhysicsFault {
-            object,
-            step: self.steps,
-            what: what.into(),
-        });
-    }
-
     /// The first moving body with non-finite state, or with a point faster than [`MAX_SPEED`].
     fn check_bodies(&self) -> Option<PhysicsFault> {
         self.bodies
