@@ -8,20 +8,31 @@ cd "$(dirname "$0")/.."
 run_dir=${RUN_DIR:-out/reference-run}
 # RESUME=1 carries on an interrupted reproduction in RUN_DIR. Only do so with the code that
 # made its trials: a run folder records its scene and policy configuration, not the commit.
+# The binary is kept in RUN_DIR and a resumed run uses it, so a reproduction that spans
+# sessions is made by one build even when the checkout has moved on meanwhile.
 resume=()
-if [ "${RESUME:-0}" = 1 ]; then resume=(--resume); else rm -rf "$run_dir"; fi
+bin="$run_dir/pmsgp"
 scripts/setup.sh
-cargo build --release --locked --quiet
+if [ "${RESUME:-0}" = 1 ] && [ -x "$bin" ]; then
+    resume=(--resume)
+    commit=$(cat "$run_dir/commit")
+else
+    rm -rf "$run_dir"
+    cargo build --release --locked --quiet
+    mkdir -p "$run_dir"
+    cp target/release/pmsgp "$bin"
+    commit=$(git rev-parse --short HEAD)
+    git diff --quiet HEAD -- src Cargo.toml Cargo.lock experiments scenes || commit="$commit (with uncommitted changes)"
+    echo "$commit" > "$run_dir/commit"
+fi
 start=$(date +%s)
-target/release/pmsgp reproduce "${resume[@]}" --out "$run_dir" 2>&1 | { grep -v XDG_RUNTIME_DIR || true; }
+"$bin" reproduce "${resume[@]}" --out "$run_dir" 2>&1 | { grep -v XDG_RUNTIME_DIR || true; }
 end=$(date +%s)
 dest=results/reference
 rm -rf "$dest"
 mkdir -p "$dest"
 cp "$run_dir/tables.md" "$run_dir/tables.csv" "$run_dir/reproduce.json" "$dest/"
 cp -r "$run_dir/plots" "$dest/plots"
-commit=$(git rev-parse --short HEAD)
-git diff --quiet HEAD -- src Cargo.toml Cargo.lock experiments scenes || commit="$commit (with uncommitted changes)"
 device=$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["renderer"]["device"])' \
     "$(find "$run_dir" -name summary.json | head -1)")
 cat > "$dest/README.md" <<MD
@@ -32,7 +43,7 @@ What the harness currently says about the paper's five tables: \`tables.md\` (th
 \`reproduce.json\` (the resolved request). The run folders (attempts.csv, trials.csv and
 summary.json of every run) are not committed; \`scripts/reference.sh\` makes them again.
 
-- command: \`target/release/pmsgp reproduce ${resume[*]} --out $run_dir\` (by \`scripts/reference.sh\`)
+- command: \`pmsgp reproduce ${resume[*]} --out $run_dir\` (by \`scripts/reference.sh\`)
 - commit: $commit
 - machine: $(nproc) cores ($(lscpu | sed -n 's/^Model name: *//p' | head -1)), $(free -g | awk '/^Mem:/ {print $2}') GiB memory, renderer: $device
 - date: $(date -u +%Y-%m-%d)
