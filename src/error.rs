@@ -58,6 +58,11 @@ pub enum Error {
     /// A model file (ONNX) that cannot be used: missing, not a model, the wrong inputs.
     #[error("{}: {message}", file.display())]
     Model { file: PathBuf, message: String },
+
+    /// A dataset folder that does not hold what its request says (`pmsgp dataset --resume`,
+    /// `pmsgp accuracy`): the file and what is wrong with it.
+    #[error("{}: {message}", file.display())]
+    Dataset { file: PathBuf, message: String },
     /// The ONNX Runtime library is missing or cannot be loaded; the message names the fix.
     #[error("{0}")]
     Runtime(String),

@@ -18,6 +18,7 @@
 pub mod camera;
 pub mod catalog;
 pub mod commands;
+pub mod dataset;
 pub mod detect;
 pub mod error;
 pub mod execution;

@@ -3,11 +3,13 @@
 
 use anyhow::Context as _;
 use clap::{Args, Parser, Subcommand};
+use pmsgp::commands::dataset::{self, DatasetRequest};
 use pmsgp::commands::pile::{self, PileRequest};
 use pmsgp::commands::render::{self, RenderRequest, RendererChoice};
 use pmsgp::commands::reproduce::{self, ReproduceRequest};
 use pmsgp::commands::run::{self, Progress, RunRequest};
 use pmsgp::commands::sweep::{self, SweepRequest};
+use pmsgp::dataset::DatasetSpec;
 use std::io::IsTerminal as _;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -268,6 +270,54 @@ enum Command {
     },
     /// Print the default value of every scene key, as a scene file.
     Defaults,
+    /// Write a grasp-detection dataset labelled by the harness's physics, in Jacquard's layout:
+    /// DIR/<group>/<id>_{RGB.png,perfect_depth.tiff,stereo_depth.tiff,mask.png,grasps.txt},
+    /// DIR/manifest.csv (a row per image: scene, seed, view, split, candidates, positives) and
+    /// DIR/dataset.json (the resolved request).
+    Dataset(DatasetArgs),
+}
+
+#[derive(Args)]
+struct DatasetArgs {
+    /// Scene files, comma-separated; images go round them in turn.
+    #[arg(long, value_name = "FILE,FILE,...", value_delimiter = ',', required = true)]
+    scenes: Vec<PathBuf>,
+    /// Images of procedural objects (the train and test splits).
+    #[arg(long, value_name = "N")]
+    images: u32,
+    /// Dataset seed: every image's scene, view and candidates derive from it and the image's
+    /// index.
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    seed: u64,
+    /// Folder of URDF, OBJ or STL files for the `objects` split (imported objects, never
+    /// trained on).
+    #[arg(long, value_name = "DIR")]
+    mesh_dir: Option<PathBuf>,
+    /// Images of imported objects; default a tenth of --images when --mesh-dir is given.
+    #[arg(long, value_name = "N", requires = "mesh_dir")]
+    mesh_images: Option<u32>,
+    /// Candidate grasps executed per image.
+    #[arg(long, value_name = "N", default_value_t = DatasetSpec::default().candidates)]
+    candidates: u32,
+    /// Side of the written images, pixels (224: the networks' input; 1024: Jacquard's, for its
+    /// public loaders).
+    #[arg(long, value_name = "PX", default_value_t = DatasetSpec::default().image_size)]
+    image_size: u32,
+    /// Share of lone-object (Cornell-like) images; the rest are piles at the scenes' densities.
+    #[arg(long, value_name = "F", default_value_t = DatasetSpec::default().lone_fraction)]
+    lone_fraction: f64,
+    /// Share of images seen as PMSGP's aligned block; the rest are the baselines' home crop.
+    #[arg(long, value_name = "F", default_value_t = DatasetSpec::default().aligned_fraction)]
+    aligned_fraction: f64,
+    /// `gpu` or `cpu`; default gpu, falling back to cpu with a note when no adapter exists.
+    #[arg(long, value_name = "NAME", value_parser = ["gpu", "cpu"])]
+    renderer: Option<String>,
+    /// Carry on an interrupted dataset in the same --out (same request and build).
+    #[arg(long)]
+    resume: bool,
+    /// Output folder, created if missing.
+    #[arg(long, value_name = "DIR")]
+    out: PathBuf,
 }
 
 fn renderer_choice(name: Option<&str>) -> RendererChoice {
@@ -524,6 +574,7 @@ fn run() -> anyhow::Result<()> {
             }
             println!("-> {}, {}", done.csv.display(), done.svg.display());
         }
+        Command::Dataset(args) => make_dataset(args)?,
         Command::Check { files } => {
             use pmsgp::commands::check::{check, Checked};
             for f in &files {
@@ -615,12 +666,73 @@ fn print_run(done: &run::RunOutcome) {
     );
 }
 
+/// `pmsgp dataset`: makes it with a progress bar and prints what it made.
+fn make_dataset(args: DatasetArgs) -> anyhow::Result<()> {
+    let req = DatasetRequest {
+        mesh_images: args.mesh_images.unwrap_or(if args.mesh_dir.is_some() {
+            args.images.div_ceil(10)
+        } else {
+            0
+        }),
+        scenes: args.scenes,
+        images: args.images,
+        seed: args.seed,
+        mesh_dir: args.mesh_dir,
+        spec: DatasetSpec {
+            candidates: args.candidates,
+            image_size: args.image_size,
+            lone_fraction: args.lone_fraction,
+            aligned_fraction: args.aligned_fraction,
+            ..DatasetSpec::default()
+        },
+        renderer: renderer_choice(args.renderer.as_deref()),
+        resume: args.resume,
+        out: args.out,
+    };
+    let bar = progress_bar_with("{elapsed_precise} [{bar:30}] image {pos}/{len} {msg}");
+    let done = dataset::run(&req, &|p| match p {
+        dataset::Progress::Started { images, resumed } => {
+            bar.set_length(images as u64);
+            bar.set_position(resumed as u64);
+        }
+        dataset::Progress::Image { row } => {
+            bar.set_message(format!(
+                "{} {} {}: {}/{} lifted",
+                row.id, row.setting, row.view, row.positives, row.candidates
+            ));
+            bar.inc(1);
+        }
+    })?;
+    bar.finish_and_clear();
+    if let Some(note) = &done.fallback {
+        eprintln!("note: {note}");
+    }
+    let made = done.images - done.resumed;
+    println!(
+        "{} images ({} made now, {} resumed), {} of {} candidates lifted their object; {:.2} images/s [{} {}] -> {}",
+        done.images,
+        made,
+        done.resumed,
+        done.positives,
+        done.candidates,
+        made as f64 / done.wall_s.max(1e-9),
+        done.renderer,
+        done.device,
+        done.out.display()
+    );
+    Ok(())
+}
+
 fn progress_bar() -> indicatif::ProgressBar {
+    progress_bar_with("{elapsed_precise} [{bar:30}] trial {pos}/{len} {msg}")
+}
+
+fn progress_bar_with(template: &str) -> indicatif::ProgressBar {
     if !std::io::stderr().is_terminal() {
         return indicatif::ProgressBar::hidden();
     }
     let bar = indicatif::ProgressBar::new(0);
-    let style = indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:30}] trial {pos}/{len} {msg}")
+    let style = indicatif::ProgressStyle::with_template(template)
         .map(|s| s.progress_chars("=> "))
         .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar());
     bar.set_style(style);

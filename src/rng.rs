@@ -31,6 +31,12 @@ pub enum Stream {
     Policy = 8,
     /// The seed of rebuild `index` (>= 1) of a pile whose physics blew up.
     Rebuild = 9,
+    /// The scene seed of dataset image `index` (`pmsgp dataset`).
+    DatasetScene = 10,
+    /// Dataset image `index`'s setting, view pose and target.
+    DatasetView = 11,
+    /// Dataset image `index`'s candidate grasps.
+    DatasetLabel = 12,
 }
 
 /// SplitMix64 finaliser: a bijective mix with good avalanche, used to combine seed parts.

@@ -2,6 +2,7 @@
 //! returns what it did, so the binary only parses, prints and maps errors to exit codes.
 
 pub mod check;
+pub mod dataset;
 pub mod pile;
 pub mod render;
 pub mod reproduce;

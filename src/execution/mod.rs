@@ -102,6 +102,17 @@ pub struct Workspace {
     pub max_z: f32,
 }
 
+impl Workspace {
+    /// A scene's: its table, and nothing above the camera's home height.
+    pub fn of(spec: &crate::scene::SceneSpec) -> Workspace {
+        Workspace {
+            half_x: spec.table.size[0] / 2.0,
+            half_y: spec.table.size[1] / 2.0,
+            max_z: spec.camera.home[2],
+        }
+    }
+}
+
 /// The gripper's bodies in the world during one execution.
 struct Gripper {
     palm: RigidBodyHandle,

@@ -37,6 +37,17 @@ pub struct View {
 }
 
 impl View {
+    /// A view without ground truth, as a policy is handed one.
+    pub fn new(camera: Camera, region: Region, rgb: Vec<[u8; 3]>, depth: Vec<f32>) -> View {
+        View {
+            camera,
+            region,
+            rgb,
+            depth,
+            ids: None,
+        }
+    }
+
     pub fn width(&self) -> usize {
         self.region.width as usize
     }

@@ -120,12 +120,7 @@ pub fn attempt(
     let command = to_gripper(&g, depth, &view.camera, calibration, &WidthAngleMap::default());
     let t = Instant::now();
 
-    let t_ws = &scene.spec.table;
-    let workspace = Workspace {
-        half_x: t_ws.size[0] / 2.0,
-        half_y: t_ws.size[1] / 2.0,
-        max_z: scene.spec.camera.home[2],
-    };
+    let workspace = Workspace::of(&scene.spec);
     let done = execute_traced(&mut pile.world, &command, target, &workspace, gripper, side_view);
     Ok(AttemptRecord {
         grasp: Some(g),

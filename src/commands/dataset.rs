@@ -1,0 +1,343 @@
+//! `pmsgp dataset`: writes a grasp-detection dataset (see [`crate::dataset`]) into a folder,
+//! in parallel over images, resumable.
+//!
+//! The folder holds `dataset.json` (the resolved request and the build, written first),
+//! `<group>/<id>_*` (Jacquard's five files per image) and `manifest.csv` (a row per finished
+//! image). Rows are appended as images finish, so an interrupted run leaves every finished
+//! image listed; `--resume` with the same request makes only the others, and the manifest is
+//! rewritten in id order at the end, so the folder is the same on any number of threads and
+//! whether or not it was resumed.
+
+use super::render::{choose, RendererChoice};
+use crate::dataset::{make, scene_for, write, DatasetSpec, Image, ImagePlan};
+use crate::error::{Error, Result};
+use crate::output::{ensure_dir, write_atomic};
+use crate::provenance::Build;
+use crate::scene::Scene;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::time::Instant;
+
+/// What the user asked for.
+#[derive(Debug, Clone)]
+pub struct DatasetRequest {
+    pub scenes: Vec<PathBuf>,
+    pub images: u32,
+    pub seed: u64,
+    pub mesh_dir: Option<PathBuf>,
+    /// Images of imported objects (the `objects` split), after the procedural ones.
+    pub mesh_images: u32,
+    pub spec: DatasetSpec,
+    pub renderer: RendererChoice,
+    pub resume: bool,
+    pub out: PathBuf,
+}
+
+/// `dataset.json`: everything that decides the images. A resumed run must match it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct DatasetJson {
+    scenes: Vec<PathBuf>,
+    scene_names: Vec<String>,
+    images: u32,
+    mesh_dir: Option<PathBuf>,
+    mesh_images: u32,
+    seed: u64,
+    spec: DatasetSpec,
+    renderer: String,
+    build: Build,
+}
+
+/// One row of `manifest.csv`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ManifestRow {
+    pub id: String,
+    pub group: String,
+    pub scene: String,
+    pub seed: u64,
+    pub objects: u32,
+    pub view: String,
+    pub split: String,
+    pub candidates: u32,
+    pub positives: u32,
+    pub size: u32,
+    pub setting: String,
+    /// Objects candidates were tried on (`;`-separated ids).
+    pub labelled: String,
+    pub faults: u32,
+    pub camera_height: f32,
+    pub camera_yaw_deg: f32,
+    /// Focal length in image pixels.
+    pub fx: f32,
+}
+
+/// What the command reports while it goes.
+pub enum Progress<'a> {
+    Started { images: u32, resumed: u32 },
+    Image { row: &'a ManifestRow },
+}
+
+#[derive(Debug)]
+pub struct DatasetOutcome {
+    pub images: u32,
+    pub resumed: u32,
+    pub positives: u64,
+    pub candidates: u64,
+    pub renderer: &'static str,
+    pub device: String,
+    pub fallback: Option<String>,
+    pub wall_s: f64,
+    pub out: PathBuf,
+}
+
+/// Makes the dataset. Every input error (scene files, numbers, a resume that does not match) is
+/// found before an image is made.
+pub fn run(req: &DatasetRequest, progress: &(dyn Fn(Progress) + Sync)) -> Result<DatasetOutcome> {
+    let start = Instant::now();
+    let scenes = check(req)?;
+    let (probe, fallback) = choose(req.renderer)?;
+    let json = DatasetJson {
+        scenes: req.scenes.clone(),
+        scene_names: scenes.iter().map(|s| s.name.clone()).collect(),
+        images: req.images,
+        mesh_dir: req.mesh_dir.clone(),
+        mesh_images: req.mesh_images,
+        seed: req.seed,
+        spec: req.spec.clone(),
+        renderer: probe.name().to_string(),
+        build: Build::current(),
+    };
+    let (renderer, device) = (probe.name(), probe.device());
+    drop(probe);
+    let manifest = req.out.join("manifest.csv");
+    let done = if req.resume {
+        resumed(&req.out, &json)?
+    } else {
+        fresh(&req.out)?
+    };
+    let text = serde_json::to_string_pretty(&json).map_err(|e| Error::Internal(format!("dataset.json: {e}")))?;
+    write_atomic(&req.out.join("dataset.json"), format!("{text}\n").as_bytes())?;
+    let plans = ImagePlan::all(req.seed, scenes.len(), req.images, req.mesh_images, &req.spec);
+    let todo: Vec<&ImagePlan> = plans.iter().filter(|p| !done.contains_key(&p.id())).collect();
+    progress(Progress::Started {
+        images: plans.len() as u32,
+        resumed: done.len() as u32,
+    });
+    let log = Mutex::new(append_log(&manifest, done.values())?);
+    let rows = Mutex::new(done.clone());
+    todo.par_iter()
+        .map_init(
+            || choose(req.renderer).map(|(r, _)| r),
+            |renderer, plan| -> Result<()> {
+                let renderer = renderer.as_mut().map_err(|e| Error::Runtime(e.to_string()))?;
+                let scene = scene_for(&scenes[plan.scene], plan, req.mesh_dir.as_ref())?;
+                let image = make(&scene, plan, &req.spec, renderer.as_mut())?;
+                let row = row_of(&image, &scene, plan);
+                let folder = req.out.join(&row.group);
+                ensure_dir(&folder)?;
+                write::write_image(&folder, &row.id, &image.shot, &image.labelled, &image.labels.positives)?;
+                let line = csv_line(&row, false)?;
+                {
+                    let mut log = log.lock().map_err(|_| Error::Internal("manifest lock".into()))?;
+                    log.write_all(&line)
+                        .and_then(|_| log.flush())
+                        .map_err(|e| Error::io(&manifest, e))?;
+                }
+                progress(Progress::Image { row: &row });
+                rows.lock()
+                    .map_err(|_| Error::Internal("manifest lock".into()))?
+                    .insert(row.id.clone(), row);
+                Ok(())
+            },
+        )
+        .collect::<Result<Vec<()>>>()?;
+    drop(log);
+    let rows = rows.into_inner().map_err(|_| Error::Internal("manifest lock".into()))?;
+    let mut all = Vec::new();
+    for (k, row) in rows.values().enumerate() {
+        all.extend(csv_line(row, k == 0)?);
+    }
+    write_atomic(&manifest, &all)?;
+    Ok(DatasetOutcome {
+        images: rows.len() as u32,
+        resumed: done.len() as u32,
+        positives: rows.values().map(|r| r.positives as u64).sum(),
+        candidates: rows.values().map(|r| r.candidates as u64).sum(),
+        renderer,
+        device,
+        fallback,
+        wall_s: start.elapsed().as_secs_f64(),
+        out: req.out.clone(),
+    })
+}
+
+/// The request's scenes, loaded, and its numbers checked.
+fn check(req: &DatasetRequest) -> Result<Vec<Scene>> {
+    let bad = |flag: &str, message: String| Error::Argument {
+        flag: flag.into(),
+        message,
+    };
+    if req.scenes.is_empty() {
+        return Err(bad("--scenes", "give at least one scene file".into()));
+    }
+    if req.images == 0 && req.mesh_images == 0 {
+        return Err(bad("--images", "must be at least 1".into()));
+    }
+    if req.mesh_images > 0 && req.mesh_dir.is_none() {
+        return Err(bad("--mesh-images", "needs --mesh-dir".into()));
+    }
+    let s = &req.spec;
+    if !(32..=2048).contains(&s.image_size) {
+        return Err(bad(
+            "--image-size",
+            format!("{} is outside 32-2048 pixels", s.image_size),
+        ));
+    }
+    if s.candidates == 0 {
+        return Err(bad("--candidates", "must be at least 1".into()));
+    }
+    for (flag, v) in [
+        ("--lone-fraction", s.lone_fraction),
+        ("--aligned-fraction", s.aligned_fraction),
+    ] {
+        if !(0.0..=1.0).contains(&v) {
+            return Err(bad(flag, format!("{v} is not a fraction in [0, 1]")));
+        }
+    }
+    let scenes = req.scenes.iter().map(Scene::load).collect::<Result<Vec<_>>>()?;
+    if let Some(dir) = &req.mesh_dir {
+        // The same checks `pmsgp pile --mesh-dir` makes, before anything is written.
+        let probe = scenes[0].clone().with_mesh_dir(dir.clone());
+        crate::catalog::source_for(&probe)?;
+    }
+    Ok(scenes)
+}
+
+/// A new dataset folder: refuses one that already holds a dataset (it would be mixed).
+fn fresh(out: &Path) -> Result<BTreeMap<String, ManifestRow>> {
+    let json = out.join("dataset.json");
+    if json.exists() {
+        return Err(Error::Dataset {
+            file: json,
+            message: "a dataset is already here: pass --resume to carry it on, or another --out".into(),
+        });
+    }
+    ensure_dir(out)?;
+    Ok(BTreeMap::new())
+}
+
+/// The finished images of an interrupted dataset made by the same request and build.
+fn resumed(out: &Path, json: &DatasetJson) -> Result<BTreeMap<String, ManifestRow>> {
+    let file = out.join("dataset.json");
+    if !file.exists() {
+        ensure_dir(out)?;
+        return Ok(BTreeMap::new());
+    }
+    let text = std::fs::read_to_string(&file).map_err(|e| Error::io(&file, e))?;
+    let old: DatasetJson = serde_json::from_str(&text).map_err(|e| Error::Dataset {
+        file: file.clone(),
+        message: format!("not a dataset request: {e}"),
+    })?;
+    if &old != json {
+        let old_v = serde_json::to_value(&old).unwrap_or_default();
+        let new_v = serde_json::to_value(json).unwrap_or_default();
+        let key = [
+            "scenes",
+            "scene_names",
+            "images",
+            "mesh_dir",
+            "mesh_images",
+            "seed",
+            "spec",
+            "renderer",
+            "build",
+        ]
+        .into_iter()
+        .find(|k| old_v.get(k) != new_v.get(k))
+        .unwrap_or("request");
+        return Err(Error::Dataset {
+            file,
+            message: format!(
+                "made with a different `{key}` ({} here, {} asked): --resume carries on only the same request with the same build",
+                old_v.get(key).map(|v| v.to_string()).unwrap_or_default(),
+                new_v.get(key).map(|v| v.to_string()).unwrap_or_default()
+            ),
+        });
+    }
+    let manifest = out.join("manifest.csv");
+    let mut rows = BTreeMap::new();
+    if manifest.exists() {
+        let mut reader = csv::ReaderBuilder::new()
+            .flexible(true)
+            .from_path(&manifest)
+            .map_err(|e| Error::Dataset {
+                file: manifest.clone(),
+                message: e.to_string(),
+            })?;
+        // A row cut short by the interruption does not parse; its image is made again.
+        for row in reader.deserialize::<ManifestRow>().flatten() {
+            let complete = out.join(&row.group).join(format!("{}_grasps.txt", row.id)).exists();
+            if complete {
+                rows.insert(row.id.clone(), row);
+            }
+        }
+    }
+    Ok(rows)
+}
+
+/// Opens the manifest for appending, rewritten with `rows` (a header and the finished images).
+fn append_log<'a>(path: &Path, rows: impl Iterator<Item = &'a ManifestRow>) -> Result<std::fs::File> {
+    let mut bytes = Vec::new();
+    for (k, row) in rows.enumerate() {
+        bytes.extend(csv_line(row, k == 0)?);
+    }
+    if bytes.is_empty() {
+        let header = "id,group,scene,seed,objects,view,split,candidates,positives,size,setting,labelled,faults,camera_height,camera_yaw_deg,fx\n";
+        bytes.extend(header.as_bytes());
+    }
+    write_atomic(path, &bytes)?;
+    std::fs::OpenOptions::new()
+        .append(true)
+        .open(path)
+        .map_err(|e| Error::io(path, e))
+}
+
+fn csv_line(row: &ManifestRow, header: bool) -> Result<Vec<u8>> {
+    let mut w = csv::WriterBuilder::new().has_headers(header).from_writer(Vec::new());
+    w.serialize(row)
+        .map_err(|e| Error::Internal(format!("manifest row: {e}")))?;
+    w.into_inner()
+        .map_err(|e| Error::Internal(format!("manifest row: {e}")))
+}
+
+fn row_of(image: &Image, scene: &Scene, plan: &ImagePlan) -> ManifestRow {
+    let camera = &image.shot.pose.camera;
+    let axis = camera.world_from_camera.rotation * nalgebra::Vector3::x();
+    ManifestRow {
+        id: plan.id(),
+        group: plan.group(scene),
+        scene: scene.name.clone(),
+        seed: plan.seed,
+        objects: image.objects,
+        view: image.shot.pose.kind.name().into(),
+        split: plan.split.name().into(),
+        candidates: image.labels.tried,
+        positives: image.labels.positives.len() as u32,
+        size: image.shot.size,
+        setting: plan.setting.name().into(),
+        labelled: image
+            .labelled
+            .iter()
+            .map(|id| id.to_string())
+            .collect::<Vec<_>>()
+            .join(";"),
+        faults: image.labels.faults,
+        camera_height: camera.position().z,
+        camera_yaw_deg: axis.y.atan2(axis.x).to_degrees(),
+        fx: image.shot.fx(),
+    }
+}

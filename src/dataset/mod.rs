@@ -1,0 +1,301 @@
+//! `pmsgp dataset`: a grasp-detection dataset made of the harness's own scenes and labelled by
+//! its own physics, as Jacquard was made, for training the Table I networks (scripts/train).
+//!
+//! Every image is one unit of work whose every random choice comes from (dataset seed, image
+//! index), so a dataset is the same on any number of threads and a resumed one equals one made
+//! in a single go. An image goes through four phases:
+//!
+//! 1. **Scene** ([`ImagePlan`]): one of the requested scenes with its own seed, either a lone
+//!    object (Cornell-like) or the scene's pile at its density (OCID-like); with `--mesh-dir`,
+//!    further images drawn from imported meshes make the `objects` split.
+//! 2. **View** ([`views`]): the baselines' home crop or PMSGP's aligned block, camera height and
+//!    turn varied, rendered exactly and through the sensor model.
+//! 3. **Labels** ([`label`]): candidates sampled from the true masks, each executed in a copy
+//!    of the world by the trial gripper; the ones that lift their object are kept.
+//! 4. **Files** ([`write`]): Jacquard's layout, plus a row of `manifest.csv`.
+//!
+//! The split is fixed by the scene seed: an image is in `test` when its scene seed is 0
+//! modulo 10 (10 %), so the same pile never feeds both sides.
+
+pub mod label;
+pub mod views;
+pub mod write;
+
+use crate::error::Result;
+use crate::execution::Workspace;
+use crate::pile::build_from_scene;
+use crate::render::{Renderer, SceneGeometry};
+use crate::rng::{derive_seed, rng_for, Stream};
+use crate::scene::Scene;
+use nalgebra::Point3;
+use rand::Rng as _;
+use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
+use views::{Pose, Shot, ViewKind};
+
+/// The dataset's knobs, with defaults a user of Jacquard would expect.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DatasetSpec {
+    /// Side of the written images, pixels. Default 224, what every Table I network takes and
+    /// PMSGP's block at the camera's own resolution; Jacquard's public loaders assume 1024
+    /// (they scale grasps by output_size / 1024), so give 1024 for them.
+    pub image_size: u32,
+    /// Candidate grasps executed per image. Default 32.
+    pub candidates: u32,
+    /// Share of images of a lone object (Cornell-like); the rest are piles. Default 0.5.
+    pub lone_fraction: f64,
+    /// Share of images seen as PMSGP's aligned block; the rest are home crops. Default 0.5.
+    pub aligned_fraction: f64,
+    /// The camera's height is the home height plus U(-j, j), metres. Default 0.05.
+    pub height_jitter: f32,
+    /// Standard deviation of the aligned camera's offset from its object, metres (TVA centres
+    /// on a point of the object, not its middle). Default 0.01.
+    pub align_error: f32,
+    /// Objects labelled in a home view of a pile, the most visible first. Default 8.
+    pub home_objects: u32,
+    /// Fewest visible pixels (of the written image) for an object to be labelled. Default 40.
+    pub min_pixels: u32,
+}
+
+impl Default for DatasetSpec {
+    fn default() -> Self {
+        DatasetSpec {
+            image_size: 224,
+            candidates: 32,
+            lone_fraction: 0.5,
+            aligned_fraction: 0.5,
+            height_jitter: 0.05,
+            align_error: 0.01,
+            home_objects: 8,
+            min_pixels: 40,
+        }
+    }
+}
+
+/// Lone object or pile.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Setting {
+    Lone,
+    Pile,
+}
+
+impl Setting {
+    pub fn name(self) -> &'static str {
+        match self {
+            Setting::Lone => "lone",
+            Setting::Pile => "pile",
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Split {
+    Train,
+    Test,
+    /// Imported objects, never trained on: generalisation.
+    Objects,
+}
+
+impl Split {
+    pub fn name(self) -> &'static str {
+        match self {
+            Split::Train => "train",
+            Split::Test => "test",
+            Split::Objects => "objects",
+        }
+    }
+}
+
+/// What image `index` is, decided before anything is simulated.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ImagePlan {
+    pub index: u32,
+    /// Index into the request's scenes.
+    pub scene: usize,
+    pub setting: Setting,
+    pub view: ViewKind,
+    pub seed: u64,
+    pub split: Split,
+    /// Objects from `--mesh-dir`.
+    pub imported: bool,
+}
+
+impl ImagePlan {
+    /// The images of a request: `images` procedural ones, then `mesh_images` imported ones.
+    pub fn all(seed: u64, scenes: usize, images: u32, mesh_images: u32, spec: &DatasetSpec) -> Vec<ImagePlan> {
+        (0..images + mesh_images)
+            .map(|index| {
+                let mut rng = rng_for(seed, Stream::DatasetView, index as u64);
+                let setting = if rng.random_bool(spec.lone_fraction.clamp(0.0, 1.0)) {
+                    Setting::Lone
+                } else {
+                    Setting::Pile
+                };
+                let view = if rng.random_bool(spec.aligned_fraction.clamp(0.0, 1.0)) {
+                    ViewKind::Aligned
+                } else {
+                    ViewKind::Home
+                };
+                let scene_seed = derive_seed(seed, Stream::DatasetScene, index as u64);
+                let imported = index >= images;
+                let split = if imported {
+                    Split::Objects
+                } else if scene_seed % 10 == 0 {
+                    Split::Test
+                } else {
+                    Split::Train
+                };
+                ImagePlan {
+                    index,
+                    scene: index as usize % scenes.max(1),
+                    setting,
+                    view,
+                    seed: scene_seed,
+                    split,
+                    imported,
+                }
+            })
+            .collect()
+    }
+
+    /// File prefix: the index, zero-padded so names sort in order.
+    pub fn id(&self) -> String {
+        format!("{:06}", self.index)
+    }
+
+    /// The folder under the dataset: scene and setting (`objects-...` for imported objects).
+    pub fn group(&self, scene: &Scene) -> String {
+        let kind = if self.imported { "objects-" } else { "" };
+        format!("{kind}{}-{}", scene.name, self.setting.name())
+    }
+}
+
+/// One labelled image.
+#[derive(Debug, Clone)]
+pub struct Image {
+    pub plan: ImagePlan,
+    pub shot: Shot,
+    /// Objects in the pile.
+    pub objects: u32,
+    /// The objects candidates were tried on.
+    pub labelled: Vec<u32>,
+    pub labels: label::Labels,
+}
+
+/// The scene image `plan` is made from: the requested one with the image's seed, a single
+/// object for a lone image, imported meshes for the `objects` split.
+pub fn scene_for(base: &Scene, plan: &ImagePlan, mesh_dir: Option<&PathBuf>) -> Result<Scene> {
+    let mut scene = base.clone().with_seed(plan.seed);
+    if let (true, Some(dir)) = (plan.imported, mesh_dir) {
+        scene = scene.with_mesh_dir(dir.clone());
+    }
+    if plan.setting == Setting::Lone {
+        scene = scene.with_object_count(1)?;
+    }
+    Ok(scene)
+}
+
+/// Builds, views and labels one image. `renderer` is prepared here with the image's pile.
+pub fn make(scene: &Scene, plan: &ImagePlan, spec: &DatasetSpec, renderer: &mut dyn Renderer) -> Result<Image> {
+    let (pile, _) = build_from_scene(scene)?;
+    renderer.prepare(&SceneGeometry::of_pile(&pile, &scene.spec.table))?;
+    let poses = SceneGeometry::poses(&pile);
+    let mut rng = rng_for(plan.seed, Stream::DatasetLabel, plan.index as u64);
+    let [hx, hy, hz] = scene.spec.camera.home;
+    let height = hz + rng.random_range(-1.0..=1.0) * spec.height_jitter;
+    let yaw = rng.random_range(-std::f32::consts::PI..std::f32::consts::PI);
+    let ids: Vec<u32> = pile.objects.iter().map(|o| o.id).collect();
+    let top = |id: u32| pile.world.object_aabb(id);
+    let take = |renderer: &mut dyn Renderer, pose: Pose| Shot::take(renderer, &poses, scene, pose, spec.image_size);
+    let visible_enough = |shot: &Shot| -> Vec<u32> {
+        shot.visible()
+            .into_iter()
+            .filter(|&(_, n)| n >= spec.min_pixels)
+            .map(|(id, _)| id)
+            .collect()
+    };
+    let (shot, labelled) = match plan.view {
+        ViewKind::Home => {
+            // A lone object is centred (as Cornell's are), give or take 5 cm; a pile is seen
+            // from the home pose.
+            let (x, y) = match (plan.setting, ids.first().and_then(|&id| top(id))) {
+                (Setting::Lone, Some(b)) => {
+                    let c = b.center();
+                    (
+                        c.x + rng.random_range(-0.05..=0.05),
+                        c.y + rng.random_range(-0.05..=0.05),
+                    )
+                }
+                _ => (hx, hy),
+            };
+            let shot = take(renderer, Pose::home(scene, Point3::new(x, y, height), yaw))?;
+            let mut labelled = visible_enough(&shot);
+            labelled.truncate(spec.home_objects as usize);
+            (shot, labelled)
+        }
+        ViewKind::Aligned => {
+            // TVA's target half the time (the object reaching highest), else any object; one
+            // hidden from the block is replaced by the next draw, three times at most.
+            let highest = ids.iter().copied().max_by(|&a, &b| {
+                let za = top(a).map_or(f32::MIN, |b| b.maxs.z);
+                let zb = top(b).map_or(f32::MIN, |b| b.maxs.z);
+                za.total_cmp(&zb).then(b.cmp(&a))
+            });
+            let mut chosen = None;
+            for attempt in 0..3 {
+                let target = if attempt == 0 && rng.random_bool(0.5) {
+                    highest
+                } else if ids.is_empty() {
+                    None
+                } else {
+                    Some(ids[rng.random_range(0..ids.len())])
+                };
+                let Some((target, b)) = target.and_then(|t| top(t).map(|b| (t, b))) else {
+                    continue;
+                };
+                let c = b.center();
+                let mut n = || -> f32 { rand_distr::Distribution::sample(&rand_distr::StandardNormal, &mut rng) };
+                let (x, y) = (c.x + n() * spec.align_error, c.y + n() * spec.align_error);
+                let shot = take(renderer, Pose::aligned(scene, Point3::new(x, y, height), yaw, target))?;
+                let seen = visible_enough(&shot).contains(&target);
+                chosen = Some((shot, target, seen));
+                if seen {
+                    break;
+                }
+            }
+            match chosen {
+                Some((shot, target, true)) => (shot, vec![target]),
+                // Nothing to keep in the block: the image becomes a home view instead (the
+                // manifest says which view an image is).
+                _ => {
+                    let shot = take(renderer, Pose::home(scene, Point3::new(hx, hy, height), yaw))?;
+                    let mut labelled = visible_enough(&shot);
+                    labelled.truncate(spec.home_objects as usize);
+                    (shot, labelled)
+                }
+            }
+        }
+    };
+    let labels = label::label(
+        &pile,
+        &shot,
+        &labelled,
+        spec.candidates,
+        &scene.spec.gripper,
+        &Workspace::of(&scene.spec),
+        &mut rng,
+    );
+    Ok(Image {
+        plan: plan.clone(),
+        shot,
+        objects: pile.objects.len() as u32,
+        labelled,
+        labels,
+    })
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,186 @@
+//! `pmsgp dataset` through the real binary: Jacquard's layout, the same files on any number of
+//! threads, a resumed dataset equal to one made in one go, and bad input refused with exit 2
+//! before anything is written.
+
+mod common;
+use common::*;
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// Every file under `dir` (relative path -> bytes), the request (its build and renderer) aside.
+fn files(dir: &Path) -> BTreeMap<String, Vec<u8>> {
+    let mut out = BTreeMap::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                stack.push(p);
+            } else {
+                let rel = p.strip_prefix(dir).unwrap().to_string_lossy().into_owned();
+                out.insert(rel, std::fs::read(&p).unwrap());
+            }
+        }
+    }
+    out
+}
+
+fn make(out: &Path, extra: &[&str], threads: &str) -> std::process::Output {
+    let lone = repo().join("tests/calibration/lone-household.toml");
+    let snacks = repo().join("tests/calibration/pair-snacks.toml");
+    let scenes = format!("{},{}", lone.display(), snacks.display());
+    let mut args = vec![
+        "dataset",
+        "--scenes",
+        &scenes,
+        "--images",
+        "4",
+        "--candidates",
+        "3",
+        "--image-size",
+        "96",
+        "--renderer",
+        "cpu",
+        "--seed",
+        "5",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    pmsgp(&args, &[("RAYON_NUM_THREADS", threads)])
+}
+
+#[test]
+fn a_dataset_is_jacquard_shaped_the_same_on_any_threads_and_when_resumed() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (one, two) = (tmp.path().join("one"), tmp.path().join("two"));
+    let o = make(&one, &[], "1");
+    assert!(o.status.success(), "{}", stderr(&o));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.starts_with("4 images (4 made now, 0 resumed)"), "{stdout}");
+
+    let manifest = std::fs::read_to_string(one.join("manifest.csv")).unwrap();
+    let mut lines = manifest.lines();
+    assert_eq!(
+        lines.next().unwrap(),
+        "id,group,scene,seed,objects,view,split,candidates,positives,size,setting,labelled,faults,camera_height,camera_yaw_deg,fx"
+    );
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), 4);
+    for (k, row) in rows.iter().enumerate() {
+        assert_eq!(row[0], format!("{k:06}"), "rows in id order");
+        let prefix = one.join(row[1]).join(row[0]);
+        for suffix in [
+            "_RGB.png",
+            "_perfect_depth.tiff",
+            "_stereo_depth.tiff",
+            "_mask.png",
+            "_grasps.txt",
+        ] {
+            let f = format!("{}{suffix}", prefix.display());
+            assert!(Path::new(&f).exists(), "{f} missing");
+        }
+        let grasps = std::fs::read_to_string(format!("{}_grasps.txt", prefix.display())).unwrap();
+        assert_eq!(
+            grasps.lines().count(),
+            row[8].parse::<usize>().unwrap(),
+            "one line per positive"
+        );
+        for line in grasps.lines() {
+            let v: Vec<f32> = line.split(';').map(|f| f.parse().unwrap()).collect();
+            assert_eq!(v.len(), 5, "{line}");
+            assert!(
+                v[0] >= -0.5 && v[0] < 96.0 && v[1] >= -0.5 && v[1] < 96.0,
+                "centre in the image: {line}"
+            );
+        }
+        assert_eq!(row[9], "96");
+    }
+    let json: serde_json::Value = serde_json::from_slice(&std::fs::read(one.join("dataset.json")).unwrap()).unwrap();
+    assert_eq!(json["images"], 4);
+    assert_eq!(json["spec"]["candidates"], 3);
+
+    // Two threads give the same files; then an interruption is simulated by dropping the last
+    // two images' manifest rows and files, and --resume makes them again, identically.
+    let o = make(&two, &[], "2");
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(files(&one), files(&two), "the same dataset on 1 and 2 threads");
+    let kept: String = manifest.lines().take(3).map(|l| format!("{l}\n")).collect();
+    std::fs::write(two.join("manifest.csv"), format!("{kept}000003,cut-sh")).unwrap();
+    for row in &rows[2..] {
+        std::fs::remove_file(two.join(row[1]).join(format!("{}_grasps.txt", row[0]))).unwrap();
+    }
+    let o = make(&two, &["--resume"], "2");
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(String::from_utf8_lossy(&o.stdout).starts_with("4 images (2 made now, 2 resumed)"));
+    assert_eq!(files(&one), files(&two), "a resumed dataset equals one made in one go");
+}
+
+#[test]
+fn bad_dataset_requests_exit_2_naming_what_is_wrong() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("d");
+    let o = pmsgp(
+        &[
+            "dataset",
+            "--scenes",
+            "no/such.toml",
+            "--images",
+            "2",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        &[],
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("no/such.toml"), "{}", stderr(&o));
+    assert!(!out.exists(), "nothing written for a bad request");
+
+    let scene = repo().join("tests/calibration/lone-toys.toml");
+    let scene = scene.to_str().unwrap();
+    for (args, says) in [
+        (vec!["--images", "0"], "--images"),
+        (vec!["--images", "2", "--image-size", "8"], "--image-size"),
+        (vec!["--images", "2", "--lone-fraction", "1.5"], "--lone-fraction"),
+    ] {
+        let mut a = vec!["dataset", "--scenes", scene, "--out", out.to_str().unwrap()];
+        a.extend(args);
+        let o = pmsgp(&a, &[]);
+        assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+        assert!(stderr(&o).contains(says), "{}", stderr(&o));
+        assert!(!out.exists());
+    }
+
+    // A folder that holds a dataset is not mixed with another request.
+    let base = [
+        "dataset",
+        "--scenes",
+        scene,
+        "--images",
+        "1",
+        "--candidates",
+        "1",
+        "--image-size",
+        "64",
+    ];
+    let with = |extra: &[&str]| {
+        let mut a: Vec<&str> = base.to_vec();
+        a.extend_from_slice(extra);
+        a.extend_from_slice(&["--renderer", "cpu", "--out", out.to_str().unwrap()]);
+        pmsgp(&a, &[])
+    };
+    assert!(with(&[]).status.success());
+    let o = with(&[]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("dataset.json: a dataset is already here"),
+        "{}",
+        stderr(&o)
+    );
+    let o = with(&["--resume", "--seed", "9"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("different `seed`"), "{}", stderr(&o));
+    let o = with(&["--resume"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(String::from_utf8_lossy(&o.stdout).starts_with("1 images (0 made now, 1 resumed)"));
+}
