@@ -275,6 +275,32 @@ enum Command {
     /// DIR/manifest.csv (a row per image: scene, seed, view, split, candidates, positives) and
     /// DIR/dataset.json (the resolved request).
     Dataset(DatasetArgs),
+    /// Score a GR-ConvNet-format ONNX model on a split of a `pmsgp dataset` folder by the paper's
+    /// detection accuracy (the top grasp within 30 degrees and over 25 % IoU of a true rectangle),
+    /// with a 95 % interval.
+    Accuracy {
+        /// The model (1 x 4 x 224 x 224 input; quality, cos, sin, width outputs).
+        #[arg(long, value_name = "FILE")]
+        model: PathBuf,
+        /// A folder written by `pmsgp dataset`.
+        #[arg(long, value_name = "DIR")]
+        dataset: PathBuf,
+        /// Which split: train, test or objects.
+        #[arg(long, value_name = "NAME", default_value = "test")]
+        split: String,
+        /// Depth given to the model: stereo (the sensor model's, what policies see) or perfect.
+        #[arg(long, value_name = "KIND", default_value = "stereo", value_parser = ["stereo", "perfect"])]
+        depth: String,
+        /// Count images without a positive rectangle as misses instead of leaving them out.
+        #[arg(long)]
+        include_empty: bool,
+        /// Write a row per image (id, correct, the top grasp) to this CSV.
+        #[arg(long, value_name = "FILE")]
+        per_image: Option<PathBuf>,
+        /// Write the result as JSON to this file.
+        #[arg(long, value_name = "FILE")]
+        json: Option<PathBuf>,
+    },
 }
 
 #[derive(Args)]
@@ -575,6 +601,43 @@ fn run() -> anyhow::Result<()> {
             println!("-> {}, {}", done.csv.display(), done.svg.display());
         }
         Command::Dataset(args) => make_dataset(args)?,
+        Command::Accuracy {
+            model,
+            dataset,
+            split,
+            depth,
+            include_empty,
+            per_image,
+            json,
+        } => {
+            let req = pmsgp::commands::accuracy::AccuracyRequest {
+                model,
+                dataset,
+                split,
+                depth: if depth == "perfect" {
+                    pmsgp::dataset::read::DepthSource::Perfect
+                } else {
+                    pmsgp::dataset::read::DepthSource::Stereo
+                },
+                include_empty,
+                per_image,
+                json,
+            };
+            let done = pmsgp::commands::accuracy::run(&req)?;
+            let a = &done.acc;
+            println!(
+                "Acc {:.1} % (95 % CI {:.1}-{:.1}): {} of {} {} images of {} ({} without a positive rectangle left out) by {}",
+                100.0 * a.value,
+                100.0 * a.ci95[0],
+                100.0 * a.ci95[1],
+                a.k,
+                a.n,
+                done.split,
+                done.dataset.display(),
+                done.excluded_empty,
+                done.model.display()
+            );
+        }
         Command::Check { files } => {
             use pmsgp::commands::check::{check, Checked};
             for f in &files {

@@ -184,3 +184,123 @@ fn bad_dataset_requests_exit_2_naming_what_is_wrong() {
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(String::from_utf8_lossy(&o.stdout).starts_with("1 images (0 made now, 1 resumed)"));
 }
+
+/// A one-image dataset by hand: a 13-px raised square (a single smoothed peak, at pixel 98)
+/// in a 224-px view, and one true rectangle there at `theta` degrees (Jacquard's convention).
+fn hand_made(dir: &Path, theta: f32) {
+    let n = 224u32;
+    std::fs::create_dir_all(dir.join("g")).unwrap();
+    let raised = |x: u32, y: u32| (92..105).contains(&x) && (92..105).contains(&y);
+    let depth: Vec<f32> = (0..n * n)
+        .map(|k| if raised(k % n, k / n) { 0.38 } else { 0.40 })
+        .collect();
+    for name in ["perfect", "stereo"] {
+        let mut bytes = std::io::Cursor::new(Vec::new());
+        tiff::encoder::TiffEncoder::new(&mut bytes)
+            .unwrap()
+            .write_image::<tiff::encoder::colortype::Gray32Float>(n, n, &depth)
+            .unwrap();
+        std::fs::write(dir.join(format!("g/000000_{name}_depth.tiff")), bytes.get_ref()).unwrap();
+    }
+    let rgb = image::RgbImage::from_fn(n, n, |x, y| {
+        image::Rgb(if raised(x, y) { [200, 30, 30] } else { [120, 110, 90] })
+    });
+    rgb.save(dir.join("g/000000_RGB.png")).unwrap();
+    image::GrayImage::from_fn(n, n, |x, y| image::Luma([if raised(x, y) { 255 } else { 0 }]))
+        .save(dir.join("g/000000_mask.png"))
+        .unwrap();
+    std::fs::write(
+        dir.join("g/000000_grasps.txt"),
+        format!("98.00;98.00;{theta:.2};45.00;22.50\n"),
+    )
+    .unwrap();
+    std::fs::write(
+        dir.join("manifest.csv"),
+        format!(
+            "{}\n000000,g,hand,1,1,aligned,test,1,1,224,lone,1,0,0.4,0,645\n",
+            pmsgp::dataset::MANIFEST_HEADER
+        ),
+    )
+    .unwrap();
+}
+
+#[test]
+fn accuracy_scores_a_model_by_the_papers_rule_in_jacquards_angle_convention() {
+    let tmp = tempfile::tempdir().unwrap();
+    let model = onnx_model("grconvnet-tiny.onnx");
+    let model = model.to_str().unwrap();
+    // The tiny model puts its quality on whatever stands 5 mm above the mean, at 30 degrees
+    // anticlockwise (GR-ConvNet's convention) and 45 px: Jacquard's -30.
+    for (theta, acc) in [(-30.0, "Acc 100.0 %"), (-5.0, "Acc 100.0 %"), (30.0, "Acc 0.0 %")] {
+        let dir = tmp.path().join(format!("t{theta}"));
+        hand_made(&dir, theta);
+        let per = dir.join("per.csv");
+        let json = dir.join("acc.json");
+        let o = pmsgp(
+            &[
+                "accuracy",
+                "--model",
+                model,
+                "--dataset",
+                dir.to_str().unwrap(),
+                "--per-image",
+                per.to_str().unwrap(),
+                "--json",
+                json.to_str().unwrap(),
+            ],
+            &[],
+        );
+        assert!(o.status.success(), "{}", stderr(&o));
+        let stdout = String::from_utf8_lossy(&o.stdout);
+        let rows = std::fs::read_to_string(&per).unwrap();
+        assert!(stdout.starts_with(acc), "theta {theta}: {stdout}{rows}");
+        let row: Vec<&str> = rows.lines().nth(1).unwrap().split(',').collect();
+        let (x, y, t) = (
+            row[2].parse::<f32>().unwrap(),
+            row[3].parse::<f32>().unwrap(),
+            row[4].parse::<f32>().unwrap(),
+        );
+        assert!(x == 98.0 && y == 98.0, "the peak at the square's centre: {rows}");
+        assert!(
+            (t + 30.0).abs() < 0.5,
+            "the top grasp at -30 degrees, Jacquard's convention: {rows}"
+        );
+        let j: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+        assert_eq!(j["images"], 1);
+        assert_eq!(j["split"], "test");
+    }
+    let dir = tmp.path().join("t-30");
+    let o = pmsgp(
+        &[
+            "accuracy",
+            "--model",
+            model,
+            "--dataset",
+            dir.to_str().unwrap(),
+            "--split",
+            "val",
+        ],
+        &[],
+    );
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("--split"), "{}", stderr(&o));
+    let o = pmsgp(
+        &["accuracy", "--model", model, "--dataset", tmp.path().to_str().unwrap()],
+        &[],
+    );
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("manifest.csv"), "{}", stderr(&o));
+    let o = pmsgp(
+        &[
+            "accuracy",
+            "--model",
+            model,
+            "--dataset",
+            dir.to_str().unwrap(),
+            "--split",
+            "train",
+        ],
+        &[],
+    );
+    assert_eq!(o.status.code(), Some(2), "a split with no image is an error, not 0 %");
+}

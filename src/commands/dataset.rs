@@ -9,7 +9,7 @@
 //! whether or not it was resumed.
 
 use super::render::{choose, RendererChoice};
-use crate::dataset::{make, scene_for, write, DatasetSpec, Image, ImagePlan};
+use crate::dataset::{make, scene_for, write, DatasetSpec, Image, ImagePlan, ManifestRow};
 use crate::error::{Error, Result};
 use crate::output::{ensure_dir, write_atomic};
 use crate::provenance::Build;
@@ -50,29 +50,6 @@ struct DatasetJson {
     spec: DatasetSpec,
     renderer: String,
     build: Build,
-}
-
-/// One row of `manifest.csv`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct ManifestRow {
-    pub id: String,
-    pub group: String,
-    pub scene: String,
-    pub seed: u64,
-    pub objects: u32,
-    pub view: String,
-    pub split: String,
-    pub candidates: u32,
-    pub positives: u32,
-    pub size: u32,
-    pub setting: String,
-    /// Objects candidates were tried on (`;`-separated ids).
-    pub labelled: String,
-    pub faults: u32,
-    pub camera_height: f32,
-    pub camera_yaw_deg: f32,
-    /// Focal length in image pixels.
-    pub fx: f32,
 }
 
 /// What the command reports while it goes.
@@ -296,8 +273,7 @@ fn append_log<'a>(path: &Path, rows: impl Iterator<Item = &'a ManifestRow>) -> R
         bytes.extend(csv_line(row, k == 0)?);
     }
     if bytes.is_empty() {
-        let header = "id,group,scene,seed,objects,view,split,candidates,positives,size,setting,labelled,faults,camera_height,camera_yaw_deg,fx\n";
-        bytes.extend(header.as_bytes());
+        bytes.extend(format!("{}\n", crate::dataset::MANIFEST_HEADER).as_bytes());
     }
     write_atomic(path, &bytes)?;
     std::fs::OpenOptions::new()

@@ -1,6 +1,7 @@
 //! The subcommands' logic, independent of argument parsing: each takes a validated request and
 //! returns what it did, so the binary only parses, prints and maps errors to exit codes.
 
+pub mod accuracy;
 pub mod check;
 pub mod dataset;
 pub mod pile;

@@ -18,6 +18,8 @@
 //! modulo 10 (10 %), so the same pile never feeds both sides.
 
 pub mod label;
+pub mod metric;
+pub mod read;
 pub mod views;
 pub mod write;
 
@@ -29,6 +31,7 @@ use crate::rng::{derive_seed, rng_for, Stream};
 use crate::scene::Scene;
 use nalgebra::Point3;
 use rand::Rng as _;
+pub use read::{ManifestRow, MANIFEST_HEADER};
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 use views::{Pose, Shot, ViewKind};

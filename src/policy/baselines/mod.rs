@@ -113,11 +113,22 @@ impl HomeCrop {
 }
 
 fn resize(view: &View, side: u32, size: u32) -> (Vec<[u8; 3]>, Vec<f32>) {
-    let w = view.region.width;
-    let rgb: ImageBuffer<Rgb<u8>, Vec<u8>> =
-        ImageBuffer::from_fn(side, side, |x, y| Rgb(view.rgb[(y * w + x) as usize]));
+    resize_square(&view.rgb, &view.depth, view.region.width, side, size)
+}
+
+/// The top-left `side x side` of row-major colour and depth images `width` pixels wide,
+/// resampled to `size x size` (bilinear): how every crop reaches a detector.
+pub(crate) fn resize_square(
+    rgb: &[[u8; 3]],
+    depth: &[f32],
+    width: u32,
+    side: u32,
+    size: u32,
+) -> (Vec<[u8; 3]>, Vec<f32>) {
+    let w = width;
+    let rgb: ImageBuffer<Rgb<u8>, Vec<u8>> = ImageBuffer::from_fn(side, side, |x, y| Rgb(rgb[(y * w + x) as usize]));
     let depth: ImageBuffer<Luma<f32>, Vec<f32>> =
-        ImageBuffer::from_fn(side, side, |x, y| Luma([view.depth[(y * w + x) as usize]]));
+        ImageBuffer::from_fn(side, side, |x, y| Luma([depth[(y * w + x) as usize]]));
     let f = image::imageops::FilterType::Triangle;
     let rgb = image::imageops::resize(&rgb, size, size, f);
     let depth = image::imageops::resize(&depth, size, size, f);

@@ -1,0 +1,161 @@
+//! `pmsgp accuracy`: a GR-ConvNet-format ONNX model's detection accuracy (the paper's Acc) on a
+//! split of a `pmsgp dataset` folder, by the public code's rule ([`crate::dataset::metric`]),
+//! with a 95 % Wilson interval. The model is run exactly as in a trial (`grconvnet-onnx`: the
+//! same input tensor, the same decoding), on the depth a policy sees unless told otherwise.
+
+use crate::dataset::metric::{correct, top_grasp};
+use crate::dataset::read::{load, manifest, DepthSource, Sample};
+use crate::detect::grconvnet::{GrConvNetOnnx, SIZE};
+use crate::detect::{DetectorInput, GraspDetector};
+use crate::error::{Error, Result};
+use crate::grasp::ImageGrasp;
+use crate::output::write_atomic;
+use crate::provenance::{sha256_file, Build};
+use crate::trial::metrics::Rate;
+use serde::Serialize;
+use std::path::PathBuf;
+
+#[derive(Debug, Clone)]
+pub struct AccuracyRequest {
+    pub model: PathBuf,
+    pub dataset: PathBuf,
+    /// `train`, `test` or `objects`.
+    pub split: String,
+    pub depth: DepthSource,
+    /// Count images without a positive rectangle (always misses) instead of leaving them out.
+    pub include_empty: bool,
+    /// A row per image: id, correct, the top grasp in Jacquard's convention.
+    pub per_image: Option<PathBuf>,
+    /// The result as JSON.
+    pub json: Option<PathBuf>,
+}
+
+/// The result, as `--json` writes it.
+#[derive(Debug, Clone, Serialize)]
+pub struct AccuracyOutcome {
+    pub model: PathBuf,
+    pub model_sha256: String,
+    pub dataset: PathBuf,
+    pub manifest_sha256: String,
+    pub split: String,
+    pub depth: DepthSource,
+    /// Images scored, and those of the split left out for having no positive rectangle.
+    pub images: u64,
+    pub excluded_empty: u64,
+    pub acc: Rate,
+    pub build: Build,
+}
+
+/// One image's verdict and top grasp.
+#[derive(Debug, Clone, Serialize)]
+struct PerImage {
+    id: String,
+    correct: bool,
+    /// Jacquard's convention: pixel-index coordinates, degrees clockwise as seen.
+    x: Option<f32>,
+    y: Option<f32>,
+    theta_deg: Option<f32>,
+    length: Option<f32>,
+    jaw: Option<f32>,
+}
+
+pub fn run(req: &AccuracyRequest) -> Result<AccuracyOutcome> {
+    if !["train", "test", "objects"].contains(&req.split.as_str()) {
+        return Err(Error::Argument {
+            flag: "--split".into(),
+            message: format!("`{}` is not a split (train, test, objects)", req.split),
+        });
+    }
+    let rows = manifest(&req.dataset)?;
+    let mut detector = GrConvNetOnnx::load(&req.model)?;
+    let mut verdicts = Vec::new();
+    let mut excluded = 0u64;
+    for row in rows.iter().filter(|r| r.split == req.split) {
+        let sample = load(&req.dataset, row, req.depth)?;
+        if sample.grasps.is_empty() && !req.include_empty {
+            excluded += 1;
+            continue;
+        }
+        let (predicted, truth) = predict(&mut detector, &sample)?;
+        let ok = correct(predicted.as_ref(), &truth);
+        verdicts.push(PerImage {
+            id: row.id.clone(),
+            correct: ok,
+            x: predicted.map(|g| g.x - 0.5),
+            y: predicted.map(|g| g.y - 0.5),
+            theta_deg: predicted.map(|g| g.theta.to_degrees()),
+            length: predicted.map(|g| g.w),
+            jaw: predicted.map(|g| g.h),
+        });
+    }
+    if verdicts.is_empty() {
+        return Err(Error::Dataset {
+            file: req.dataset.join("manifest.csv"),
+            message: format!(
+                "no `{}` image with a positive rectangle to score ({excluded} without)",
+                req.split
+            ),
+        });
+    }
+    let k = verdicts.iter().filter(|v| v.correct).count() as u64;
+    let outcome = AccuracyOutcome {
+        model: req.model.clone(),
+        model_sha256: sha256_file(&req.model)?,
+        dataset: req.dataset.clone(),
+        manifest_sha256: sha256_file(&req.dataset.join("manifest.csv"))?,
+        split: req.split.clone(),
+        depth: req.depth,
+        images: verdicts.len() as u64,
+        excluded_empty: excluded,
+        acc: Rate::new(k, verdicts.len() as u64),
+        build: Build::current(),
+    };
+    if let Some(file) = &req.per_image {
+        let mut w = csv::Writer::from_writer(Vec::new());
+        for v in &verdicts {
+            w.serialize(v)
+                .map_err(|e| Error::Internal(format!("per-image row: {e}")))?;
+        }
+        let bytes = w
+            .into_inner()
+            .map_err(|e| Error::Internal(format!("per-image rows: {e}")))?;
+        write_atomic(file, &bytes)?;
+    }
+    if let Some(file) = &req.json {
+        let text =
+            serde_json::to_string_pretty(&outcome).map_err(|e| Error::Internal(format!("accuracy json: {e}")))?;
+        write_atomic(file, format!("{text}\n").as_bytes())?;
+    }
+    Ok(outcome)
+}
+
+/// The model's top grasp on a sample, and the ground truth, both at the network's 224 pixels.
+fn predict(detector: &mut GrConvNetOnnx, s: &Sample) -> Result<(Option<ImageGrasp>, Vec<ImageGrasp>)> {
+    let (rgb, depth, k) = if s.size == SIZE {
+        (s.rgb.clone(), s.depth.clone(), 1.0)
+    } else {
+        // Resampled as the policies resample a crop (bilinear).
+        let (rgb, depth) = crate::policy::baselines::resize_square(&s.rgb, &s.depth, s.size, s.size, SIZE);
+        (rgb, depth, SIZE as f32 / s.size as f32)
+    };
+    let input = DetectorInput {
+        size: SIZE,
+        rgb: &rgb,
+        depth: &depth,
+        fx: s.row.fx * k,
+        focus: None,
+    };
+    let maps = detector.detect(&input)?;
+    let truth = s
+        .grasps
+        .iter()
+        .map(|g| ImageGrasp {
+            x: g.x * k,
+            y: g.y * k,
+            w: g.w * k,
+            h: g.h * k,
+            ..*g
+        })
+        .collect();
+    Ok((top_grasp(&maps), truth))
+}
