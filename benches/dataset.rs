@@ -1,0 +1,42 @@
+//! `pmsgp dataset`'s cost per image (one core's worth: the command runs images in parallel):
+//! - `lone_image_32_candidates`: a lone household object, settled, viewed, and 32 candidates
+//!   executed (Cornell-like).
+//! - `pile_image_32_candidates`: the same on a 20-object mid-clutter pile (OCID-like).
+//!
+//! Images per second on N cores is about N / the median. CPU renderer, so the figure does not
+//! depend on a GPU.
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use pmsgp::dataset::{make, scene_for, DatasetSpec, ImagePlan, Setting};
+use pmsgp::render::cpu::CpuRenderer;
+use pmsgp::scene::Scene;
+
+fn images(c: &mut Criterion) {
+    let spec = DatasetSpec::default();
+    let scene = Scene::load("scenes/mid-clutter.toml").expect("committed scene loads");
+    let plans = ImagePlan::all(0, 1, 64, 0, &spec);
+    let mut group = c.benchmark_group("dataset");
+    group.sample_size(10);
+    for (name, setting) in [
+        ("lone_image_32_candidates", Setting::Lone),
+        ("pile_image_32_candidates", Setting::Pile),
+    ] {
+        // A handful of real plans of that setting, taken in turn, so the figure is an average
+        // over views and objects rather than one lucky image.
+        let chosen: Vec<&ImagePlan> = plans.iter().filter(|p| p.setting == setting).take(4).collect();
+        let mut k = 0;
+        let mut renderer = CpuRenderer::new();
+        group.bench_function(name, |b| {
+            b.iter(|| {
+                let plan = chosen[k % chosen.len()];
+                k += 1;
+                let s = scene_for(&scene, plan, None).expect("scene resolves");
+                make(&s, plan, &spec, &mut renderer).expect("image made")
+            })
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, images);
+criterion_main!(benches);
