@@ -1,0 +1,23 @@
+#!/usr/bin/env bash
+# Makes the training dataset of the Table I networks (issue 15) in DATA_DIR (default
+# out/dataset), or with RESUME=1 carries it on. The binary that started it is kept beside the
+# folder (DATA_DIR.pmsgp), and a resumed run uses it, so a dataset that spans sessions is made by
+# one build even when the checkout has moved on (pmsgp dataset --resume refuses another build).
+# IMAGES (default 3000) images over the mid- and high-clutter scenes, 32 candidates each.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+dir=${DATA_DIR:-out/dataset}
+images=${IMAGES:-3000}
+bin="$dir.pmsgp"
+scenes=scenes/mid-clutter.toml,scenes/mid-clutter-household.toml,scenes/high-clutter-household.toml,scenes/high-clutter-snacks.toml,scenes/high-clutter-toys.toml,scenes/high-clutter-ragdolls.toml
+resume=()
+if [ "${RESUME:-0}" = 1 ] && [ -x "$bin" ]; then
+    resume=(--resume)
+else
+    rm -rf "$dir" "$bin"
+    cargo build --release --locked --quiet
+    mkdir -p "$(dirname "$dir")"
+    cp target/release/pmsgp "$bin"
+fi
+"$bin" dataset --scenes "$scenes" --images "$images" --seed 0 --candidates 32 --image-size 224 \
+    "${resume[@]}" --out "$dir" 2>&1 | { grep -v XDG_RUNTIME_DIR || true; }
