@@ -79,8 +79,10 @@ impl GrConvNetOnnx {
 /// them before normalising.
 pub fn input_tensor(input: &DetectorInput) -> Vec<f32> {
     let n = (input.size * input.size) as usize;
-    let far = input.depth.iter().copied().filter(|d| *d > 0.0).fold(0.0f32, f32::max);
-    let depth: Vec<f32> = input.depth.iter().map(|&d| if d > 0.0 { d } else { far }).collect();
+    // A hole is 0, negative or not finite (a depth file from elsewhere may hold inf or NaN).
+    let valid = |d: f32| d.is_finite() && d > 0.0;
+    let far = input.depth.iter().copied().filter(|&d| valid(d)).fold(0.0f32, f32::max);
+    let depth: Vec<f32> = input.depth.iter().map(|&d| if valid(d) { d } else { far }).collect();
     let mean_d = depth.iter().map(|&d| d as f64).sum::<f64>() / n.max(1) as f64;
     let mean_c = input
         .rgb
@@ -152,7 +154,7 @@ mod tests {
     #[test]
     fn normalisation_is_depth_minus_mean_then_rgb_over_255_minus_mean() {
         let rgb = vec![[255, 0, 0], [0, 0, 0], [0, 0, 0], [0, 255, 0]];
-        let depth = vec![0.5, 0.3, 0.0, 0.5];
+        let depth = vec![0.5, 0.3, 0.0, f32::INFINITY];
         let input = DetectorInput {
             size: 2,
             rgb: &rgb,
@@ -161,7 +163,7 @@ mod tests {
             focus: None,
         };
         let t = input_tensor(&input);
-        // The hole takes the farthest depth, 0.5; mean (0.5 + 0.3 + 0.5 + 0.5) / 4 = 0.45.
+        // The holes (0 and inf) take the farthest depth, 0.5; mean (0.5 + 0.3 + 0.5 + 0.5) / 4 = 0.45.
         let d = &t[..4];
         assert!((d[0] - 0.05).abs() < 1e-6 && (d[1] + 0.15).abs() < 1e-6 && (d[2] - 0.05).abs() < 1e-6);
         // Two channels at 1 out of 12 values: mean 1/6.

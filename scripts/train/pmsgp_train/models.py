@@ -1,0 +1,487 @@
+"""The five planar grasp networks of the paper's Table I, written from the layer tables in
+shared/research/architectures.md (public code: dougsm/ggcnn, skumra/robotic-grasping,
+BIT-robot-group/SE-ResUNet, clee-jaist/QFAAP for FCG-Net), and their losses, by name.
+
+Every network takes N x 4 x 224 x 224 ([depth, R, G, B]) and returns the four maps
+(pos, cos 2theta, sin 2theta, width), each N x 1 x 224 x 224.
+
+Deviations from the public code, all deliberate:
+- GG-CNN's layers (kept unchanged) give 228 x 228 at a 224 input (they were sized for 300);
+  its output is centre-cropped to the input's side (2 pixels off each border at 224).
+- SE-ResUNet's `conv6` (a 9x9 transposed conv, 82,976 parameters) and FCG-Net's `res0` and
+  `up3` (239,424 parameters) are defined by the public code but never called in `forward`;
+  they are left out, so parameter counts are the public totals minus those.
+- Head dropout draws its masks from an explicit `torch.Generator` (`set_dropout_generator`)
+  instead of torch's global RNG, so a training run, and a resumed one, repeat exactly. It is
+  the same inverted elementwise dropout as `nn.Dropout`; it is off in eval mode and in export.
+- Initialisation, as the public code (Xavier-uniform conv weights, PyTorch's default uniform
+  for biases and linear layers, BN at 1 and 0), is redone from an explicit generator
+  (`init_weights`) for the same reason. FCG-Net's Xavier init is QFAAP's.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable, Literal
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+Maps = tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]
+LossName = Literal["mse", "smooth_l1"]
+
+
+# ---- shared pieces --------------------------------------------------------------------------
+
+
+class HeadDropout(nn.Module):
+    """Inverted elementwise dropout whose masks come from `self.generator` (set by the trainer)
+    so that no global RNG state is involved; identity in eval mode."""
+
+    def __init__(self, p: float) -> None:
+        super().__init__()
+        self.p = p
+        self.generator: torch.Generator | None = None
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if not self.training or self.p <= 0.0:
+            return x
+        keep = torch.rand(x.shape, generator=self.generator, device=x.device, dtype=x.dtype) >= self.p
+        return x * keep.to(x.dtype) / (1.0 - self.p)
+
+
+class Heads(nn.Module):
+    """The four output convolutions, each behind its own dropout as in GR-ConvNet."""
+
+    def __init__(self, channels: int, kernel: int, padding: int = 0, dropout: float = 0.0) -> None:
+        super().__init__()
+        self.pos_output = nn.Conv2d(channels, 1, kernel, padding=padding)
+        self.cos_output = nn.Conv2d(channels, 1, kernel, padding=padding)
+        self.sin_output = nn.Conv2d(channels, 1, kernel, padding=padding)
+        self.width_output = nn.Conv2d(channels, 1, kernel, padding=padding)
+        self.drop = nn.ModuleList(HeadDropout(dropout) for _ in range(4))
+
+    def forward(self, x: torch.Tensor) -> Maps:
+        return (
+            self.pos_output(self.drop[0](x)),
+            self.cos_output(self.drop[1](x)),
+            self.sin_output(self.drop[2](x)),
+            self.width_output(self.drop[3](x)),
+        )
+
+
+class Mish(nn.Module):
+    """x tanh(softplus(x)), written out so opset 17 exports it (ONNX's Mish op is opset 18)."""
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return x * torch.tanh(F.softplus(x))
+
+
+class ResidualBlock(nn.Module):
+    """GR-ConvNet's block: conv-BN-ReLU-conv-BN plus the input, no ReLU after the sum."""
+
+    def __init__(self, c: int) -> None:
+        super().__init__()
+        self.conv1 = nn.Conv2d(c, c, 3, padding=1)
+        self.bn1 = nn.BatchNorm2d(c)
+        self.conv2 = nn.Conv2d(c, c, 3, padding=1)
+        self.bn2 = nn.BatchNorm2d(c)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        y = F.relu(self.bn1(self.conv1(x)))
+        return self.bn2(self.conv2(y)) + x
+
+
+class Stem(nn.Module):
+    """GR-ConvNet's conv1-conv3 (9x9 s1, 4x4 s2, 4x4 s2, each with BN), shared by three nets;
+    `activation` is ReLU for GR-ConvNet and SE-ResUNet, Mish for FCG-Net. Returns the 112 and
+    the 56 feature maps, since SE-ResUNet skips from both."""
+
+    def __init__(self, cin: int, c: int, activation: Callable[[], nn.Module]) -> None:
+        super().__init__()
+        self.conv1 = nn.Conv2d(cin, c, 9, stride=1, padding=4)
+        self.bn1 = nn.BatchNorm2d(c)
+        self.conv2 = nn.Conv2d(c, 2 * c, 4, stride=2, padding=1)
+        self.bn2 = nn.BatchNorm2d(2 * c)
+        self.conv3 = nn.Conv2d(2 * c, 4 * c, 4, stride=2, padding=1)
+        self.bn3 = nn.BatchNorm2d(4 * c)
+        self.act = activation()
+
+    def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        x = self.act(self.bn1(self.conv1(x)))
+        x112 = self.act(self.bn2(self.conv2(x)))
+        return x112, self.act(self.bn3(self.conv3(x112)))
+
+
+# ---- GG-CNN ---------------------------------------------------------------------------------
+
+
+class GGCNN(nn.Module):
+    """GG-CNN (ggcnn models/ggcnn.py): three strided convs, three transposed convs, ReLU after
+    each, linear 2x2 heads, no BN. Output centre-cropped to the input side (228 -> 224)."""
+
+    def __init__(self, cin: int = 4) -> None:
+        super().__init__()
+        self.conv1 = nn.Conv2d(cin, 32, 9, stride=3, padding=3)
+        self.conv2 = nn.Conv2d(32, 16, 5, stride=2, padding=2)
+        self.conv3 = nn.Conv2d(16, 8, 3, stride=2, padding=1)
+        self.convt1 = nn.ConvTranspose2d(8, 8, 3, stride=2, padding=1, output_padding=1)
+        self.convt2 = nn.ConvTranspose2d(8, 16, 5, stride=2, padding=2, output_padding=1)
+        self.convt3 = nn.ConvTranspose2d(16, 32, 9, stride=3, padding=3, output_padding=1)
+        self.heads = Heads(32, 2)
+
+    def forward(self, x: torch.Tensor) -> Maps:
+        h, w = x.shape[-2:]
+        y = F.relu(self.conv1(x))
+        y = F.relu(self.conv2(y))
+        y = F.relu(self.conv3(y))
+        y = F.relu(self.convt1(y))
+        y = F.relu(self.convt2(y))
+        y = F.relu(self.convt3(y))
+        maps = self.heads(y)
+        top = (maps[0].shape[-2] - h) // 2
+        left = (maps[0].shape[-1] - w) // 2
+        return tuple(m[..., top : top + h, left : left + w] for m in maps)  # type: ignore[return-value]
+
+
+# ---- GG-CNN2 --------------------------------------------------------------------------------
+
+
+class GGCNN2(nn.Module):
+    """GG-CNN2 (ggcnn models/ggcnn2.py, defaults filter_sizes [16, 16, 32, 16], l3_k_size 5,
+    dilations [2, 4]): two pooled conv pairs, two dilated convs, two bilinear x2 upsamplings
+    (align_corners, as nn.UpsamplingBilinear2d), 1x1 heads."""
+
+    def __init__(self, cin: int = 4) -> None:
+        super().__init__()
+        self.features = nn.Sequential(
+            nn.Conv2d(cin, 16, 11, padding=5),
+            nn.ReLU(inplace=True),
+            nn.Conv2d(16, 16, 5, padding=2),
+            nn.ReLU(inplace=True),
+            nn.MaxPool2d(2, stride=2),
+            nn.Conv2d(16, 16, 5, padding=2),
+            nn.ReLU(inplace=True),
+            nn.Conv2d(16, 16, 5, padding=2),
+            nn.ReLU(inplace=True),
+            nn.MaxPool2d(2, stride=2),
+            nn.Conv2d(16, 32, 5, dilation=2, padding=4),
+            nn.ReLU(inplace=True),
+            nn.Conv2d(32, 32, 5, dilation=4, padding=8),
+            nn.ReLU(inplace=True),
+            nn.UpsamplingBilinear2d(scale_factor=2),
+            nn.Conv2d(32, 16, 3, padding=1),
+            nn.ReLU(inplace=True),
+            nn.UpsamplingBilinear2d(scale_factor=2),
+            nn.Conv2d(16, 16, 3, padding=1),
+            nn.ReLU(inplace=True),
+        )
+        self.heads = Heads(16, 1)
+
+    def forward(self, x: torch.Tensor) -> Maps:
+        return self.heads(self.features(x))
+
+
+# ---- GR-ConvNet -----------------------------------------------------------------------------
+
+
+class GRConvNet(nn.Module):
+    """GR-ConvNet v3 (robotic-grasping grconvnet3.py, channel_size 32): stem, five residual
+    blocks at 56, three transposed convs back to 225, 2x2 heads to 224."""
+
+    def __init__(self, cin: int = 4, c: int = 32, dropout: float = 0.1) -> None:
+        super().__init__()
+        self.stem = Stem(cin, c, lambda: nn.ReLU(inplace=True))
+        self.res = nn.Sequential(*(ResidualBlock(4 * c) for _ in range(5)))
+        self.conv4 = nn.ConvTranspose2d(4 * c, 2 * c, 4, stride=2, padding=1, output_padding=1)
+        self.bn4 = nn.BatchNorm2d(2 * c)
+        self.conv5 = nn.ConvTranspose2d(2 * c, c, 4, stride=2, padding=2, output_padding=1)
+        self.bn5 = nn.BatchNorm2d(c)
+        self.conv6 = nn.ConvTranspose2d(c, c, 9, stride=1, padding=4)
+        self.heads = Heads(c, 2, dropout=dropout)
+
+    def forward(self, x: torch.Tensor) -> Maps:
+        _, y = self.stem(x)
+        y = self.res(y)
+        y = F.relu(self.bn4(self.conv4(y)))
+        y = F.relu(self.bn5(self.conv5(y)))
+        return self.heads(self.conv6(y))
+
+
+# ---- SE-ResUNet -----------------------------------------------------------------------------
+
+
+class SqueezeExcite(nn.Module):
+    """Channel attention: global average, c -> c/16 -> c without biases, sigmoid scale."""
+
+    def __init__(self, c: int, reduction: int = 16) -> None:
+        super().__init__()
+        self.fc1 = nn.Linear(c, c // reduction, bias=False)
+        self.fc2 = nn.Linear(c // reduction, c, bias=False)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        s = x.mean(dim=(2, 3))
+        s = torch.sigmoid(self.fc2(F.relu(self.fc1(s))))
+        return x * s[:, :, None, None]
+
+
+class SEBottleneck(nn.Module):
+    """The repo's modified SE bottleneck (no x4 expansion): 1x1-3x3-1x1 without biases, BN after
+    each, SE, identity sum, ReLU."""
+
+    def __init__(self, c: int) -> None:
+        super().__init__()
+        self.conv1 = nn.Conv2d(c, c, 1, bias=False)
+        self.bn1 = nn.BatchNorm2d(c)
+        self.conv2 = nn.Conv2d(c, c, 3, padding=1, bias=False)
+        self.bn2 = nn.BatchNorm2d(c)
+        self.conv3 = nn.Conv2d(c, c, 1, bias=False)
+        self.bn3 = nn.BatchNorm2d(c)
+        self.se = SqueezeExcite(c)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        y = F.relu(self.bn1(self.conv1(x)))
+        y = F.relu(self.bn2(self.conv2(y)))
+        y = self.se(self.bn3(self.conv3(y)))
+        return F.relu(y + x)
+
+
+class DoubleConv(nn.Module):
+    """Two [3x3 conv (with bias, as the repo's), BN, ReLU]."""
+
+    def __init__(self, cin: int, cout: int, mid: int | None = None) -> None:
+        super().__init__()
+        mid = mid or cout
+        self.body = nn.Sequential(
+            nn.Conv2d(cin, mid, 3, padding=1),
+            nn.BatchNorm2d(mid),
+            nn.ReLU(inplace=True),
+            nn.Conv2d(mid, cout, 3, padding=1),
+            nn.BatchNorm2d(cout),
+            nn.ReLU(inplace=True),
+        )
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.body(x)
+
+
+class Down(nn.Module):
+    def __init__(self, cin: int, cout: int) -> None:
+        super().__init__()
+        self.conv = DoubleConv(cin, cout)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.conv(F.max_pool2d(x, 2))
+
+
+class Up(nn.Module):
+    """The repo's `Up`: bilinear x2 (align_corners) of both the decoder input and the skip, pad
+    the input to the skip's size, concatenate [skip, input], DoubleConv with mid = in / 2. The
+    skip's upsampling is what makes each decoder stage twice its skip's resolution."""
+
+    def __init__(self, cin: int, cout: int) -> None:
+        super().__init__()
+        self.conv = DoubleConv(cin, cout, cin // 2)
+
+    def forward(self, x: torch.Tensor, skip: torch.Tensor) -> torch.Tensor:
+        x = F.interpolate(x, scale_factor=2.0, mode="bilinear", align_corners=True)
+        skip = F.interpolate(skip, scale_factor=2.0, mode="bilinear", align_corners=True)
+        dy, dx = skip.shape[2] - x.shape[2], skip.shape[3] - x.shape[3]
+        if dy or dx:
+            x = F.pad(x, [dx // 2, dx - dx // 2, dy // 2, dy - dy // 2])
+        return self.conv(torch.cat([skip, x], dim=1))
+
+
+class SEResUNet(nn.Module):
+    """SE-ResUNet (BIT-robot-group/SE-ResUNet senetgrasp.py `SEResUNet`). `seres2` and `seres3`
+    are used twice each (encoder and decoder) with shared weights, as in the repo. Its unused
+    `conv6` is left out."""
+
+    def __init__(self, cin: int = 4, c: int = 32, dropout: float = 0.1) -> None:
+        super().__init__()
+        self.stem = Stem(cin, c, lambda: nn.ReLU(inplace=True))
+        self.seres1 = SEBottleneck(64)
+        self.seres2 = SEBottleneck(128)
+        self.seres3 = SEBottleneck(256)
+        self.seres4 = SEBottleneck(512)
+        self.down1 = Down(128, 256)
+        self.down2 = Down(256, 512)
+        self.up1 = Up(1024, 256)
+        self.up2 = Up(512, 128)
+        self.up3 = Up(256, 64)
+        self.up4 = Up(128, 32)
+        self.heads = Heads(c, 3, padding=1, dropout=dropout)
+
+    def forward(self, x: torch.Tensor) -> Maps:
+        x0, x1 = self.stem(x)  # 64 @ 112, 128 @ 56
+        y = self.seres2(x1)
+        x2 = self.down1(y)  # 256 @ 28
+        y = self.seres3(x2)
+        x3 = self.down2(y)  # 512 @ 14
+        y = self.seres4(x3)
+        y = self.seres3(self.up1(y, x3))  # 256 @ 28
+        y = self.seres2(self.up2(y, x2))  # 128 @ 56
+        y = self.seres1(self.up3(y, x1))  # 64 @ 112
+        y = self.up4(y, x0)  # 32 @ 224
+        return self.heads(y)
+
+
+# ---- FCG-Net --------------------------------------------------------------------------------
+
+
+class BasicConv(nn.Module):
+    """Conv without bias (same padding), BN, Mish."""
+
+    def __init__(self, cin: int, cout: int, k: int) -> None:
+        super().__init__()
+        self.conv = nn.Conv2d(cin, cout, k, padding=k // 2, bias=False)
+        self.bn = nn.BatchNorm2d(cout)
+        self.act = Mish()
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.act(self.bn(self.conv(x)))
+
+
+class CSPBlock(nn.Module):
+    """QFAAP's `Resblock_body(128, 64)` (YOLOv4-tiny's cross-stage-partial block): 3x3 to 64,
+    the second half through two 3x3 convs, their concatenation through a 1x1, concatenated with
+    the first 64, so 128 in and 128 out. Its MaxPool is never used and left out (no weights)."""
+
+    def __init__(self, cin: int = 128, c: int = 64) -> None:
+        super().__init__()
+        self.c = c
+        self.conv1 = BasicConv(cin, c, 3)
+        self.conv2 = BasicConv(c // 2, c // 2, 3)
+        self.conv3 = BasicConv(c // 2, c // 2, 3)
+        self.conv4 = BasicConv(c, c, 1)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        route = self.conv1(x)
+        half = route[:, self.c // 2 :]
+        r1 = self.conv2(half)
+        y = self.conv4(torch.cat([self.conv3(r1), r1], dim=1))
+        return torch.cat([route, y], dim=1)
+
+
+class Lateral(nn.Module):
+    """QFAAP's `Upsample`: 1x1 conv without bias, BN, LeakyReLU 0.1, nearest x2."""
+
+    def __init__(self, cin: int, cout: int) -> None:
+        super().__init__()
+        self.conv = nn.Conv2d(cin, cout, 1, bias=False)
+        self.bn = nn.BatchNorm2d(cout)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        y = F.leaky_relu(self.bn(self.conv(x)), 0.1)
+        return F.interpolate(y, scale_factor=2.0, mode="nearest")
+
+
+class FCGNet(nn.Module):
+    """FCG-Net / CPS-ResNet as QFAAP implements it (inference/models/fcgnet.py): Mish stem, one
+    CSP block applied five times with the same weights, five GR-ConvNet residual blocks with a
+    long skip from the first, a transposed-conv decoder with two nearest-upsampled laterals,
+    2x2 heads. Its unused `res0` and `up3` are left out."""
+
+    def __init__(self, cin: int = 4, c: int = 32, dropout: float = 0.1) -> None:
+        super().__init__()
+        self.stem = Stem(cin, c, Mish)
+        self.csp = CSPBlock(4 * c, 2 * c)
+        self.res = nn.ModuleList(ResidualBlock(4 * c) for _ in range(5))
+        self.up1 = Lateral(4 * c, 2 * c)
+        self.up2 = Lateral(2 * c, c)
+        self.conv0 = nn.Conv2d(c, c, 2, padding=1)
+        self.conv4 = nn.ConvTranspose2d(4 * c, 2 * c, 3, stride=2, padding=1, output_padding=1)
+        self.bn4 = nn.BatchNorm2d(2 * c)
+        self.conv5 = nn.ConvTranspose2d(2 * c, c, 4, stride=2, padding=1, output_padding=1)
+        self.bn5 = nn.BatchNorm2d(c)
+        self.conv6 = nn.ConvTranspose2d(c, c, 9, stride=1, padding=4)
+        self.act = Mish()
+        self.heads = Heads(c, 2, dropout=dropout)
+
+    def forward(self, x: torch.Tensor) -> Maps:
+        _, y = self.stem(x)  # 128 @ 56
+        for _ in range(5):
+            y = self.csp(y)
+        y = self.res[0](y)
+        route0 = y
+        for block in self.res[1:]:
+            y = block(y)
+        y = route0 + y
+        y = self.act(self.bn4(self.conv4(y))) + self.up1(y)  # 64 @ 112
+        lateral = self.conv0(self.up2(y))  # 32 @ 225
+        y = self.act(self.bn5(self.conv5(y)))  # 32 @ 225
+        y = self.conv6(y) + lateral
+        return self.heads(y)
+
+
+# ---- registry -------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class ArchSpec:
+    """A network by name: how to build it, its loss (as its public training code), the head
+    dropout its public training uses, and its parameter count (architectures.md minus unused
+    modules), which the tests check."""
+
+    name: str
+    build: Callable[[float], nn.Module]
+    loss: LossName
+    dropout: float
+    params: int
+
+
+ARCHS: dict[str, ArchSpec] = {
+    "ggcnn": ArchSpec("ggcnn", lambda p: GGCNN(), "mse", 0.0, 70_196),
+    "ggcnn2": ArchSpec("ggcnn2", lambda p: GGCNN2(), "mse", 0.0, 72_484),
+    "grconvnet": ArchSpec("grconvnet", lambda p: GRConvNet(dropout=p), "smooth_l1", 0.1, 1_900_900),
+    "se-resunet": ArchSpec("se-resunet", lambda p: SEResUNet(dropout=p), "smooth_l1", 0.1, 16_404_260 - 82_976),
+    "fcgnet": ArchSpec("fcgnet", lambda p: FCGNet(dropout=p), "smooth_l1", 0.1, 2_194_180 - 239_424),
+}
+
+
+def build(name: str, seed: int = 0, dropout: float | None = None) -> nn.Module:
+    """The named network, initialised from `seed` alone. `dropout` None = the public default."""
+    spec = ARCHS[name]
+    model = spec.build(spec.dropout if dropout is None else dropout)
+    init_weights(model, torch.Generator().manual_seed(seed))
+    return model
+
+
+def count_parameters(model: nn.Module) -> int:
+    return sum(p.numel() for p in model.parameters())
+
+
+def init_weights(model: nn.Module, generator: torch.Generator) -> None:
+    """The public initialisation drawn from `generator`: Xavier-uniform conv and transposed-conv
+    weights (gain 1), biases and linear weights uniform in +-1/sqrt(fan_in) (PyTorch's default,
+    which the public code leaves in place), BN weight 1 and bias 0."""
+    with torch.no_grad():
+        for m in model.modules():
+            if isinstance(m, (nn.Conv2d, nn.ConvTranspose2d)):
+                nn.init.xavier_uniform_(m.weight, gain=1.0, generator=generator)
+                if m.bias is not None:
+                    # PyTorch's fan-in for both: weight.size(1) x kernel area.
+                    fan_in = m.weight.shape[1] * math.prod(m.weight.shape[2:])
+                    b = 1.0 / math.sqrt(fan_in)
+                    m.bias.uniform_(-b, b, generator=generator)
+            elif isinstance(m, nn.Linear):
+                b = 1.0 / math.sqrt(m.weight.shape[1])
+                m.weight.uniform_(-b, b, generator=generator)
+                if m.bias is not None:
+                    m.bias.uniform_(-b, b, generator=generator)
+            elif isinstance(m, nn.BatchNorm2d):
+                m.reset_parameters()
+
+
+def set_dropout_generator(model: nn.Module, generator: torch.Generator | None) -> None:
+    for m in model.modules():
+        if isinstance(m, HeadDropout):
+            m.generator = generator
+
+
+def loss_fn(name: LossName, pred: Maps, target: torch.Tensor) -> torch.Tensor:
+    """Sum over the four maps of the per-map mean loss, as the public `compute_loss`."""
+    f = F.mse_loss if name == "mse" else F.smooth_l1_loss
+    return sum(f(p, target[:, i : i + 1]) for i, p in enumerate(pred))  # type: ignore[return-value]

@@ -1,0 +1,409 @@
+"""Trains one of the five networks on the dataset's train split, validating on its test split.
+
+    python -m pmsgp_train.train --arch NAME --dataset DIR --out DIR [--recipe paper|cpu]
+        [--epochs N] [--batches-per-epoch N] [--batch-size N] [--images N] [--val-images N]
+        [--depth stereo|perfect] [--background keep|white] [--device cpu|cuda] [--seed S]
+        [--workers N] [--threads N] [--resume]
+
+Recipes: `paper` is the public code's defaults (Adam lr 1e-3, batch 8, 50 epochs of 1000
+batches, rotation and zoom augmentation); `cpu` is the same with fewer samples (README table),
+never a changed architecture. Flags override the recipe's values.
+
+Reproducibility without global RNG state: the initial weights come from `seed`; the image
+order of epoch e from (seed, e); each sample's augmentation from (seed, e, position in the
+epoch); head dropout from a generator seeded with (seed, e). So the state to resume from is
+(model, optimiser, epochs done), and a resumed run repeats a straight run exactly.
+
+Outputs in OUT: checkpoint.pt (after every epoch, written then renamed), best.pt (the best
+validation Acc so far), log.csv (epoch, train_loss, val_loss, val_acc, seconds), recipe.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import dataclasses
+import json
+import math
+import os
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+import torch
+from torch.utils.data import DataLoader, Dataset
+from tqdm import tqdm
+
+from . import models
+from .data import GraspDataset, ManifestRow, draw_augment, manifest_sha256, read_manifest, rows_of_split
+from .metric import evaluate_maps, summarise
+
+CHECKPOINT_FORMAT = 1
+LOG_COLUMNS = ("epoch", "train_loss", "val_loss", "val_acc", "seconds")
+
+# Stream tags keep the seeds of the different random draws apart.
+_SUBSET, _ORDER, _AUGMENT, _DROPOUT, _VAL_SUBSET = 0, 1, 2, 3, 4
+
+
+@dataclass(frozen=True)
+class Recipe:
+    """Everything that decides the trained weights (device and thread count aside)."""
+
+    arch: str
+    epochs: int
+    batches_per_epoch: int
+    batch_size: int
+    lr: float
+    augment: bool
+    images: int | None  # training images used (a seeded subset); None = the whole train split
+    val_images: int | None  # validation images used; None = the whole test split
+    depth: str
+    background: str
+    seed: int
+    dropout: float  # head dropout during training (0 for the GG-CNNs)
+
+
+RECIPES: dict[str, dict[str, Any]] = {
+    # The public code's defaults (ggcnn train_ggcnn.py, robotic-grasping train_network.py).
+    "paper": dict(epochs=50, batches_per_epoch=1000, batch_size=8, lr=1e-3, augment=True, images=None, val_images=None),
+    # A fifth of the paper's samples (80,000) and a 200-image validation: about an hour for the
+    # GG-CNNs on 2 CPU cores (README table). Same optimiser, batch and augmentation.
+    "cpu": dict(epochs=20, batches_per_epoch=500, batch_size=8, lr=1e-3, augment=True, images=None, val_images=200),
+}
+
+# Fields that may change between a run and its resumption: they do not change what an epoch
+# computes, only how many epochs there are.
+_RESUMABLE_CHANGES = {"epochs"}
+
+
+def _seed(*parts: int) -> np.random.Generator:
+    return np.random.default_rng([int(p) for p in parts])
+
+
+def _torch_seed(*parts: int) -> int:
+    return int(np.random.SeedSequence([int(p) for p in parts]).generate_state(2, np.uint64)[0] >> 1)
+
+
+def subset(n: int, k: int | None, seed: int, stream: int) -> list[int]:
+    """A seeded subset of k of range(n) in ascending order (all of them for None)."""
+    if k is None or k >= n:
+        return list(range(n))
+    return sorted(int(i) for i in _seed(seed, stream).choice(n, size=k, replace=False))
+
+
+def epoch_order(n: int, samples: int, seed: int, epoch: int) -> np.ndarray:
+    """Image indices for one epoch: shuffled passes over the images, as many as needed (the
+    public loop restarts its shuffled loader until it has run batches_per_epoch batches)."""
+    rng = _seed(seed, _ORDER, epoch)
+    passes = [rng.permutation(n) for _ in range(math.ceil(samples / max(n, 1)))]
+    return np.concatenate(passes)[:samples]
+
+
+class EpochSamples(Dataset):
+    """Sample `i` of an epoch: image order[i], augmented from (seed, epoch, i)."""
+
+    def __init__(self, data: GraspDataset, order: np.ndarray, seed: int, epoch: int, augment: bool) -> None:
+        self.data, self.order, self.seed, self.epoch, self.augment = data, order, seed, epoch, augment
+
+    def __len__(self) -> int:
+        return len(self.order)
+
+    def __getitem__(self, i: int) -> tuple[np.ndarray, np.ndarray]:
+        aug = draw_augment(_seed(self.seed, _AUGMENT, self.epoch, i)) if self.augment else None
+        s = self.data.sample(int(self.order[i]), aug)
+        return s.x, s.y
+
+
+def _collate(batch: list[tuple[np.ndarray, np.ndarray]]) -> tuple[torch.Tensor, torch.Tensor]:
+    return torch.from_numpy(np.stack([b[0] for b in batch])), torch.from_numpy(np.stack([b[1] for b in batch]))
+
+
+def train_epoch(
+    model: torch.nn.Module,
+    optimiser: torch.optim.Optimizer,
+    recipe: Recipe,
+    data: GraspDataset,
+    epoch: int,
+    device: torch.device,
+    workers: int = 0,
+    progress: bool = True,
+) -> float:
+    """One epoch of batches_per_epoch batches; returns the mean training loss."""
+    spec = models.ARCHS[recipe.arch]
+    order = epoch_order(len(data), recipe.batches_per_epoch * recipe.batch_size, recipe.seed, epoch)
+    loader = DataLoader(
+        EpochSamples(data, order, recipe.seed, epoch, recipe.augment),
+        batch_size=recipe.batch_size,
+        shuffle=False,
+        num_workers=workers,
+        collate_fn=_collate,
+    )
+    gen = torch.Generator(device=device).manual_seed(_torch_seed(recipe.seed, _DROPOUT, epoch))
+    models.set_dropout_generator(model, gen)
+    model.train()
+    total, count = 0.0, 0
+    bar = tqdm(loader, total=len(loader), desc=f"epoch {epoch + 1}/{recipe.epochs}", disable=None if progress else True)
+    for x, y in bar:
+        x, y = x.to(device), y.to(device)
+        loss = models.loss_fn(spec.loss, model(x), y)
+        optimiser.zero_grad()
+        loss.backward()
+        optimiser.step()
+        total += float(loss.item())
+        count += 1
+        bar.set_postfix(loss=f"{total / count:.4f}")
+    models.set_dropout_generator(model, None)
+    return total / max(count, 1)
+
+
+@torch.no_grad()
+def validate(
+    model: torch.nn.Module, recipe: Recipe, data: GraspDataset, device: torch.device, batch_size: int = 8
+) -> tuple[float, float]:
+    """(mean loss, Acc) on un-augmented images; Acc leaves out images with no ground truth."""
+    spec = models.ARCHS[recipe.arch]
+    model.eval()
+    results, loss_sum = [], 0.0
+    for start in range(0, len(data), batch_size):
+        samples = [data.sample(i) for i in range(start, min(start + batch_size, len(data)))]
+        x = torch.from_numpy(np.stack([s.x for s in samples])).to(device)
+        y = torch.from_numpy(np.stack([s.y for s in samples])).to(device)
+        out = model(x)
+        loss_sum += float(models.loss_fn(spec.loss, out, y).item()) * len(samples)
+        maps = [o[:, 0].float().cpu().numpy() for o in out]
+        for j, s in enumerate(samples):
+            results.append(evaluate_maps(tuple(m[j] for m in maps), s.grasps, s.id))  # type: ignore[arg-type]
+    acc = summarise(results).acc
+    return (loss_sum / len(data) if len(data) else float("nan")), acc
+
+
+def save_atomic(obj: Any, path: Path) -> None:
+    """torch.save to a temporary file, fsync, rename: a crash leaves the old file or the new."""
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "wb") as f:
+        torch.save(obj, f)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def write_json_atomic(obj: Any, path: Path) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(obj, indent=2, sort_keys=True) + "\n")
+    os.replace(tmp, path)
+
+
+def write_log(path: Path, history: Sequence[dict[str, Any]]) -> None:
+    """Rewrites log.csv from the checkpoint's history, so after a resume it holds exactly the
+    epochs the weights have seen, even if a crash came between a checkpoint and its log line."""
+    tmp = path.with_name(path.name + ".tmp")
+    with tmp.open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=LOG_COLUMNS)
+        w.writeheader()
+        w.writerows(history)
+    os.replace(tmp, path)
+
+
+def append_log(path: Path, row: dict[str, Any]) -> None:
+    with path.open("a", newline="") as f:
+        csv.DictWriter(f, fieldnames=LOG_COLUMNS).writerow(row)
+
+
+def _better(acc: float, loss: float, best: tuple[float, float] | None) -> bool:
+    """Higher Acc wins, lower loss breaks ties; a NaN Acc (no validation truth) ranks lowest."""
+    key = (-1.0 if math.isnan(acc) else acc, -loss)
+    return best is None or key > best
+
+
+@dataclass
+class TrainResult:
+    out: Path
+    epochs_done: int
+    history: list[dict[str, Any]]
+    best_epoch: int | None
+
+
+def train(
+    recipe: Recipe,
+    dataset: Path,
+    out: Path,
+    device: str = "cpu",
+    resume: bool = False,
+    workers: int = 0,
+    progress: bool = True,
+    argv: Sequence[str] | None = None,
+) -> TrainResult:
+    """Runs (or resumes) training to `recipe.epochs` epochs; see the module docstring."""
+    if recipe.arch not in models.ARCHS:
+        raise ValueError(f"unknown arch {recipe.arch!r}; one of {', '.join(models.ARCHS)}")
+    dataset, out = Path(dataset).resolve(), Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    dev = torch.device(device)
+    rows = read_manifest(dataset)
+    sha = manifest_sha256(dataset)
+    train_rows: list[ManifestRow] = rows_of_split(rows, "train")
+    val_rows: list[ManifestRow] = rows_of_split(rows, "test")
+    if not train_rows:
+        raise ValueError(f"{dataset}: no image in the train split")
+    train_rows = [train_rows[i] for i in subset(len(train_rows), recipe.images, recipe.seed, _SUBSET)]
+    val_rows = [val_rows[i] for i in subset(len(val_rows), recipe.val_images, recipe.seed, _VAL_SUBSET)]
+    train_data = GraspDataset(dataset, train_rows, recipe.depth, recipe.background)  # type: ignore[arg-type]
+    val_data = GraspDataset(dataset, val_rows, recipe.depth, recipe.background)  # type: ignore[arg-type]
+
+    model = models.build(recipe.arch, seed=recipe.seed, dropout=recipe.dropout).to(dev)
+    optimiser = torch.optim.Adam(model.parameters(), lr=recipe.lr)
+    ckpt_path, best_path, log_path = out / "checkpoint.pt", out / "best.pt", out / "log.csv"
+    start, history, best, best_epoch, wall = 0, [], None, None, 0.0
+
+    if resume and ckpt_path.exists():
+        ckpt = torch.load(ckpt_path, map_location=dev, weights_only=False)
+        _check_resumable(ckpt, recipe, sha)
+        model.load_state_dict(ckpt["model"])
+        optimiser.load_state_dict(ckpt["optimizer"])
+        start, history, wall = ckpt["epoch"], list(ckpt["history"]), float(ckpt["wall_s"])
+        best, best_epoch = ckpt["best_key"], ckpt["best_epoch"]
+        if best is not None:
+            best = tuple(best)
+        write_log(log_path, history)
+    elif ckpt_path.exists():
+        raise FileExistsError(f"{ckpt_path} exists: pass --resume to continue it, or choose another --out")
+    else:
+        write_log(log_path, [])
+
+    def record() -> None:
+        write_json_atomic(
+            {
+                "recipe": dataclasses.asdict(recipe),
+                "dataset": str(dataset),
+                "manifest_sha256": sha,
+                "train_images": len(train_rows),
+                "val_images": len(val_rows),
+                "torch": torch.__version__,
+                "device": str(dev),
+                "threads": torch.get_num_threads(),
+                "workers": workers,
+                "epochs_done": len(history),
+                "wall_s": round(wall, 3),
+                "argv": list(argv) if argv is not None else None,
+            },
+            out / "recipe.json",
+        )
+
+    record()
+    for epoch in range(start, recipe.epochs):
+        t0 = time.perf_counter()
+        train_loss = train_epoch(model, optimiser, recipe, train_data, epoch, dev, workers, progress)
+        val_loss, val_acc = validate(model, recipe, val_data, dev, recipe.batch_size)
+        seconds = time.perf_counter() - t0
+        wall += seconds
+        row = {
+            "epoch": str(epoch + 1),
+            "train_loss": f"{train_loss:.6f}",
+            "val_loss": f"{val_loss:.6f}",
+            "val_acc": f"{val_acc:.6f}",
+            "seconds": f"{seconds:.3f}",
+        }
+        history.append(row)
+        improved = _better(val_acc, val_loss, best)
+        if improved:
+            best, best_epoch = ((-1.0 if math.isnan(val_acc) else val_acc), -val_loss), epoch + 1
+        ckpt = {
+            "format": CHECKPOINT_FORMAT,
+            "arch": recipe.arch,
+            "recipe": dataclasses.asdict(recipe),
+            "model": model.state_dict(),
+            "optimizer": optimiser.state_dict(),
+            "epoch": epoch + 1,
+            # Every random draw derives from (seed, epoch, position), so this is the RNG state.
+            "rng": {"seed": recipe.seed, "next_epoch": epoch + 1},
+            "manifest_sha256": sha,
+            "history": history,
+            "best_key": best,
+            "best_epoch": best_epoch,
+            "wall_s": wall,
+            "torch": torch.__version__,
+        }
+        if improved:
+            save_atomic(ckpt, best_path)
+        save_atomic(ckpt, ckpt_path)
+        append_log(log_path, row)
+        record()
+        if progress:
+            print(
+                f"epoch {epoch + 1}: train loss {train_loss:.4f}, val loss {val_loss:.4f}, "
+                f"val Acc {val_acc:.4f}, {seconds:.1f} s" + (" (best)" if improved else ""),
+                file=sys.stderr,
+            )
+    return TrainResult(out=out, epochs_done=len(history), history=history, best_epoch=best_epoch)
+
+
+def _check_resumable(ckpt: dict[str, Any], recipe: Recipe, sha: str) -> None:
+    if ckpt.get("format") != CHECKPOINT_FORMAT:
+        raise ValueError(f"checkpoint format {ckpt.get('format')} is not {CHECKPOINT_FORMAT}")
+    if ckpt["manifest_sha256"] != sha:
+        raise ValueError("the dataset's manifest changed since the checkpoint was written")
+    old, new = ckpt["recipe"], dataclasses.asdict(recipe)
+    diff = [k for k in new if k not in _RESUMABLE_CHANGES and old.get(k) != new[k]]
+    if diff:
+        raise ValueError("the recipe differs from the checkpoint's in: " + ", ".join(f"{k} ({old.get(k)} -> {new[k]})" for k in diff))
+
+
+def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog="python -m pmsgp_train.train", description=__doc__.split("\n\n")[0])
+    p.add_argument("--arch", required=True, choices=sorted(models.ARCHS))
+    p.add_argument("--dataset", required=True, type=Path)
+    p.add_argument("--out", required=True, type=Path)
+    p.add_argument("--recipe", choices=sorted(RECIPES), default="paper")
+    p.add_argument("--epochs", type=int)
+    p.add_argument("--batches-per-epoch", type=int)
+    p.add_argument("--batch-size", type=int)
+    p.add_argument("--lr", type=float)
+    p.add_argument("--images", type=int, help="train on a seeded subset of this many images")
+    p.add_argument("--val-images", type=int, help="validate on a seeded subset of this many images")
+    p.add_argument("--no-augment", action="store_true", help="turn off rotation and zoom")
+    p.add_argument("--dropout", type=float, help="head dropout (default: the public code's, 0.1 or 0)")
+    p.add_argument("--depth", choices=("stereo", "perfect"), default="stereo")
+    p.add_argument("--background", choices=("keep", "white"), default="keep", help="RGB outside the mask")
+    p.add_argument("--device", default="cpu", help="cpu or cuda (or cuda:N)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--workers", type=int, default=0, help="data-loading worker processes")
+    p.add_argument("--threads", type=int, help="torch CPU threads")
+    p.add_argument("--resume", action="store_true", help="continue OUT/checkpoint.pt (or start if none)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar or epoch lines")
+    return p.parse_args(argv)
+
+
+def recipe_from_args(a: argparse.Namespace) -> Recipe:
+    base = dict(RECIPES[a.recipe])
+    for key in ("epochs", "batches_per_epoch", "batch_size", "lr", "images", "val_images"):
+        if getattr(a, key) is not None:
+            base[key] = getattr(a, key)
+    if a.no_augment:
+        base["augment"] = False
+    dropout = models.ARCHS[a.arch].dropout if a.dropout is None else a.dropout
+    return Recipe(arch=a.arch, depth=a.depth, background=a.background, seed=a.seed, dropout=dropout, **base)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    a = parse_args(argv)
+    if a.threads:
+        torch.set_num_threads(a.threads)
+    result = train(
+        recipe_from_args(a),
+        a.dataset,
+        a.out,
+        device=a.device,
+        resume=a.resume,
+        workers=a.workers,
+        progress=not a.quiet,
+        argv=list(argv) if argv is not None else sys.argv[1:],
+    )
+    print(f"{result.epochs_done} epochs in {result.out}; best epoch {result.best_epoch}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

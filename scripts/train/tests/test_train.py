@@ -1,0 +1,87 @@
+"""Training runs, writes what it promises, and resumes exactly."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import pytest
+import torch
+
+from pmsgp_train import train as T
+from pmsgp_train.data import manifest_sha256
+
+
+def tiny_args(
+    arch: str, dataset: Path, out: Path, epochs: int, *extra: str, batch: int = 2, steps: int = 2, val: int = 2
+) -> list[str]:
+    """A few optimiser steps: `steps` steps of `batch` samples an epoch, `val` validation images."""
+    return [
+        "--arch", arch, "--dataset", str(dataset), "--out", str(out), "--recipe", "cpu",
+        "--epochs", str(epochs), "--batches-per-epoch", str(steps), "--batch-size", str(batch),
+        "--images", "4", "--val-images", str(val), "--seed", "3", "--quiet", *extra,
+    ]  # fmt: skip
+
+
+def test_two_steps_run_and_write_checkpoint_best_log_and_recipe(tiny_dataset: Path, tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    assert T.main(tiny_args("ggcnn", tiny_dataset, out, 1)) == 0
+    for name in ("checkpoint.pt", "best.pt", "log.csv", "recipe.json"):
+        assert (out / name).exists(), name
+    assert not list(out.glob("*.tmp"))
+    rows = list(csv.DictReader((out / "log.csv").open()))
+    assert [r["epoch"] for r in rows] == ["1"] and list(rows[0]) == list(T.LOG_COLUMNS)
+    assert float(rows[0]["train_loss"]) > 0
+    recipe = json.loads((out / "recipe.json").read_text())
+    assert recipe["manifest_sha256"] == manifest_sha256(tiny_dataset)
+    assert recipe["recipe"]["batch_size"] == 2 and recipe["recipe"]["arch"] == "ggcnn"
+    assert recipe["train_images"] == 4 and recipe["val_images"] == 2
+    assert recipe["torch"] == torch.__version__ and recipe["device"] == "cpu" and recipe["epochs_done"] == 1
+    ckpt = torch.load(out / "checkpoint.pt", weights_only=False)
+    assert ckpt["epoch"] == 1 and ckpt["arch"] == "ggcnn" and "optimizer" in ckpt and ckpt["rng"]["seed"] == 3
+    # An existing run is not overwritten without --resume.
+    with pytest.raises(FileExistsError):
+        T.main(tiny_args("ggcnn", tiny_dataset, out, 1))
+
+
+# grconvnet adds batch norm and dropout; one step of one sample an epoch keeps it fast on two
+# cores (two samples would be needed for batch norm's variance, but BN pools over 224 x 224).
+@pytest.mark.parametrize("arch,size", [("ggcnn", dict(batch=2, steps=2, val=2)), ("grconvnet", dict(batch=1, steps=1, val=1))])
+def test_resume_equals_a_straight_run(tiny_dataset: Path, tmp_path: Path, arch: str, size: dict) -> None:
+    straight, split = tmp_path / "straight", tmp_path / "split"
+    T.main(tiny_args(arch, tiny_dataset, straight, 2, **size))
+    T.main(tiny_args(arch, tiny_dataset, split, 1, **size))
+    T.main(tiny_args(arch, tiny_dataset, split, 2, "--resume", **size))
+    a = torch.load(straight / "checkpoint.pt", weights_only=False)
+    b = torch.load(split / "checkpoint.pt", weights_only=False)
+    assert a["epoch"] == b["epoch"] == 2
+    assert a["model"].keys() == b["model"].keys()
+    for k in a["model"]:
+        assert torch.equal(a["model"][k], b["model"][k]), k
+    sa, sb = a["optimizer"]["state"], b["optimizer"]["state"]
+    assert all(torch.equal(sa[i]["exp_avg"], sb[i]["exp_avg"]) for i in sa)
+    strip = lambda rows: [{k: v for k, v in r.items() if k != "seconds"} for r in rows]  # noqa: E731
+    assert strip(a["history"]) == strip(b["history"])
+    assert strip(csv.DictReader((split / "log.csv").open())) == strip(a["history"])
+
+
+def test_resume_refuses_a_changed_recipe(tiny_dataset: Path, tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    T.main(tiny_args("ggcnn", tiny_dataset, out, 1))
+    with pytest.raises(ValueError, match="batch_size"):
+        T.main(tiny_args("ggcnn", tiny_dataset, out, 2, "--resume", "--batch-size", "4"))
+
+
+def test_recipes_resolve_to_the_public_defaults() -> None:
+    r = T.recipe_from_args(T.parse_args(["--arch", "grconvnet", "--dataset", "d", "--out", "o"]))
+    assert (r.epochs, r.batches_per_epoch, r.batch_size, r.lr, r.augment, r.dropout) == (50, 1000, 8, 1e-3, True, 0.1)
+    g = T.recipe_from_args(T.parse_args(["--arch", "ggcnn", "--dataset", "d", "--out", "o", "--recipe", "cpu"]))
+    assert g.dropout == 0.0 and g.batch_size == 8 and g.lr == 1e-3 and g.augment
+
+
+def test_epoch_order_cycles_through_shuffled_passes() -> None:
+    order = T.epoch_order(5, 12, seed=1, epoch=0)
+    assert len(order) == 12 and sorted(order[:5]) == list(range(5)) and sorted(order[5:10]) == list(range(5))
+    assert (order == T.epoch_order(5, 12, seed=1, epoch=0)).all()
+    assert not (order == T.epoch_order(5, 12, seed=1, epoch=1)).all()
