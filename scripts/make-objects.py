@@ -1,0 +1,220 @@
+#!/usr/bin/env python3
+"""Writes assets/objects/: 32 URDF objects (OBJ meshes) of shapes the procedural catalog never
+makes, for the `objects` split of `pmsgp dataset --mesh-dir` (a detector is scored on objects it
+was never trained on) and for anyone who wants a mesh folder to try `--mesh-dir` with.
+
+Eight families, four of each, sizes and masses drawn from a fixed seed (the files are the same
+on every run): rings (tori), mugs (a hollow revolved body with a handle), L-brackets, star
+prisms, bananas (a tapered tube on an arc), bowls (a revolved shell), crosses, and wedges. Masses
+are those of real objects of the kind (a 300 g mug, a 150 g banana, 20-120 g plastic parts), the
+friction 0.5 (plastic and ceramic on rubber-free surfaces), in PyBullet's URDF form (the importer
+reads `<inertial><mass>` and `<contact><lateral_friction>`).
+
+Usage: scripts/make-objects.py [OUT_DIR]   (default assets/objects). Standard library only.
+"""
+
+import math
+import random
+import sys
+from pathlib import Path
+
+
+def revolve(profile, n=32):
+    """A closed surface of revolution about z from a profile [(r, z), ...] running from the axis
+    (r = 0) round to the axis again."""
+    verts, faces = [], []
+    rings = []
+    for r, z in profile:
+        if r == 0:
+            rings.append([len(verts)])
+            verts.append((0.0, 0.0, z))
+        else:
+            ring = []
+            for k in range(n):
+                a = 2 * math.pi * k / n
+                ring.append(len(verts))
+                verts.append((r * math.cos(a), r * math.sin(a), z))
+            rings.append(ring)
+    for a, b in zip(rings, rings[1:]):
+        if len(a) == 1 and len(b) == 1:
+            continue
+        for k in range(n):
+            k2 = (k + 1) % n
+            if len(a) == 1:
+                faces.append((a[0], b[k2], b[k]))
+            elif len(b) == 1:
+                faces.append((a[k], a[k2], b[0]))
+            else:
+                faces.append((a[k], a[k2], b[k2]))
+                faces.append((a[k], b[k2], b[k]))
+    return verts, faces
+
+
+def extrude(polygon, height):
+    """A prism of a simple polygon [(x, y), ...] (counter-clockwise), from z = 0 to `height`,
+    its caps fanned from the centroid (the shapes here are star-shaped about it)."""
+    n = len(polygon)
+    cx = sum(p[0] for p in polygon) / n
+    cy = sum(p[1] for p in polygon) / n
+    verts = [(x, y, 0.0) for x, y in polygon] + [(x, y, height) for x, y in polygon]
+    verts += [(cx, cy, 0.0), (cx, cy, height)]
+    bottom, top = 2 * n, 2 * n + 1
+    faces = []
+    for k in range(n):
+        k2 = (k + 1) % n
+        faces.append((k, k2, n + k2))
+        faces.append((k, n + k2, n + k))
+        faces.append((bottom, k2, k))
+        faces.append((top, n + k, n + k2))
+    return verts, faces
+
+
+def tube(path, radii, n=16, closed=False):
+    """A tube of circular section along `path` [(x, y, z)], radius per point; capped unless
+    `closed` (a loop)."""
+    verts, faces, rings = [], [], []
+    m = len(path)
+    for i, (p, r) in enumerate(zip(path, radii)):
+        a = path[(i + 1) % m] if closed or i + 1 < m else p
+        b = path[i - 1] if closed or i > 0 else p
+        t = [a[j] - b[j] for j in range(3)]
+        tl = math.sqrt(sum(c * c for c in t)) or 1.0
+        t = [c / tl for c in t]
+        up = (0.0, 0.0, 1.0) if abs(t[2]) < 0.9 else (1.0, 0.0, 0.0)
+        u = [t[1] * up[2] - t[2] * up[1], t[2] * up[0] - t[0] * up[2], t[0] * up[1] - t[1] * up[0]]
+        ul = math.sqrt(sum(c * c for c in u))
+        u = [c / ul for c in u]
+        v = [t[1] * u[2] - t[2] * u[1], t[2] * u[0] - t[0] * u[2], t[0] * u[1] - t[1] * u[0]]
+        ring = []
+        for k in range(n):
+            a_ = 2 * math.pi * k / n
+            ring.append(len(verts))
+            verts.append(tuple(p[j] + r * (math.cos(a_) * u[j] + math.sin(a_) * v[j]) for j in range(3)))
+        rings.append(ring)
+    pairs = list(zip(rings, rings[1:])) + ([(rings[-1], rings[0])] if closed else [])
+    for a, b in pairs:
+        for k in range(n):
+            k2 = (k + 1) % n
+            faces.append((a[k], b[k], b[k2]))
+            faces.append((a[k], b[k2], a[k2]))
+    if not closed:
+        for ring, p, flip in [(rings[0], path[0], True), (rings[-1], path[-1], False)]:
+            c = len(verts)
+            verts.append(tuple(p))
+            for k in range(n):
+                k2 = (k + 1) % n
+                faces.append((c, ring[k2], ring[k]) if flip else (c, ring[k], ring[k2]))
+    return verts, faces
+
+
+def merge(*parts):
+    verts, faces = [], []
+    for v, f in parts:
+        base = len(verts)
+        verts += v
+        faces += [tuple(i + base for i in t) for t in f]
+    return verts, faces
+
+
+def ring(rng):
+    big, small = rng.uniform(0.025, 0.045), rng.uniform(0.006, 0.012)
+    path = [(big * math.cos(2 * math.pi * k / 40), big * math.sin(2 * math.pi * k / 40), small) for k in range(40)]
+    return tube(path, [small] * 40, closed=True), rng.uniform(0.03, 0.12)
+
+
+def mug(rng):
+    r, h, wall = rng.uniform(0.035, 0.045), rng.uniform(0.08, 0.10), 0.004
+    body = revolve([(0, 0), (r, 0), (r, h), (r - wall, h), (r - wall, 0.006), (0, 0.006)])
+    hr = h * 0.3
+    handle = [(r + hr * 0.8 * math.sin(math.pi * k / 12) - 0.002, 0.0, h / 2 + hr * math.cos(math.pi * k / 12)) for k in range(13)]
+    return merge(body, tube(handle, [0.006] * 13)), rng.uniform(0.25, 0.35)
+
+
+def bracket(rng):
+    a, b, t = rng.uniform(0.05, 0.09), rng.uniform(0.04, 0.07), rng.uniform(0.012, 0.02)
+    poly = [(0, 0), (a, 0), (a, t), (t, t), (t, b), (0, b)]
+    return extrude(poly, rng.uniform(0.015, 0.03)), rng.uniform(0.02, 0.12)
+
+
+def star(rng):
+    outer, inner = rng.uniform(0.03, 0.05), 0.0
+    inner = outer * rng.uniform(0.4, 0.55)
+    poly = []
+    for k in range(10):
+        r = outer if k % 2 == 0 else inner
+        a = math.pi / 2 + math.pi * k / 5
+        poly.append((r * math.cos(a), r * math.sin(a)))
+    return extrude(poly, rng.uniform(0.015, 0.03)), rng.uniform(0.03, 0.10)
+
+
+def banana(rng):
+    length, r = rng.uniform(0.15, 0.20), rng.uniform(0.015, 0.02)
+    bend = rng.uniform(0.6, 1.0)
+    radius = length / bend
+    m = 20
+    path, radii = [], []
+    for k in range(m):
+        s = (k / (m - 1) - 0.5) * bend
+        path.append((radius * math.sin(s), radius * (1 - math.cos(s)), r))
+        radii.append(r * (0.45 + 0.55 * math.sin(math.pi * (0.08 + 0.84 * k / (m - 1)))))
+    return tube(path, radii), rng.uniform(0.12, 0.18)
+
+
+def bowl(rng):
+    r, depth, wall = rng.uniform(0.05, 0.07), rng.uniform(0.035, 0.05), 0.004
+    outer = [(r * math.sin(math.pi / 2 * k / 8), depth * (1 - math.cos(math.pi / 2 * k / 8))) for k in range(9)]
+    inner = [((r - wall) * math.sin(math.pi / 2 * k / 8), wall + (depth - wall) * (1 - math.cos(math.pi / 2 * k / 8))) for k in range(8, -1, -1)]
+    profile = [(0, 0)] + outer[1:] + inner[:-1] + [(0, wall)]
+    return revolve(profile), rng.uniform(0.15, 0.35)
+
+
+def cross(rng):
+    a, t = rng.uniform(0.035, 0.055), rng.uniform(0.012, 0.02)
+    poly = [(t, -t), (a, -t), (a, t), (t, t), (t, a), (-t, a), (-t, t), (-a, t), (-a, -t), (-t, -t), (-t, -a), (t, -a)]
+    return extrude(poly, rng.uniform(0.012, 0.025)), rng.uniform(0.02, 0.10)
+
+
+def wedge(rng):
+    a, b = rng.uniform(0.05, 0.09), rng.uniform(0.03, 0.06)
+    poly = [(0, 0), (a, 0), (0, b)]
+    return extrude(poly, rng.uniform(0.03, 0.05)), rng.uniform(0.03, 0.15)
+
+
+FAMILIES = [("ring", ring), ("mug", mug), ("bracket", bracket), ("star", star),
+            ("banana", banana), ("bowl", bowl), ("cross", cross), ("wedge", wedge)]
+
+
+def write(out, name, mesh, mass, color):
+    verts, faces = mesh
+    lines = [f"# {name}: written by scripts/make-objects.py"]
+    lines += [f"v {x:.5f} {y:.5f} {z:.5f}" for x, y, z in verts]
+    lines += [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in faces]
+    (out / f"{name}.obj").write_text("\n".join(lines) + "\n")
+    r, g, b = color
+    (out / f"{name}.urdf").write_text(f"""<?xml version="1.0"?>
+<robot name="{name}">
+  <link name="base">
+    <contact><lateral_friction value="0.5"/></contact>
+    <inertial><mass value="{mass:.3f}"/><inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/></inertial>
+    <visual><geometry><mesh filename="{name}.obj" scale="1 1 1"/></geometry>
+      <material name="c"><color rgba="{r:.2f} {g:.2f} {b:.2f} 1"/></material></visual>
+    <collision><geometry><mesh filename="{name}.obj" scale="1 1 1"/></geometry></collision>
+  </link>
+</robot>
+""")
+
+
+def main(out):
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    rng = random.Random(20261216)
+    for family, make in FAMILIES:
+        for k in range(4):
+            mesh, mass = make(rng)
+            color = (rng.uniform(0.1, 0.9), rng.uniform(0.1, 0.9), rng.uniform(0.1, 0.9))
+            write(out, f"{family}-{k}", mesh, mass, color)
+    print(f"{len(FAMILIES) * 4} objects -> {out}")
+
+
+if __name__ == "__main__":
+    main(sys.argv[1] if len(sys.argv) > 1 else "assets/objects")
