@@ -1,0 +1,165 @@
+//! An experiment file as runs: its scenes x its policy rows, overrides applied, rows whose model
+//! files are missing skipped.
+
+use crate::commands::pile::PileRequest;
+use crate::commands::render::RendererChoice;
+use crate::error::{Error, Result};
+use crate::output::{ensure_dir, write_atomic};
+use std::path::{Path, PathBuf};
+
+use super::{check_runs, Progress, RunOutcome, RunRequest};
+
+/// How an experiment is run: overrides of its trials and seed, a quick run, the renderer.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct ExperimentOptions {
+    /// Overrides the experiment's trials (a quick run's default: [`QUICK_TRIALS`]).
+    pub trials: Option<u32>,
+    pub seed: Option<u64>,
+    /// A quick run: each scene at [`quick_objects`] objects and [`QUICK_TRIALS`] trials.
+    pub quick: bool,
+    pub renderer: RendererChoice,
+    pub resume: bool,
+    /// With `resume`: carry on runs made by another build (recorded).
+    pub resume_any_build: bool,
+}
+
+/// A quick run's trials per row.
+pub const QUICK_TRIALS: u32 = 2;
+
+/// A quick run's object count for a scene of `count` objects: a fifth, at least 4, so that
+/// the five tables' relative clutter survives (20 -> 4, 50 -> 10, 100 -> 20).
+pub fn quick_objects(count: u32) -> u32 {
+    (count / 5).max(4)
+}
+
+/// One run of an experiment: the scene and row it stands for, and the request.
+#[derive(Debug, Clone)]
+pub struct PlannedRun {
+    pub scene: String,
+    /// Index into the experiment's entries.
+    pub entry: usize,
+    pub request: RunRequest,
+}
+
+/// An experiment as runs, checked but not started: nothing is written yet.
+#[derive(Debug)]
+pub struct ExperimentPlan {
+    pub runs: Vec<PlannedRun>,
+    /// Trials per row, overrides applied.
+    pub trials: u32,
+    /// (row id, the missing files), one per skipped row.
+    pub skipped: Vec<(String, Vec<PathBuf>)>,
+    out: PathBuf,
+    text: Vec<u8>,
+}
+
+/// What an experiment did: the runs, and the rows skipped for want of their model files.
+#[derive(Debug)]
+pub struct ExperimentOutcome {
+    pub runs: Vec<RunOutcome>,
+    /// (row id, the missing files), one per skipped row.
+    pub skipped: Vec<(String, Vec<PathBuf>)>,
+}
+
+/// Every scene of an experiment with every policy row, into `out/<scene>/<id>/`. A row whose
+/// model files do not exist is skipped and reported (a table says so rather than run another
+/// detector in its place). Nothing is built or written here: [`check_runs`] builds every run's
+/// policy (model files loaded) before anything is written, so a bad row fails the whole
+/// experiment up front.
+pub fn plan_experiment(
+    exp: &crate::experiment::Experiment,
+    out: &Path,
+    opts: &ExperimentOptions,
+) -> Result<ExperimentPlan> {
+    let trials = opts.trials.unwrap_or(if opts.quick {
+        QUICK_TRIALS.min(exp.trials)
+    } else {
+        exp.trials
+    });
+    let mut skipped = Vec::new();
+    let mut rows = Vec::new();
+    for (i, e) in exp.entries.iter().enumerate() {
+        let missing = e.missing_models();
+        if missing.is_empty() {
+            rows.push(i);
+        } else {
+            skipped.push((e.id.clone(), missing.into_iter().map(Path::to_path_buf).collect()));
+        }
+    }
+    let text = std::fs::read(&exp.file).map_err(|e| Error::io(&exp.file, e))?;
+    if opts.resume {
+        if let Ok(previous) = std::fs::read(out.join("experiment.toml")) {
+            if previous != text {
+                return Err(Error::Argument {
+                    flag: "--resume".into(),
+                    message: format!("{}: holds another experiment; use another --out", out.display()),
+                });
+            }
+        }
+    }
+    let mut runs = Vec::new();
+    for scene in &exp.scenes {
+        let count = scene.spec.objects.count;
+        for &i in &rows {
+            let e = &exp.entries[i];
+            runs.push(PlannedRun {
+                scene: scene.name.clone(),
+                entry: i,
+                request: RunRequest {
+                    pile: PileRequest {
+                        scene: scene.file.clone(),
+                        seed: opts.seed.or(exp.seed),
+                        objects: if opts.quick {
+                            Some(quick_objects(count))
+                        } else {
+                            exp.objects
+                        },
+                        mesh_dir: None,
+                        out: out.join(&scene.name).join(&e.id),
+                    },
+                    policy: e.policy.clone(),
+                    policy_config: e.config.clone(),
+                    trials,
+                    renderer: opts.renderer,
+                    debug_dir: None,
+                    resume: opts.resume,
+                    resume_any_build: opts.resume_any_build,
+                },
+            });
+        }
+    }
+    Ok(ExperimentPlan {
+        runs,
+        trials,
+        skipped,
+        out: out.to_path_buf(),
+        text,
+    })
+}
+
+impl ExperimentPlan {
+    /// Copies the experiment file to `out/experiment.toml`, beside its runs.
+    pub fn write_experiment_file(&self) -> Result<()> {
+        ensure_dir(&self.out)?;
+        write_atomic(&self.out.join("experiment.toml"), &self.text)
+    }
+}
+
+/// Plans and runs an experiment (all its runs at once, see [`run_many`]).
+pub fn run_experiment(
+    exp: &crate::experiment::Experiment,
+    out: &Path,
+    opts: &ExperimentOptions,
+    progress: &mut dyn FnMut(Progress),
+) -> Result<ExperimentOutcome> {
+    let plan = plan_experiment(exp, out, opts)?;
+    let requests: Vec<RunRequest> = plan.runs.iter().map(|r| r.request.clone()).collect();
+    // Every run is checked before the experiment file marks the folder as this experiment's.
+    let checked = check_runs(&requests)?;
+    plan.write_experiment_file()?;
+    let runs = checked.run(progress)?;
+    Ok(ExperimentOutcome {
+        runs,
+        skipped: plan.skipped,
+    })
+}
