@@ -29,19 +29,19 @@ start=$(date +%s)
 "$bin" reproduce "${resume[@]}" --out "$run_dir" 2>&1 | { grep -v XDG_RUNTIME_DIR || true; }
 end=$(date +%s)
 dest=results/reference
-rm -rf "$dest"
+# Only what the reproduction writes is replaced: README.md (the hand-written before/after) and
+# sweep/ stay; the machine's account of the run goes to MADE.md.
+rm -rf "$dest/tables.md" "$dest/tables.csv" "$dest/reproduce.json" "$dest/plots"
 mkdir -p "$dest"
 cp "$run_dir/tables.md" "$run_dir/tables.csv" "$run_dir/reproduce.json" "$dest/"
 cp -r "$run_dir/plots" "$dest/plots"
 device=$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["renderer"]["device"])' \
     "$(find "$run_dir" -name summary.json | head -1)")
-cat > "$dest/README.md" <<MD
-# Reference report
+cat > "$dest/MADE.md" <<MD
+# How this reference report was made
 
-What the harness currently says about the paper's five tables: \`tables.md\` (the tables),
-\`tables.csv\` (a row per table, scene, policy and trial), \`plots/\` (SVG figures) and
-\`reproduce.json\` (the resolved request). The run folders (attempts.csv, trials.csv and
-summary.json of every run) are not committed; \`scripts/reference.sh\` makes them again.
+Written by \`scripts/reference.sh\` with tables.md, tables.csv, reproduce.json and plots/; the
+README beside it says what the report shows and how it compares with the last one.
 
 - command: \`pmsgp reproduce ${resume[*]} --out $run_dir\` (by \`scripts/reference.sh\`)
 - commit: $commit
