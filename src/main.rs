@@ -133,141 +133,29 @@ impl PolicyArgs {
 enum Command {
     /// Drop a scene's objects on the table, settle them, and write DIR/pile.json (plus the
     /// resolved scene as DIR/scene.toml).
-    Pile {
-        #[command(flatten)]
-        pile: PileArgs,
-    },
+    Pile(PileCommand),
     /// Settle a scene's pile and write what the eye-in-hand camera sees at its home pose:
     /// DIR/rgb.png, DIR/depth.npy (f32 metres, what the policy sees), DIR/depth.png (16-bit
     /// millimetres, the sensor's raw output), DIR/instances.png (16-bit ids, 0 = table) and
     /// DIR/camera.json (intrinsics and world_from_camera).
-    Render {
-        #[command(flatten)]
-        pile: PileArgs,
-        /// `gpu` (wgpu: Vulkan, or GL; a software driver where there is no GPU) or `cpu` (the
-        /// ray-casting reference). Default: gpu, falling back to cpu with a note when no
-        /// adapter exists; an explicit `gpu` without an adapter is an error.
-        #[arg(long, value_name = "NAME", value_parser = ["gpu", "cpu"])]
-        renderer: Option<String>,
-        /// Exact depth: turn the sensor model (noise, dropouts, quantisation) off.
-        #[arg(long)]
-        no_noise: bool,
-        /// Keep sensor holes as 0 in depth.npy instead of filling them.
-        #[arg(long)]
-        raw: bool,
-    },
+    Render(RenderArgs),
     /// Run trials of a policy on a scene by the clearing protocol and write DIR/attempts.csv (a
     /// row per attempt), DIR/trials.csv (a row per trial), DIR/summary.json (the resolved
     /// configuration and the pooled metrics with 95 % intervals) and DIR/scene.toml.
-    Run {
-        /// Scene file (TOML), e.g. scenes/mid-clutter.toml.
-        #[arg(long, value_name = "FILE", required_unless_present = "experiment")]
-        scene: Option<PathBuf>,
-        /// An experiment file (experiments/*.toml): its scenes x its policies, each run in
-        /// DIR/<scene>/<id>/; instead of --scene and --policy.
-        #[arg(long, value_name = "FILE", conflicts_with_all = ["scene", "policy", "segmenter", "detector", "sam_encoder", "sam_decoder", "detector_model", "crop", "objects", "mesh_dir", "debug_dir"])]
-        experiment: Option<PathBuf>,
-        #[command(flatten)]
-        overrides: SceneOverrides,
-        /// Policy by registry name: oracle, pmsgp, pmsgp-no-tva, pmsgp-no-cps, pmsgp-no-msp,
-        /// pmsgp-no-gac, pmsgp-no-ogr, quality-argmax, dexnet4-style, graspnet-planar-style,
-        /// mask-guided, random-antipodal.
-        #[arg(long, value_name = "NAME", required_unless_present = "experiment")]
-        policy: Option<String>,
-        #[command(flatten)]
-        parts: PolicyArgs,
-        /// Trials, each a fresh pile seeded from the experiment seed and the trial index
-        /// (default 5, or the experiment's).
-        #[arg(long, value_name = "N")]
-        trials: Option<u32>,
-        /// `gpu` or `cpu`; default gpu, falling back to cpu with a note when no adapter exists.
-        #[arg(long, value_name = "NAME", value_parser = ["gpu", "cpu"])]
-        renderer: Option<String>,
-        /// Carry on a run that was interrupted (even by kill -9) in the same --out: finished
-        /// trials are kept, unfinished ones run again; no row is lost or written twice.
-        #[arg(long)]
-        resume: bool,
-        /// With --resume: carry on although another build of pmsgp made the finished trials;
-        /// the builds are recorded in trials/run.json and summary.json.
-        #[arg(long, requires = "resume")]
-        resume_any_build: bool,
-        /// Write a picture of every plan here (pmsgp and its ablations): the aligned view with
-        /// M_f and M_r outlined and the CPS prompts; the candidates, MGA's survivors and g*.
-        #[arg(long, value_name = "DIR")]
-        debug_dir: Option<PathBuf>,
-    },
+    Run(RunArgs),
     /// Run the paper's Tables I-V (experiments/table-N.toml, 5 trials each at the paper's
     /// object counts) and write DIR/tables.md (the tables with 95 % intervals, the paper's
     /// figures, Fisher tests against PMSGP and failures by cause), DIR/tables.csv (a row per
     /// table, scene, policy and trial), SVG figures in DIR/plots/ and every run beneath.
-    Reproduce {
-        /// A quick run (2 trials, a fifth of each scene's objects): minutes instead of hours,
-        /// for CI; tables.md says so.
-        #[arg(long)]
-        quick: bool,
-        /// Only these tables, e.g. I,III (or 1,3).
-        #[arg(long, value_name = "TABLES")]
-        only: Option<String>,
-        /// Carry on an interrupted reproduction in the same --out (finished trials are kept).
-        #[arg(long)]
-        resume: bool,
-        /// With --resume: carry on although another build of pmsgp made the finished trials;
-        /// the builds are recorded in trials/run.json and summary.json.
-        #[arg(long, requires = "resume")]
-        resume_any_build: bool,
-        /// The folder of table-1.toml ... table-5.toml.
-        #[arg(long, value_name = "DIR", default_value = "experiments")]
-        experiments: PathBuf,
-        /// `gpu` or `cpu`; default gpu, falling back to cpu with a note when no adapter exists.
-        #[arg(long, value_name = "NAME", value_parser = ["gpu", "cpu"])]
-        renderer: Option<String>,
-        /// Output folder, created if missing.
-        #[arg(long, value_name = "DIR")]
-        out: PathBuf,
-    },
+    Reproduce(ReproduceArgs),
     /// GSR against clutter: every policy at every object count on one scene; writes
     /// DIR/sweep.csv (GSR with 95 % intervals per policy and count), DIR/sweep.svg and every
     /// run beneath.
-    Sweep {
-        /// Scene file (TOML); its object count is replaced by each density.
-        #[arg(long, value_name = "FILE")]
-        scene: PathBuf,
-        /// Policies by registry name, comma-separated.
-        #[arg(long, value_name = "A,B,...", value_delimiter = ',', required = true)]
-        policies: Vec<String>,
-        /// Object counts, comma-separated, e.g. 10,20,50,100.
-        #[arg(long, value_name = "N,N,...", value_delimiter = ',', required = true)]
-        densities: Vec<u32>,
-        /// Trials per policy and count.
-        #[arg(long, value_name = "N", default_value_t = 5)]
-        trials: u32,
-        /// Experiment seed; overrides the scene's `seed`.
-        #[arg(long, value_name = "N")]
-        seed: Option<u64>,
-        #[command(flatten)]
-        parts: PolicyArgs,
-        /// `gpu` or `cpu`; default gpu, falling back to cpu with a note when no adapter exists.
-        #[arg(long, value_name = "NAME", value_parser = ["gpu", "cpu"])]
-        renderer: Option<String>,
-        /// Carry on an interrupted sweep in the same --out.
-        #[arg(long)]
-        resume: bool,
-        /// With --resume: carry on although another build of pmsgp made the finished trials;
-        /// the builds are recorded in trials/run.json and summary.json.
-        #[arg(long, requires = "resume")]
-        resume_any_build: bool,
-        /// Output folder, created if missing.
-        #[arg(long, value_name = "DIR")]
-        out: PathBuf,
-    },
+    Sweep(SweepArgs),
     /// Read scene and experiment files as a run would (scenes resolved, mesh folders loaded,
     /// policies built with their model files) and write nothing: exit 0 when every file is
     /// usable, 2 naming the first problem.
-    Check {
-        /// Scene or experiment files (an experiment has `[[policies]]`).
-        #[arg(value_name = "FILE", required = true)]
-        files: Vec<PathBuf>,
-    },
+    Check(CheckArgs),
     /// Print the default value of every scene key, as a scene file.
     Defaults,
     /// Write a grasp-detection dataset labelled by the harness's physics, in Jacquard's layout:
@@ -278,29 +166,162 @@ enum Command {
     /// Score a GR-ConvNet-format ONNX model on a split of a `pmsgp dataset` folder by the paper's
     /// detection accuracy (the top grasp within 30 degrees and over 25 % IoU of a true rectangle),
     /// with a 95 % interval.
-    Accuracy {
-        /// The model (1 x 4 x 224 x 224 input; quality, cos, sin, width outputs).
-        #[arg(long, value_name = "FILE")]
-        model: PathBuf,
-        /// A folder written by `pmsgp dataset`.
-        #[arg(long, value_name = "DIR")]
-        dataset: PathBuf,
-        /// Which split: train, test or objects.
-        #[arg(long, value_name = "NAME", default_value = "test")]
-        split: String,
-        /// Depth given to the model: stereo (the sensor model's, what policies see) or perfect.
-        #[arg(long, value_name = "KIND", default_value = "stereo", value_parser = ["stereo", "perfect"])]
-        depth: String,
-        /// Count images without a positive rectangle as misses instead of leaving them out.
-        #[arg(long)]
-        include_empty: bool,
-        /// Write a row per image (id, correct, the top grasp) to this CSV.
-        #[arg(long, value_name = "FILE")]
-        per_image: Option<PathBuf>,
-        /// Write the result as JSON to this file.
-        #[arg(long, value_name = "FILE")]
-        json: Option<PathBuf>,
-    },
+    Accuracy(AccuracyArgs),
+}
+
+#[derive(Args)]
+struct PileCommand {
+    #[command(flatten)]
+    pile: PileArgs,
+}
+
+#[derive(Args)]
+struct RenderArgs {
+    #[command(flatten)]
+    pile: PileArgs,
+    /// `gpu` (wgpu: Vulkan, or GL; a software driver where there is no GPU) or `cpu` (the
+    /// ray-casting reference). Default: gpu, falling back to cpu with a note when no
+    /// adapter exists; an explicit `gpu` without an adapter is an error.
+    #[arg(long, value_name = "NAME", value_parser = ["gpu", "cpu"])]
+    renderer: Option<String>,
+    /// Exact depth: turn the sensor model (noise, dropouts, quantisation) off.
+    #[arg(long)]
+    no_noise: bool,
+    /// Keep sensor holes as 0 in depth.npy instead of filling them.
+    #[arg(long)]
+    raw: bool,
+}
+
+#[derive(Args)]
+struct RunArgs {
+    /// Scene file (TOML), e.g. scenes/mid-clutter.toml.
+    #[arg(long, value_name = "FILE", required_unless_present = "experiment")]
+    scene: Option<PathBuf>,
+    /// An experiment file (experiments/*.toml): its scenes x its policies, each run in
+    /// DIR/<scene>/<id>/; instead of --scene and --policy.
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["scene", "policy", "segmenter", "detector", "sam_encoder", "sam_decoder", "detector_model", "crop", "objects", "mesh_dir", "debug_dir"])]
+    experiment: Option<PathBuf>,
+    #[command(flatten)]
+    overrides: SceneOverrides,
+    /// Policy by registry name: oracle, pmsgp, pmsgp-no-tva, pmsgp-no-cps, pmsgp-no-msp,
+    /// pmsgp-no-gac, pmsgp-no-ogr, quality-argmax, dexnet4-style, graspnet-planar-style,
+    /// mask-guided, random-antipodal.
+    #[arg(long, value_name = "NAME", required_unless_present = "experiment")]
+    policy: Option<String>,
+    #[command(flatten)]
+    parts: PolicyArgs,
+    /// Trials, each a fresh pile seeded from the experiment seed and the trial index
+    /// (default 5, or the experiment's).
+    #[arg(long, value_name = "N")]
+    trials: Option<u32>,
+    /// `gpu` or `cpu`; default gpu, falling back to cpu with a note when no adapter exists.
+    #[arg(long, value_name = "NAME", value_parser = ["gpu", "cpu"])]
+    renderer: Option<String>,
+    /// Carry on a run that was interrupted (even by kill -9) in the same --out: finished
+    /// trials are kept, unfinished ones run again; no row is lost or written twice.
+    #[arg(long)]
+    resume: bool,
+    /// With --resume: carry on although another build of pmsgp made the finished trials;
+    /// the builds are recorded in trials/run.json and summary.json.
+    #[arg(long, requires = "resume")]
+    resume_any_build: bool,
+    /// Write a picture of every plan here (pmsgp and its ablations): the aligned view with
+    /// M_f and M_r outlined and the CPS prompts; the candidates, MGA's survivors and g*.
+    #[arg(long, value_name = "DIR")]
+    debug_dir: Option<PathBuf>,
+}
+
+#[derive(Args)]
+struct ReproduceArgs {
+    /// A quick run (2 trials, a fifth of each scene's objects): minutes instead of hours,
+    /// for CI; tables.md says so.
+    #[arg(long)]
+    quick: bool,
+    /// Only these tables, e.g. I,III (or 1,3).
+    #[arg(long, value_name = "TABLES")]
+    only: Option<String>,
+    /// Carry on an interrupted reproduction in the same --out (finished trials are kept).
+    #[arg(long)]
+    resume: bool,
+    /// With --resume: carry on although another build of pmsgp made the finished trials;
+    /// the builds are recorded in trials/run.json and summary.json.
+    #[arg(long, requires = "resume")]
+    resume_any_build: bool,
+    /// The folder of table-1.toml ... table-5.toml.
+    #[arg(long, value_name = "DIR", default_value = "experiments")]
+    experiments: PathBuf,
+    /// `gpu` or `cpu`; default gpu, falling back to cpu with a note when no adapter exists.
+    #[arg(long, value_name = "NAME", value_parser = ["gpu", "cpu"])]
+    renderer: Option<String>,
+    /// Output folder, created if missing.
+    #[arg(long, value_name = "DIR")]
+    out: PathBuf,
+}
+
+#[derive(Args)]
+struct SweepArgs {
+    /// Scene file (TOML); its object count is replaced by each density.
+    #[arg(long, value_name = "FILE")]
+    scene: PathBuf,
+    /// Policies by registry name, comma-separated.
+    #[arg(long, value_name = "A,B,...", value_delimiter = ',', required = true)]
+    policies: Vec<String>,
+    /// Object counts, comma-separated, e.g. 10,20,50,100.
+    #[arg(long, value_name = "N,N,...", value_delimiter = ',', required = true)]
+    densities: Vec<u32>,
+    /// Trials per policy and count.
+    #[arg(long, value_name = "N", default_value_t = 5)]
+    trials: u32,
+    /// Experiment seed; overrides the scene's `seed`.
+    #[arg(long, value_name = "N")]
+    seed: Option<u64>,
+    #[command(flatten)]
+    parts: PolicyArgs,
+    /// `gpu` or `cpu`; default gpu, falling back to cpu with a note when no adapter exists.
+    #[arg(long, value_name = "NAME", value_parser = ["gpu", "cpu"])]
+    renderer: Option<String>,
+    /// Carry on an interrupted sweep in the same --out.
+    #[arg(long)]
+    resume: bool,
+    /// With --resume: carry on although another build of pmsgp made the finished trials;
+    /// the builds are recorded in trials/run.json and summary.json.
+    #[arg(long, requires = "resume")]
+    resume_any_build: bool,
+    /// Output folder, created if missing.
+    #[arg(long, value_name = "DIR")]
+    out: PathBuf,
+}
+
+#[derive(Args)]
+struct AccuracyArgs {
+    /// The model (1 x 4 x 224 x 224 input; quality, cos, sin, width outputs).
+    #[arg(long, value_name = "FILE")]
+    model: PathBuf,
+    /// A folder written by `pmsgp dataset`.
+    #[arg(long, value_name = "DIR")]
+    dataset: PathBuf,
+    /// Which split: train, test or objects.
+    #[arg(long, value_name = "NAME", default_value = "test")]
+    split: String,
+    /// Depth given to the model: stereo (the sensor model's, what policies see) or perfect.
+    #[arg(long, value_name = "KIND", default_value = "stereo", value_parser = ["stereo", "perfect"])]
+    depth: String,
+    /// Count images without a positive rectangle as misses instead of leaving them out.
+    #[arg(long)]
+    include_empty: bool,
+    /// Write a row per image (id, correct, the top grasp) to this CSV.
+    #[arg(long, value_name = "FILE")]
+    per_image: Option<PathBuf>,
+    /// Write the result as JSON to this file.
+    #[arg(long, value_name = "FILE")]
+    json: Option<PathBuf>,
+}
+
+#[derive(Args)]
+struct CheckArgs {
+    /// Scene or experiment files (an experiment has `[[policies]]`).
+    #[arg(value_name = "FILE", required = true)]
+    files: Vec<PathBuf>,
 }
 
 #[derive(Args)]
@@ -389,293 +410,324 @@ fn print_notes<'a>(notes: impl IntoIterator<Item = &'a String>) {
 
 fn run() -> anyhow::Result<()> {
     match Cli::parse().command {
-        Command::Pile { pile: args } => {
-            let req = PileRequest::from(args);
-            let done = pile::run(&req)?;
-            print_notes(&done.notes);
-            let r = &done.report;
-            let mix: Vec<String> = done.by_category.iter().map(|(c, n)| format!("{n} {c}")).collect();
-            println!(
-                "{} (seed {}): {} of {} objects on the table ({}), {} fell off",
-                r.scene,
-                r.seed,
-                r.objects.len(),
-                done.requested,
-                mix.join(", "),
-                r.fell_off
-            );
-            println!(
-                "{} after {} steps ({:.2} s simulated, {:.2} s wall) -> {}",
-                if r.settled {
-                    "settled"
-                } else {
-                    "NOT settled (step cap reached)"
-                },
-                r.settle_steps,
-                done.simulated_s,
-                done.wall_s,
-                done.pile_json.display()
-            );
-        }
-        Command::Render {
-            pile: args,
-            renderer,
-            no_noise,
-            raw,
-        } => {
-            let choice = renderer_choice(renderer.as_deref());
-            let req = RenderRequest {
-                pile: args.into(),
-                renderer: choice,
-                no_noise,
-                raw,
-            };
-            let done = render::run(&req)?;
-            if let Some(note) = &done.fallback {
-                eprintln!("note: {note}");
-            }
-            println!(
-                "rendered {} objects with {} [{}] -> {}",
-                done.objects,
-                done.renderer,
-                done.device,
-                done.out.display()
-            );
-        }
-        Command::Run {
-            scene,
-            experiment,
-            overrides,
-            policy,
-            parts,
-            trials,
-            renderer,
-            resume,
-            resume_any_build,
-            debug_dir,
-        } => {
-            let renderer = renderer_choice(renderer.as_deref());
-            if let Some(file) = experiment {
-                let exp = pmsgp::experiment::Experiment::load(&file)?;
-                let bar = progress_bar();
-                let opts = run::ExperimentOptions {
-                    trials,
-                    seed: overrides.seed,
-                    quick: false,
-                    renderer,
-                    resume,
-                    resume_any_build,
-                };
-                let done = run::run_experiment(&exp, &overrides.out, &opts, &mut |p| show_progress(&bar, p))?;
-                bar.finish_and_clear();
-                print_notes(done.runs.iter().flat_map(|r| &r.notes));
-                for (id, files) in &done.skipped {
-                    let files: Vec<String> = files.iter().map(|f| f.display().to_string()).collect();
-                    eprintln!("note: row `{id}` skipped: model file not found: {}", files.join(", "));
-                }
-                for d in &done.runs {
-                    print_run(d);
-                }
-                return Ok(());
-            }
-            let (Some(scene), Some(policy)) = (scene, policy) else {
-                anyhow::bail!("give --scene and --policy, or --experiment");
-            };
-            let req = RunRequest {
-                pile: overrides.request(scene),
-                policy,
-                policy_config: parts.config(),
-                trials: trials.unwrap_or(5),
-                renderer,
-                debug_dir,
-                resume,
-                resume_any_build,
-            };
-            let bar = progress_bar();
-            let done = run::run(&req, &mut |p| show_progress(&bar, p))?;
-            bar.finish_and_clear();
-            print_notes(&done.notes);
-            print_run(&done);
-        }
-        Command::Reproduce {
-            quick,
-            only,
-            resume,
-            resume_any_build,
-            experiments,
-            renderer,
-            out,
-        } => {
-            let req = ReproduceRequest {
-                experiments,
-                only: match only.as_deref() {
-                    Some(text) => reproduce::parse_only(text)?,
-                    None => Vec::new(),
-                },
-                quick,
-                resume,
-                resume_any_build,
-                renderer: renderer_choice(renderer.as_deref()),
-                out,
-                command: command_line(),
-            };
-            let bar = progress_bar();
-            let done = reproduce::run(&req, &mut |p| show_progress(&bar, p))?;
-            bar.finish_and_clear();
-            if let Some(note) = &done.fallback {
-                eprintln!("note: {note}");
-            }
-            for t in &done.tables {
-                for (row, run) in t.rows.iter().zip(&t.runs) {
-                    match run {
-                        Some(r) => println!(
-                            "Table {} {} {}: paper GSR {:.1} % [{:.1}, {:.1}]",
-                            reproduce::TABLES[t.table - 1],
-                            t.scene,
-                            r.id,
-                            100.0 * r.metrics.gsr_paper.value,
-                            100.0 * r.metrics.gsr_paper.ci95[0],
-                            100.0 * r.metrics.gsr_paper.ci95[1]
-                        ),
-                        None => println!(
-                            "Table {} {} {}: not run (model file not found)",
-                            reproduce::TABLES[t.table - 1],
-                            t.scene,
-                            row.label
-                        ),
-                    }
-                }
-            }
-            println!(
-                "{} trials run ({} resumed) in {:.0} s -> {}, {}, {} plots",
-                done.trials_run,
-                done.trials_resumed,
-                done.wall_s,
-                done.tables_md.display(),
-                done.tables_csv.display(),
-                done.plots.len()
-            );
-        }
-        Command::Sweep {
-            scene,
-            policies,
-            densities,
-            trials,
-            seed,
-            parts,
-            renderer,
-            resume,
-            resume_any_build,
-            out,
-        } => {
-            let req = SweepRequest {
-                scene,
-                policies,
-                densities,
-                trials,
-                seed,
-                policy_config: parts.config(),
-                renderer: renderer_choice(renderer.as_deref()),
-                resume,
-                resume_any_build,
-                out,
-            };
-            let bar = progress_bar();
-            let done = sweep::run(&req, &mut |p| show_progress(&bar, p))?;
-            bar.finish_and_clear();
-            if let Some(note) = &done.fallback {
-                eprintln!("note: {note}");
-            }
-            for r in &done.rows {
-                println!(
-                    "{} at {} objects: paper GSR {:.1} % [{:.1}, {:.1}] ({} trials, {} attempts)",
-                    r.policy,
-                    r.objects_per_trial,
-                    100.0 * r.gsr_paper,
-                    100.0 * r.gsr_ci_low,
-                    100.0 * r.gsr_ci_high,
-                    r.trials,
-                    r.attempts
-                );
-            }
-            println!("-> {}, {}", done.csv.display(), done.svg.display());
-        }
-        Command::Dataset(args) => make_dataset(args)?,
-        Command::Accuracy {
-            model,
-            dataset,
-            split,
-            depth,
-            include_empty,
-            per_image,
-            json,
-        } => {
-            let req = pmsgp::commands::accuracy::AccuracyRequest {
-                model,
-                dataset,
-                split,
-                depth: if depth == "perfect" {
-                    pmsgp::dataset::read::DepthSource::Perfect
-                } else {
-                    pmsgp::dataset::read::DepthSource::Stereo
-                },
-                include_empty,
-                per_image,
-                json,
-            };
-            let done = pmsgp::commands::accuracy::run(&req)?;
-            let a = &done.acc;
-            println!(
-                "Acc {:.1} % (95 % CI {:.1}-{:.1}): {} of {} {} images of {} ({} without a positive rectangle left out) by {}",
-                100.0 * a.value,
-                100.0 * a.ci95[0],
-                100.0 * a.ci95[1],
-                a.k,
-                a.n,
-                done.split,
-                done.dataset.display(),
-                done.excluded_empty,
-                done.model.display()
-            );
-        }
-        Command::Check { files } => {
-            use pmsgp::commands::check::{check, Checked};
-            for f in &files {
-                match check(f)? {
-                    Checked::Scene {
-                        file,
-                        name,
-                        objects,
-                        notes,
-                    } => {
-                        print_notes(&notes);
-                        println!("{}: scene `{name}`, {objects} objects: ok", file.display());
-                    }
-                    Checked::Experiment {
-                        file,
-                        name,
-                        runs,
-                        skipped,
-                    } => {
-                        let skipped = if skipped.is_empty() {
-                            String::new()
-                        } else {
-                            format!(
-                                " ({} skipped for want of model files: {})",
-                                skipped.len(),
-                                skipped.join(", ")
-                            )
-                        };
-                        println!("{}: experiment `{name}`, {runs} runs{skipped}: ok", file.display());
-                    }
-                }
-            }
-        }
+        Command::Pile(args) => pile_command(args)?,
+        Command::Render(args) => render_command(args)?,
+        Command::Run(args) => run_command(args)?,
+        Command::Reproduce(args) => reproduce_command(args)?,
+        Command::Sweep(args) => sweep_command(args)?,
+        Command::Dataset(args) => dataset_command(args)?,
+        Command::Accuracy(args) => accuracy_command(args)?,
+        Command::Check(args) => check_command(args)?,
         Command::Defaults => {
             let text = toml::to_string(&pmsgp::scene::SceneSpec::default()).context("serialising defaults")?;
             println!("# Every scene key at its default (documented in src/scene/spec.rs).");
             println!("# objects.mix defaults to all four categories with weight 1; objects.mesh_dir to none.");
             print!("{text}");
+        }
+    }
+    Ok(())
+}
+
+fn pile_command(PileCommand { pile: args }: PileCommand) -> anyhow::Result<()> {
+    let req = PileRequest::from(args);
+    let done = pile::run(&req)?;
+    print_notes(&done.notes);
+    let r = &done.report;
+    let mix: Vec<String> = done.by_category.iter().map(|(c, n)| format!("{n} {c}")).collect();
+    println!(
+        "{} (seed {}): {} of {} objects on the table ({}), {} fell off",
+        r.scene,
+        r.seed,
+        r.objects.len(),
+        done.requested,
+        mix.join(", "),
+        r.fell_off
+    );
+    println!(
+        "{} after {} steps ({:.2} s simulated, {:.2} s wall) -> {}",
+        if r.settled {
+            "settled"
+        } else {
+            "NOT settled (step cap reached)"
+        },
+        r.settle_steps,
+        done.simulated_s,
+        done.wall_s,
+        done.pile_json.display()
+    );
+    Ok(())
+}
+
+fn render_command(
+    RenderArgs {
+        pile: args,
+        renderer,
+        no_noise,
+        raw,
+    }: RenderArgs,
+) -> anyhow::Result<()> {
+    let choice = renderer_choice(renderer.as_deref());
+    let req = RenderRequest {
+        pile: args.into(),
+        renderer: choice,
+        no_noise,
+        raw,
+    };
+    let done = render::run(&req)?;
+    if let Some(note) = &done.fallback {
+        eprintln!("note: {note}");
+    }
+    println!(
+        "rendered {} objects with {} [{}] -> {}",
+        done.objects,
+        done.renderer,
+        done.device,
+        done.out.display()
+    );
+    Ok(())
+}
+
+fn run_command(
+    RunArgs {
+        scene,
+        experiment,
+        overrides,
+        policy,
+        parts,
+        trials,
+        renderer,
+        resume,
+        resume_any_build,
+        debug_dir,
+    }: RunArgs,
+) -> anyhow::Result<()> {
+    let renderer = renderer_choice(renderer.as_deref());
+    if let Some(file) = experiment {
+        let exp = pmsgp::experiment::Experiment::load(&file)?;
+        let bar = progress_bar();
+        let opts = run::ExperimentOptions {
+            trials,
+            seed: overrides.seed,
+            quick: false,
+            renderer,
+            resume,
+            resume_any_build,
+        };
+        let done = run::run_experiment(&exp, &overrides.out, &opts, &mut |p| show_progress(&bar, p))?;
+        bar.finish_and_clear();
+        print_notes(done.runs.iter().flat_map(|r| &r.notes));
+        for (id, files) in &done.skipped {
+            let files: Vec<String> = files.iter().map(|f| f.display().to_string()).collect();
+            eprintln!("note: row `{id}` skipped: model file not found: {}", files.join(", "));
+        }
+        for d in &done.runs {
+            print_run(d);
+        }
+        return Ok(());
+    }
+    let (Some(scene), Some(policy)) = (scene, policy) else {
+        anyhow::bail!("give --scene and --policy, or --experiment");
+    };
+    let req = RunRequest {
+        pile: overrides.request(scene),
+        policy,
+        policy_config: parts.config(),
+        trials: trials.unwrap_or(5),
+        renderer,
+        debug_dir,
+        resume,
+        resume_any_build,
+    };
+    let bar = progress_bar();
+    let done = run::run(&req, &mut |p| show_progress(&bar, p))?;
+    bar.finish_and_clear();
+    print_notes(&done.notes);
+    print_run(&done);
+    Ok(())
+}
+
+fn reproduce_command(
+    ReproduceArgs {
+        quick,
+        only,
+        resume,
+        resume_any_build,
+        experiments,
+        renderer,
+        out,
+    }: ReproduceArgs,
+) -> anyhow::Result<()> {
+    let req = ReproduceRequest {
+        experiments,
+        only: match only.as_deref() {
+            Some(text) => reproduce::parse_only(text)?,
+            None => Vec::new(),
+        },
+        quick,
+        resume,
+        resume_any_build,
+        renderer: renderer_choice(renderer.as_deref()),
+        out,
+        command: command_line(),
+    };
+    let bar = progress_bar();
+    let done = reproduce::run(&req, &mut |p| show_progress(&bar, p))?;
+    bar.finish_and_clear();
+    if let Some(note) = &done.fallback {
+        eprintln!("note: {note}");
+    }
+    for t in &done.tables {
+        for (row, run) in t.rows.iter().zip(&t.runs) {
+            match run {
+                Some(r) => println!(
+                    "Table {} {} {}: paper GSR {:.1} % [{:.1}, {:.1}]",
+                    reproduce::TABLES[t.table - 1],
+                    t.scene,
+                    r.id,
+                    100.0 * r.metrics.gsr_paper.value,
+                    100.0 * r.metrics.gsr_paper.ci95[0],
+                    100.0 * r.metrics.gsr_paper.ci95[1]
+                ),
+                None => println!(
+                    "Table {} {} {}: not run (model file not found)",
+                    reproduce::TABLES[t.table - 1],
+                    t.scene,
+                    row.label
+                ),
+            }
+        }
+    }
+    println!(
+        "{} trials run ({} resumed) in {:.0} s -> {}, {}, {} plots",
+        done.trials_run,
+        done.trials_resumed,
+        done.wall_s,
+        done.tables_md.display(),
+        done.tables_csv.display(),
+        done.plots.len()
+    );
+    Ok(())
+}
+
+fn sweep_command(
+    SweepArgs {
+        scene,
+        policies,
+        densities,
+        trials,
+        seed,
+        parts,
+        renderer,
+        resume,
+        resume_any_build,
+        out,
+    }: SweepArgs,
+) -> anyhow::Result<()> {
+    let req = SweepRequest {
+        scene,
+        policies,
+        densities,
+        trials,
+        seed,
+        policy_config: parts.config(),
+        renderer: renderer_choice(renderer.as_deref()),
+        resume,
+        resume_any_build,
+        out,
+    };
+    let bar = progress_bar();
+    let done = sweep::run(&req, &mut |p| show_progress(&bar, p))?;
+    bar.finish_and_clear();
+    if let Some(note) = &done.fallback {
+        eprintln!("note: {note}");
+    }
+    for r in &done.rows {
+        println!(
+            "{} at {} objects: paper GSR {:.1} % [{:.1}, {:.1}] ({} trials, {} attempts)",
+            r.policy,
+            r.objects_per_trial,
+            100.0 * r.gsr_paper,
+            100.0 * r.gsr_ci_low,
+            100.0 * r.gsr_ci_high,
+            r.trials,
+            r.attempts
+        );
+    }
+    println!("-> {}, {}", done.csv.display(), done.svg.display());
+    Ok(())
+}
+
+fn accuracy_command(
+    AccuracyArgs {
+        model,
+        dataset,
+        split,
+        depth,
+        include_empty,
+        per_image,
+        json,
+    }: AccuracyArgs,
+) -> anyhow::Result<()> {
+    let req = pmsgp::commands::accuracy::AccuracyRequest {
+        model,
+        dataset,
+        split,
+        depth: if depth == "perfect" {
+            pmsgp::dataset::read::DepthSource::Perfect
+        } else {
+            pmsgp::dataset::read::DepthSource::Stereo
+        },
+        include_empty,
+        per_image,
+        json,
+    };
+    let done = pmsgp::commands::accuracy::run(&req)?;
+    let a = &done.acc;
+    println!(
+        "Acc {:.1} % (95 % CI {:.1}-{:.1}): {} of {} {} images of {} ({} without a positive rectangle left out) by {}",
+        100.0 * a.value,
+        100.0 * a.ci95[0],
+        100.0 * a.ci95[1],
+        a.k,
+        a.n,
+        done.split,
+        done.dataset.display(),
+        done.excluded_empty,
+        done.model.display()
+    );
+    Ok(())
+}
+
+fn check_command(CheckArgs { files }: CheckArgs) -> anyhow::Result<()> {
+    use pmsgp::commands::check::{check, Checked};
+    for f in &files {
+        match check(f)? {
+            Checked::Scene {
+                file,
+                name,
+                objects,
+                notes,
+            } => {
+                print_notes(&notes);
+                println!("{}: scene `{name}`, {objects} objects: ok", file.display());
+            }
+            Checked::Experiment {
+                file,
+                name,
+                runs,
+                skipped,
+            } => {
+                let skipped = if skipped.is_empty() {
+                    String::new()
+                } else {
+                    format!(
+                        " ({} skipped for want of model files: {})",
+                        skipped.len(),
+                        skipped.join(", ")
+                    )
+                };
+                println!("{}: experiment `{name}`, {runs} runs{skipped}: ok", file.display());
+            }
         }
     }
     Ok(())
@@ -730,7 +782,7 @@ fn print_run(done: &run::RunOutcome) {
 }
 
 /// `pmsgp dataset`: makes it with a progress bar and prints what it made.
-fn make_dataset(args: DatasetArgs) -> anyhow::Result<()> {
+fn dataset_command(args: DatasetArgs) -> anyhow::Result<()> {
     let req = DatasetRequest {
         mesh_images: args.mesh_images.unwrap_or(if args.mesh_dir.is_some() {
             args.images.div_ceil(10)
