@@ -222,20 +222,11 @@ fn resumed(out: &Path, json: &DatasetJson) -> Result<BTreeMap<String, ManifestRo
     if &old != json {
         let old_v = serde_json::to_value(&old).unwrap_or_default();
         let new_v = serde_json::to_value(json).unwrap_or_default();
-        let key = [
-            "scenes",
-            "scene_names",
-            "images",
-            "mesh_dir",
-            "mesh_images",
-            "seed",
-            "spec",
-            "renderer",
-            "build",
-        ]
-        .into_iter()
-        .find(|k| old_v.get(k) != new_v.get(k))
-        .unwrap_or("request");
+        // The first differing key (serde_json orders them alphabetically).
+        let key = new_v
+            .as_object()
+            .and_then(|o| o.keys().find(|k| old_v.get(k.as_str()) != new_v.get(k.as_str())))
+            .map_or("request", |k| k.as_str());
         return Err(Error::Dataset {
             file,
             message: format!(

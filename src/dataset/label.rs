@@ -33,6 +33,12 @@ pub struct Labels {
 
 /// A candidate grasp on `object`, image pixels, or none when its mask gave no usable line.
 pub fn candidate(shot: &Shot, object: u32, rng: &mut Rng) -> Option<ImageGrasp> {
+    candidate_in(shot, object, &interior(shot, object), rng)
+}
+
+/// Pixels of `object` whose four neighbours are also `object` (its mask eroded by one pixel):
+/// where a candidate's centre may be drawn. The same for every candidate on the object.
+fn interior(shot: &Shot, object: u32) -> Vec<usize> {
     let n = shot.size as i64;
     let at = |x: i64, y: i64| -> u32 {
         if x < 0 || y < 0 || x >= n || y >= n {
@@ -41,7 +47,7 @@ pub fn candidate(shot: &Shot, object: u32, rng: &mut Rng) -> Option<ImageGrasp> 
             shot.ids[(y * n + x) as usize]
         }
     };
-    let inside: Vec<usize> = (0..shot.ids.len())
+    (0..shot.ids.len())
         .filter(|&k| {
             let (x, y) = ((k as i64) % n, (k as i64) / n);
             at(x, y) == object
@@ -50,7 +56,19 @@ pub fn candidate(shot: &Shot, object: u32, rng: &mut Rng) -> Option<ImageGrasp> 
                 && at(x, y - 1) == object
                 && at(x, y + 1) == object
         })
-        .collect();
+        .collect()
+}
+
+/// [`candidate`] with the object's [`interior`] already found.
+fn candidate_in(shot: &Shot, object: u32, inside: &[usize], rng: &mut Rng) -> Option<ImageGrasp> {
+    let n = shot.size as i64;
+    let at = |x: i64, y: i64| -> u32 {
+        if x < 0 || y < 0 || x >= n || y >= n {
+            0
+        } else {
+            shot.ids[(y * n + x) as usize]
+        }
+    };
     if inside.is_empty() {
         return None;
     }
@@ -110,10 +128,12 @@ pub fn label(
         translation: Vector3::zeros(),
         yaw: 0.0,
     };
+    let interiors: Vec<Vec<usize>> = objects.iter().map(|&o| interior(shot, o)).collect();
     for k in 0..count {
-        let object = objects[k as usize % objects.len()];
+        let i = k as usize % objects.len();
+        let object = objects[i];
         let Some((g, command)) = (0..3).find_map(|_| {
-            let g = candidate(shot, object, rng)?;
+            let g = candidate_in(shot, object, &interiors[i], rng)?;
             let depth = shot.depth_at(g.x, g.y);
             let command = to_gripper(
                 &shot.to_camera(&g),
