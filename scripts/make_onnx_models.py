@@ -10,7 +10,7 @@ learned back-ends are exercised on models that have the real models' signatures:
                           point_labels, mask_input, has_mask_input, orig_im_size -> masks,
                           iou_predictions, low_res_masks): a cell is inside the mask when its
                           colour is within a threshold of the colour under a positive point.
-  grconvnet-tiny.onnx     GR-ConvNet's format (input [1,4,224,224], depth then RGB -> pos, cos,
+  grconvnet-tiny.onnx     GR-ConvNet's format (input [batch,4,224,224], depth then RGB -> pos, cos,
                           sin, width): quality is high where the normalised depth is more than
                           5 mm above the crop's mean; the angle is 30 degrees and the width
                           0.3 (45 px) everywhere, so a test can check every output's decoding.
@@ -18,6 +18,7 @@ learned back-ends are exercised on models that have the real models' signatures:
   grconvnet-random.onnx   GR-ConvNet's full architecture (GenerativeResnet, 32 channels, 1.9 M
                           parameters, batch norms folded) with seeded random weights: not a
                           grasp model, only the inference cost of one (the benchmark's).
+The GR-ConvNet-format models have a dynamic batch dimension, as pmsgp_train exports them.
 
 The script needs only Python's standard library: it writes the protobuf wire format itself, so
 setup needs no `onnx` package. The output is deterministic (byte for byte).
@@ -195,7 +196,7 @@ def sam_decoder(threshold=0.5):
 
 def grconvnet_tiny(channels=4):
     g = Graph("grconvnet_tiny")
-    g.inputs.append(value_info("input", [1, channels, 224, 224]))
+    g.inputs.append(value_info("input", ["batch", channels, 224, 224]))
     i64 = lambda v: g.const(v, dtype=INT64)  # noqa: E731
     depth = g.op("Slice", ["input", i64([0]), i64([1]), i64([1])])
     zero = g.op("Mul", [depth, g.const([0.0], [])])
@@ -204,7 +205,7 @@ def grconvnet_tiny(channels=4):
     g.op("Add", [zero, g.const([math.cos(math.radians(60))], [])], out="cos")
     g.op("Add", [zero, g.const([math.sin(math.radians(60))], [])], out="sin")
     g.op("Add", [zero, g.const([0.3], [])], out="width")
-    g.outputs += [value_info(n, [1, 1, 224, 224]) for n in ("pos", "cos", "sin", "width")]
+    g.outputs += [value_info(n, ["batch", 1, 224, 224]) for n in ("pos", "cos", "sin", "width")]
     return g.model()
 
 
@@ -212,7 +213,7 @@ def grconvnet_random(seed=0):
     """GR-ConvNet's GenerativeResnet (input 4, channel size 32) with He-scaled random weights."""
     rng = random.Random(seed)
     g = Graph("grconvnet_random")
-    g.inputs.append(value_info("input", [1, 4, 224, 224]))
+    g.inputs.append(value_info("input", ["batch", 4, 224, 224]))
 
     def weights(shape, fan_in):
         std = math.sqrt(2.0 / fan_in)
@@ -253,7 +254,7 @@ def grconvnet_random(seed=0):
     for name in ("pos", "cos", "sin", "width"):
         w = weights([1, 32, 2, 2], 32 * 4)
         g.op("Conv", [x, w, g.const([0.0], [1])], out=name, kernel_shape=[2, 2])
-    g.outputs += [value_info(n, [1, 1, 224, 224]) for n in ("pos", "cos", "sin", "width")]
+    g.outputs += [value_info(n, ["batch", 1, 224, 224]) for n in ("pos", "cos", "sin", "width")]
     return g.model()
 
 

@@ -7,14 +7,22 @@
 //! file that is not a model, a model with the wrong inputs) is the user's input: one line naming
 //! the file and the fix, exit 2.
 //!
-//! Sessions run on one intra-op thread: the harness parallelises across trials, and one thread
-//! makes a model's outputs independent of the machine's core count.
+//! Sessions run on one intra-op thread ([`INTRA_THREADS`]): the harness parallelises across
+//! trials, and one thread makes a model's outputs independent of the machine's core count. Graph
+//! optimisation is ONNX Runtime's highest level ([`OPTIMIZATION`], its default, set explicitly
+//! so that it is what the benchmarks record).
 
 use crate::error::{Error, Result};
+use ort::session::builder::GraphOptimizationLevel;
 use ort::session::Session;
 use ort::value::{Tensor, ValueType};
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
+
+/// Intra-op threads of every session.
+pub const INTRA_THREADS: usize = 1;
+/// Graph optimisation level of every session, as ONNX Runtime names it.
+pub const OPTIMIZATION: &str = "ORT_ENABLE_ALL";
 
 /// The library version `scripts/setup.sh` fetches; ort's `api-31` needs 1.31 or newer.
 pub const RUNTIME_VERSION: &str = "1.32.0";
@@ -115,7 +123,11 @@ impl Model {
         }
         let env = environment()?;
         let session = Session::builder(env)
-            .and_then(|b| b.with_intra_threads(1).map_err(Into::into))
+            .and_then(|b| b.with_intra_threads(INTRA_THREADS).map_err(Into::into))
+            .and_then(|b| {
+                b.with_optimization_level(GraphOptimizationLevel::All)
+                    .map_err(Into::into)
+            })
             .and_then(|mut b| b.commit_from_file(file))
             .map_err(|e| {
                 Error::model(

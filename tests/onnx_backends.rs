@@ -105,6 +105,43 @@ fn grconvnet_onnx_decodes_quality_angle_and_width_from_the_model_outputs() {
 }
 
 #[test]
+fn a_batch_of_crops_gives_each_crop_the_maps_it_gets_alone() {
+    let files = ModelFiles {
+        detector_model: Some(onnx_model("grconvnet-tiny.onnx")),
+        ..Default::default()
+    };
+    let mut det = detector_by_name("grconvnet-onnx", &files).unwrap();
+    assert!(det.batches(), "the model's batch dimension is dynamic");
+    let n = 224u32;
+    // Two crops with a raised box in different places: a batch that mixed up or repeated its
+    // images would give one crop the other's quality map.
+    let crop = |x0: u32| -> (Vec<f32>, Vec<[u8; 3]>) {
+        let on = |k: u32| (x0..x0 + 40).contains(&(k % n)) && (60..100).contains(&(k / n));
+        (
+            (0..n * n).map(|k| if on(k) { 0.47 } else { 0.5 }).collect(),
+            (0..n * n).map(|k| if on(k) { [20; 3] } else { [255; 3] }).collect(),
+        )
+    };
+    let (a, b) = (crop(20), crop(150));
+    fn input((depth, rgb): &(Vec<f32>, Vec<[u8; 3]>)) -> DetectorInput<'_> {
+        DetectorInput {
+            size: 224,
+            rgb,
+            depth,
+            fx: 600.0,
+            focus: None,
+        }
+    }
+    let batch = det.detect_batch(&[input(&a), input(&b)]).unwrap();
+    let alone = [det.detect(&input(&a)).unwrap(), det.detect(&input(&b)).unwrap()];
+    assert_eq!(batch.len(), 2);
+    assert_ne!(alone[0].quality, alone[1].quality);
+    for (got, want) in batch.iter().zip(&alone) {
+        assert_eq!(got, want);
+    }
+}
+
+#[test]
 fn a_model_with_the_wrong_input_shape_is_rejected_naming_the_file_and_the_shape() {
     let files = ModelFiles {
         detector_model: Some(onnx_model("grconvnet-wrong-input.onnx")),

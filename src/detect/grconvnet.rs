@@ -33,6 +33,8 @@ const NAMES: [[&str; 3]; 4] = [
 pub struct GrConvNetOnnx {
     model: Model,
     input: String,
+    /// Whether the model's batch dimension is dynamic, so several crops run as one batch.
+    batched: bool,
     /// Output index of quality, cos, sin, width.
     order: [usize; 4],
 }
@@ -70,7 +72,17 @@ impl GrConvNetOnnx {
                 ),
             ));
         };
-        Ok(GrConvNetOnnx { model, input, order })
+        let batched = model
+            .inputs
+            .iter()
+            .find(|p| p.name == input)
+            .is_some_and(|p| p.dims.first().is_some_and(|&d| d < 0));
+        Ok(GrConvNetOnnx {
+            model,
+            input,
+            batched,
+            order,
+        })
     }
 }
 
@@ -118,32 +130,70 @@ impl GraspDetector for GrConvNetOnnx {
     }
 
     fn detect(&mut self, input: &DetectorInput) -> Result<GraspMaps> {
-        if input.size != SIZE {
+        let mut maps = self.run(std::slice::from_ref(input))?;
+        maps.pop()
+            .ok_or_else(|| Error::Internal("grconvnet-onnx: no maps for one crop".into()))
+    }
+
+    /// No: on the CPU with one intra-op thread a batch costs what its crops cost one by one
+    /// (benches/detectors.rs: GR-ConvNet five views 1.30 s batched, 1.27 s one at a time), and
+    /// MGA's fallback one at a time stops at the first view with a grasp. A detector on an
+    /// accelerator, where a batch costs little more than one crop, would say yes.
+    fn batches(&self) -> bool {
+        false
+    }
+
+    fn detect_batch(&mut self, inputs: &[DetectorInput]) -> Result<Vec<GraspMaps>> {
+        if self.batched {
+            self.run(inputs)
+        } else {
+            inputs
+                .iter()
+                .map(|input| self.run(std::slice::from_ref(input)).map(|mut m| m.remove(0)))
+                .collect()
+        }
+    }
+}
+
+impl GrConvNetOnnx {
+    /// One run of the network on `inputs` as a batch.
+    fn run(&mut self, inputs: &[DetectorInput]) -> Result<Vec<GraspMaps>> {
+        if let Some(bad) = inputs.iter().find(|i| i.size != SIZE) {
             return Err(Error::Internal(format!(
                 "grconvnet-onnx takes {SIZE}x{SIZE} crops, was given {}",
-                input.size
+                bad.size
             )));
         }
+        if inputs.is_empty() {
+            return Ok(Vec::new());
+        }
         let s = SIZE as i64;
+        let b = inputs.len();
+        let mut tensor = Vec::with_capacity(b * 4 * (SIZE * SIZE) as usize);
+        for input in inputs {
+            tensor.extend(input_tensor(input));
+        }
         let outputs = self
             .model
-            .run(vec![(self.input.clone(), vec![1, 4, s, s], input_tensor(input))])?;
+            .run(vec![(self.input.clone(), vec![b as i64, 4, s, s], tensor)])?;
         let cells = (SIZE * SIZE) as usize;
-        let mut maps: Vec<&[f32]> = Vec::with_capacity(4);
         for &k in &self.order {
             let (name, _, data) = &outputs[k];
-            if data.len() != cells {
+            if data.len() != b * cells {
                 return Err(Error::model(
                     &self.model.file,
                     format!(
-                        "output `{name}` has {} values, expected {cells} (1x1x{SIZE}x{SIZE})",
-                        data.len()
+                        "output `{name}` has {} values, expected {} ({b}x1x{SIZE}x{SIZE})",
+                        data.len(),
+                        b * cells
                     ),
                 ));
             }
-            maps.push(data);
         }
-        Ok(decode(SIZE, maps[0], maps[1], maps[2], maps[3]))
+        let map = |k: usize, j: usize| &outputs[self.order[k]].2[j * cells..(j + 1) * cells];
+        Ok((0..b)
+            .map(|j| decode(SIZE, map(0, j), map(1, j), map(2, j), map(3, j)))
+            .collect())
     }
 }
 

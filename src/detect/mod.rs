@@ -48,9 +48,22 @@ pub struct GraspMaps {
 pub trait GraspDetector {
     fn name(&self) -> &'static str;
     fn detect(&mut self, input: &DetectorInput) -> Result<GraspMaps>;
+    /// The maps of several crops, in order. A network runs them as one batch (MGA's rotated
+    /// views); the default detects them one by one.
+    ///
+    /// Whether a caller that may stop after the first crop should ask for all of them at once
+    /// is [`GraspDetector::batches`].
+    fn detect_batch(&mut self, inputs: &[DetectorInput]) -> Result<Vec<GraspMaps>> {
+        inputs.iter().map(|input| self.detect(input)).collect()
+    }
     /// The model files it runs, recorded beside its name in summary.json.
     fn model_files(&self) -> Vec<std::path::PathBuf> {
         Vec::new()
+    }
+    /// Whether [`GraspDetector::detect_batch`] is cheaper than detecting crops one at a time
+    /// until one is enough (MGA's fallback stops at the first view with a grasp).
+    fn batches(&self) -> bool {
+        false
     }
     /// How candidates are taken from this detector's maps: the reference's smoothing by default.
     fn peak_spec(&self) -> PeakSpec {

@@ -235,18 +235,35 @@ impl PmsgpPolicy {
             threshold: self.msp.fallback_threshold,
             ..self.detector.peak_spec()
         };
-        for &deg in &self.msp.fallback_rotations_deg {
-            let a = deg.to_radians();
-            let rgb = rotate(painted, n, a, [255, 255, 255]);
-            let depth = rotate(&view.depth, n, a, 0.0);
-            let turned_focus = rotate(&focus.data, n, a, false);
-            let maps = self.detector.detect(&DetectorInput {
-                size: n,
-                rgb: &rgb,
-                depth: &depth,
-                fx: view.camera.intrinsics.fx,
-                focus: Some(&turned_focus),
-            })?;
+        let fx = view.camera.intrinsics.fx;
+        let turned: Vec<_> = self
+            .msp
+            .fallback_rotations_deg
+            .iter()
+            .map(|&deg| {
+                let a = deg.to_radians();
+                Turned {
+                    a,
+                    rgb: rotate(painted, n, a, [255, 255, 255]),
+                    depth: rotate(&view.depth, n, a, 0.0),
+                    focus: rotate(&focus.data, n, a, false),
+                }
+            })
+            .collect();
+        // A network runs the views as one batch; a per-pixel detector stops at the first view
+        // with a grasp. Either way the views are tried in the same order, so the grasp is the same.
+        let mut batch = if self.detector.batches() {
+            let inputs: Vec<DetectorInput> = turned.iter().map(|t| t.input(n, fx)).collect();
+            Some(self.detector.detect_batch(&inputs)?.into_iter())
+        } else {
+            None
+        };
+        for view_k in &turned {
+            let maps = match batch.as_mut().and_then(Iterator::next) {
+                Some(maps) => maps,
+                None => self.detector.detect(&view_k.input(n, fx))?,
+            };
+            let a = view_k.a;
             let back: Vec<ImageGrasp> = candidates(&maps, &spec)
                 .iter()
                 .map(|g| unrotate(g, n, a))
@@ -264,6 +281,26 @@ impl PmsgpPolicy {
         let k = (g.y as usize).min(view.region.height as usize - 1) * w + (g.x as usize).min(w - 1);
         let depth = view.depth[k].max(0.05);
         ogr(g, mask, self.msp.calibration_margin * view.camera.intrinsics.fx / depth)
+    }
+}
+
+/// One of MGA's fallback views: the block turned by `a` radians.
+struct Turned {
+    a: f32,
+    rgb: Vec<[u8; 3]>,
+    depth: Vec<f32>,
+    focus: Vec<bool>,
+}
+
+impl Turned {
+    fn input(&self, n: u32, fx: f32) -> DetectorInput<'_> {
+        DetectorInput {
+            size: n,
+            rgb: &self.rgb,
+            depth: &self.depth,
+            fx,
+            focus: Some(&self.focus),
+        }
     }
 }
 

@@ -2,9 +2,10 @@
 
     python -m pmsgp_train.export --checkpoint FILE --out FILE.onnx [--fp16]
 
-The model (src/detect/grconvnet.rs): opset 17, one float32 input `input` of 1 x 4 x 224 x 224,
-four float32 outputs `pos`, `cos`, `sin`, `width` of 1 x 1 x 224 x 224, in eval mode (dropout
-off, batch norms at their running statistics and folded where the exporter can).
+The model (src/detect/grconvnet.rs): opset 17, one float32 input `input` of B x 4 x 224 x 224,
+four float32 outputs `pos`, `cos`, `sin`, `width` of B x 1 x 224 x 224, in eval mode (dropout
+off, batch norms at their running statistics and folded where the exporter can). The batch
+dimension B is dynamic (named `batch`): the harness runs MGA's rotated views as one batch.
 
 `--fp16` stores the weights as float16 and casts each back to float32 inside the graph (a
 Cast node per weight), so the file is half the size (SE-ResUNet about 33 MB instead of 65)
@@ -12,7 +13,7 @@ while the input, outputs and arithmetic stay float32, which is what the harness 
 It is a small explicit pass over the graph, not onnxconverter-common, to need no extra package.
 
 Every export is checked: `onnx.checker.check_model`, the input/output signature above, and
-onnxruntime against torch on a seeded input in the inputs' ranges (max abs difference under
+onnxruntime against torch on a seeded batch of two inputs in the inputs' ranges (max abs difference under
 1e-4, or 1e-2 with --fp16). A model that fails the comparison is still written, for
 inspection, but the command exits non-zero; a structural failure raises before writing.
 """
@@ -37,6 +38,8 @@ from . import SIZE
 from .predict import INPUT_NAME, OUTPUT_NAMES, load_checkpoint
 
 OPSET = 17
+# The name of the dynamic batch dimension.
+BATCH = "batch"
 TOLERANCE = {False: 1e-4, True: 1e-2}
 FP16_MAX = 65504.0
 
@@ -64,32 +67,44 @@ def weights_to_fp16(model: onnx.ModelProto) -> int:
     return len(casts)
 
 
+def pin_output_shapes(model: onnx.ModelProto) -> None:
+    """Writes the outputs' static dimensions (1 x 224 x 224 after the batch) into the graph.
+    The exporter leaves them symbolic where the network crops its output by slicing (GG-CNN's
+    228-pixel transposed convolutions cropped to 224), and the harness checks them on load."""
+    for o in model.graph.output:
+        dims = o.type.tensor_type.shape.dim
+        for d, v in zip(dims[1:], (1, SIZE, SIZE)):
+            d.Clear()
+            d.dim_value = v
+
+
 def check_signature(model: onnx.ModelProto) -> None:
     """What the harness's `GrConvNetOnnx::load` and `detect` need, in float32."""
 
-    def dims(v: onnx.ValueInfoProto) -> list[int]:
-        return [d.dim_value for d in v.type.tensor_type.shape.dim]
+    def dims(v: onnx.ValueInfoProto) -> list[int | str]:
+        return [d.dim_param or d.dim_value for d in v.type.tensor_type.shape.dim]
 
     ins = [i for i in model.graph.input if i.name not in {x.name for x in model.graph.initializer}]
-    if len(ins) != 1 or ins[0].name != INPUT_NAME or dims(ins[0]) != [1, 4, SIZE, SIZE]:
-        raise ValueError(f"input is not one `{INPUT_NAME}` of 1x4x{SIZE}x{SIZE}: {[(i.name, dims(i)) for i in ins]}")
+    if len(ins) != 1 or ins[0].name != INPUT_NAME or dims(ins[0]) != [BATCH, 4, SIZE, SIZE]:
+        raise ValueError(f"input is not one `{INPUT_NAME}` of {BATCH}x4x{SIZE}x{SIZE}: {[(i.name, dims(i)) for i in ins]}")
     if ins[0].type.tensor_type.elem_type != TensorProto.FLOAT:
         raise ValueError("input is not float32")
     outs = list(model.graph.output)
     if [o.name for o in outs] != list(OUTPUT_NAMES):
         raise ValueError(f"outputs are {[o.name for o in outs]}, not {list(OUTPUT_NAMES)}")
     for o in outs:
-        if o.type.tensor_type.elem_type != TensorProto.FLOAT or dims(o) != [1, 1, SIZE, SIZE]:
-            raise ValueError(f"output {o.name} is not float32 1x1x{SIZE}x{SIZE}")
+        if o.type.tensor_type.elem_type != TensorProto.FLOAT or dims(o) != [BATCH, 1, SIZE, SIZE]:
+            raise ValueError(f"output {o.name} is not float32 {BATCH}x1x{SIZE}x{SIZE}: {dims(o)}")
 
 
-def check_input(seed: int = 0) -> np.ndarray:
-    """A seeded input in the normalised ranges the harness produces (depth within a few cm of
-    its mean, colour within +-0.5), so the comparison exercises realistic activations."""
+def check_input(seed: int = 0, batch: int = 2) -> np.ndarray:
+    """A seeded batch in the normalised ranges the harness produces (depth within a few cm of
+    its mean, colour within +-0.5), so the comparison exercises realistic activations; two
+    images, so a batch dimension fixed at export time would fail it."""
     rng = np.random.default_rng(seed)
-    x = np.empty((1, 4, SIZE, SIZE), np.float32)
-    x[:, 0] = rng.uniform(-0.05, 0.05, (SIZE, SIZE))
-    x[:, 1:] = rng.uniform(-0.5, 0.5, (3, SIZE, SIZE))
+    x = np.empty((batch, 4, SIZE, SIZE), np.float32)
+    x[:, 0] = rng.uniform(-0.05, 0.05, (batch, SIZE, SIZE))
+    x[:, 1:] = rng.uniform(-0.5, 0.5, (batch, 3, SIZE, SIZE))
     return x
 
 
@@ -125,10 +140,12 @@ def export(checkpoint: Path, out: Path, fp16: bool = False) -> ExportReport:
             opset_version=OPSET,
             input_names=[INPUT_NAME],
             output_names=list(OUTPUT_NAMES),
+            dynamic_axes={n: {0: BATCH} for n in (INPUT_NAME, *OUTPUT_NAMES)},
             do_constant_folding=True,
             dynamo=False,
         )
     proto = onnx.load(str(tmp))
+    pin_output_shapes(proto)
     converted = weights_to_fp16(proto) if fp16 else 0
     proto.producer_name = "pmsgp_train"
     onnx.save(proto, str(tmp))

@@ -44,7 +44,8 @@ class TorchPredictor:
 
 
 class OnnxPredictor:
-    """onnxruntime on the CPU, one image at a time since the exported input is fixed at 1."""
+    """onnxruntime on the CPU: the whole batch in one run where the model's batch dimension is
+    dynamic (as `export` writes it), else one image at a time."""
 
     def __init__(self, path: Path) -> None:
         import onnxruntime as ort
@@ -54,11 +55,15 @@ class OnnxPredictor:
         if len(inputs) != 1:
             raise ValueError(f"{path}: expected one input, found {len(inputs)}")
         self.input = inputs[0].name
+        self.batched = not isinstance(inputs[0].shape[0], int)
         names = [o.name for o in self.session.get_outputs()]
         # By name as the harness looks them up, else by order.
         self.outputs = list(OUTPUT_NAMES) if all(n in names for n in OUTPUT_NAMES) else names[:4]
 
     def __call__(self, x: np.ndarray) -> BatchMaps:
+        if self.batched:
+            out = self.session.run(self.outputs, {self.input: np.ascontiguousarray(x, np.float32)})
+            return tuple(o[:, 0].astype(np.float32) for o in out)  # type: ignore[return-value]
         per_image = [
             self.session.run(self.outputs, {self.input: np.ascontiguousarray(x[i : i + 1], np.float32)})
             for i in range(len(x))

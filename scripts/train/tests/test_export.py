@@ -36,7 +36,7 @@ def grconvnet_ckpt(tiny_dataset: Path, tmp_path_factory: pytest.TempPathFactory)
 
 def signature(path: Path) -> tuple[list, list, int]:
     m = onnx.load(str(path))
-    dims = lambda v: [d.dim_value for d in v.type.tensor_type.shape.dim]  # noqa: E731
+    dims = lambda v: [d.dim_param or d.dim_value for d in v.type.tensor_type.shape.dim]  # noqa: E731
     io = lambda vs: [(v.name, v.type.tensor_type.elem_type, dims(v)) for v in vs]  # noqa: E731
     return io(m.graph.input), io(m.graph.output), m.opset_import[0].version
 
@@ -46,8 +46,8 @@ def test_export_round_trip(ggcnn_ckpt: Path, tmp_path: Path) -> None:
     assert E.main(["--checkpoint", str(ggcnn_ckpt), "--out", str(out)]) == 0
     ins, outs, opset = signature(out)
     F = TensorProto.FLOAT
-    assert ins == [("input", F, [1, 4, 224, 224])]
-    assert outs == [(n, F, [1, 1, 224, 224]) for n in ("pos", "cos", "sin", "width")]
+    assert ins == [("input", F, ["batch", 4, 224, 224])]
+    assert outs == [(n, F, ["batch", 1, 224, 224]) for n in ("pos", "cos", "sin", "width")]
     assert opset == 17
 
 
