@@ -14,9 +14,14 @@
 //! label = "GR-ConvNet (quality-score sampling)"
 //! policy = "quality-argmax"
 //! detector = "grconvnet-onnx"
-//! detector_model = "../models/gr-convnet.onnx"   # relative to this file
+//! detector_model = "../assets/models/grconvnet.onnx"   # relative to this file
 //! crop = 400                                # the baselines' home crop, px (default 720)
 //! paper_gsr = { mid-clutter = 78.1 }        # the paper's figure per scene, percent
+//! paper_acc = 52.0                          # the paper's detection accuracy, percent
+//!
+//! [accuracy]                                # optional: score every row's detector model
+//! dataset = "../assets/datasets/table-1-test"   # a `pmsgp dataset` folder, relative to this file
+//! split = "test"                            # default test
 //! ```
 
 use crate::error::{Error, Result};
@@ -26,6 +31,9 @@ use crate::scene::Scene;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+
+/// The splits a `pmsgp dataset` folder has.
+pub const SPLITS: [&str; 3] = ["train", "test", "objects"];
 
 #[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
@@ -42,6 +50,20 @@ struct ExperimentSpec {
     #[serde(default)]
     objects: Option<u32>,
     policies: Vec<PolicySpec>,
+    #[serde(default)]
+    accuracy: Option<AccuracySpec>,
+}
+
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+struct AccuracySpec {
+    dataset: PathBuf,
+    #[serde(default = "test_split")]
+    split: String,
+}
+
+fn test_split() -> String {
+    "test".into()
 }
 
 fn five() -> u32 {
@@ -71,6 +93,8 @@ struct PolicySpec {
     crop: Option<u32>,
     #[serde(default)]
     paper_gsr: BTreeMap<String, f64>,
+    #[serde(default)]
+    paper_acc: Option<f64>,
 }
 
 /// One row of an experiment: a policy as configured.
@@ -82,6 +106,15 @@ pub struct Entry {
     pub config: PolicyConfig,
     /// The paper's GSR in percent, by scene name.
     pub paper_gsr: BTreeMap<String, f64>,
+    /// The paper's detection accuracy (Acc) of the row's network, percent.
+    pub paper_acc: Option<f64>,
+}
+
+/// Where an experiment measures its networks' detection accuracy: a split of a dataset.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct AccuracySource {
+    pub dataset: PathBuf,
+    pub split: String,
 }
 
 /// A validated experiment; scene and model paths resolved against the file's folder.
@@ -95,6 +128,8 @@ pub struct Experiment {
     pub seed: Option<u64>,
     pub objects: Option<u32>,
     pub entries: Vec<Entry>,
+    /// Where the rows' detector models are scored (the paper's Acc column), if anywhere.
+    pub accuracy: Option<AccuracySource>,
 }
 
 impl Entry {
@@ -240,8 +275,29 @@ impl Experiment {
                 policy: p.policy.clone(),
                 config,
                 paper_gsr: p.paper_gsr.clone(),
+                paper_acc: p.paper_acc,
             });
+            if let Some(acc) = p.paper_acc {
+                if !(0.0..=100.0).contains(&acc) {
+                    return Err(bad(key("paper_acc"), format!("{acc} is not a percentage")));
+                }
+            }
         }
+        let accuracy = match spec.accuracy {
+            None => None,
+            Some(a) => {
+                if !SPLITS.contains(&a.split.as_str()) {
+                    return Err(bad(
+                        "accuracy.split".into(),
+                        format!("`{}` is not a split ({})", a.split, SPLITS.join(", ")),
+                    ));
+                }
+                Some(AccuracySource {
+                    dataset: base.join(a.dataset),
+                    split: a.split,
+                })
+            }
+        };
         Ok(Experiment {
             file: path.to_path_buf(),
             name: spec.name,
@@ -251,6 +307,7 @@ impl Experiment {
             seed: spec.seed,
             objects: spec.objects,
             entries,
+            accuracy,
         })
     }
 }
@@ -319,6 +376,14 @@ detector_model = "m.onnx"
                 "policies[0].paper_gsr",
             ),
             (OK.replace("name = \"t\"", "name = \"t\"\ntrials = 0"), "trials"),
+            (
+                OK.replace("id = \"gr\"", "id = \"gr\"\npaper_acc = 152.0"),
+                "policies[1].paper_acc",
+            ),
+            (
+                format!("{OK}[accuracy]\ndataset = \"d\"\nsplit = \"validation\"\n"),
+                "accuracy.split",
+            ),
             (
                 OK.replace(
                     "scenes = [\"../scenes/mid-clutter.toml\"]",

@@ -250,6 +250,10 @@ struct ReproduceArgs {
     /// The folder of table-1.toml ... table-5.toml.
     #[arg(long, value_name = "DIR", default_value = "experiments")]
     experiments: PathBuf,
+    /// Score Table I's networks (the Acc column) on this `pmsgp dataset` folder instead of the
+    /// one its experiment file names (the same split).
+    #[arg(long, value_name = "DIR")]
+    acc_dataset: Option<PathBuf>,
     /// `gpu` or `cpu`; default gpu, falling back to cpu with a note when no adapter exists.
     #[arg(long, value_name = "NAME", value_parser = ["gpu", "cpu"])]
     renderer: Option<String>,
@@ -553,6 +557,7 @@ fn reproduce_command(
         resume,
         resume_any_build,
         experiments,
+        acc_dataset,
         renderer,
         out,
     }: ReproduceArgs,
@@ -569,6 +574,7 @@ fn reproduce_command(
         renderer: renderer_choice(renderer.as_deref()),
         out,
         command: command_line(),
+        accuracy_dataset: acc_dataset,
     };
     let bar = progress_bar();
     let done = reproduce::run(&req, &mut |p| show_progress(&bar, p))?;

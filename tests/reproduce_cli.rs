@@ -391,3 +391,77 @@ fn a_reproduction_killed_mid_way_resumes_to_the_rows_of_an_uninterrupted_one() {
         tables_part(&read(&killed.join("tables.md")))
     );
 }
+
+#[test]
+fn table_one_scores_its_networks_on_the_accuracy_dataset_beside_the_papers_acc() {
+    let d = tempfile::tempdir().unwrap();
+    let exps = d.path().join("experiments");
+    std::fs::create_dir_all(&exps).unwrap();
+    // The tiny model's grasp is Jacquard's -30 degrees: right on `hit`, wrong on `miss`.
+    let (hit, miss) = (d.path().join("hit"), d.path().join("miss"));
+    common::hand_made(&hit, -30.0);
+    common::hand_made(&miss, 30.0);
+    let table = format!(
+        r#"name = "table-1"
+title = "Table I: small"
+scenes = ["{}"]
+seed = 3
+
+[accuracy]
+dataset = "{}"
+
+[[policies]]
+id = "tiny"
+label = "tiny network (quality-score sampling)"
+policy = "quality-argmax"
+detector_model = "{}"
+paper_acc = 52.0
+
+[[policies]]
+id = "pmsgp"
+label = "PMSGP"
+policy = "pmsgp"
+segmenter = "oracle"
+"#,
+        scene("mid-clutter").display(),
+        hit.display(),
+        common::onnx_model("grconvnet-tiny.onnx").display()
+    );
+    std::fs::write(exps.join("table-1.toml"), table).unwrap();
+    let out = d.path().join("out");
+    let o = reproduce(&exps, &out, &["--only", "I"], &[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let md = read(&out.join("tables.md"));
+    assert!(md.contains("| Acc % [95 % CI] (images) | paper Acc % |"), "{md}");
+    let row = md.lines().find(|l| l.starts_with("| tiny network")).unwrap();
+    assert!(row.contains("| 100.0 [20.7, 100.0] (1) | 52.0 |"), "{row}");
+    assert!(md.contains(&format!("`test` split of `{}`", hit.display())), "{md}");
+    let acc: serde_json::Value = serde_json::from_str(&read(&out.join("table-1").join("accuracy.json"))).unwrap();
+    assert_eq!(acc["rows"]["tiny"]["acc"]["k"], 1);
+    assert!(acc["rows"].get("pmsgp").is_none(), "PMSGP here runs no model");
+
+    // Another dataset, given on the command line, is what the column then says; the trials
+    // are the same ones (resumed).
+    let o = reproduce(
+        &exps,
+        &out,
+        &["--only", "I", "--resume", "--acc-dataset", miss.to_str().unwrap()],
+        &[],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let md = read(&out.join("tables.md"));
+    let row = md.lines().find(|l| l.starts_with("| tiny network")).unwrap();
+    assert!(row.contains("| 0.0 [0.0, 79.3] (1) | 52.0 |"), "{row}");
+
+    // A dataset that is not there fails before anything is written.
+    let fresh = d.path().join("fresh");
+    let o = reproduce(
+        &exps,
+        &fresh,
+        &["--only", "I", "--acc-dataset", "/nonexistent/data"],
+        &[],
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("/nonexistent/data"), "{}", stderr(&o));
+    assert!(!fresh.join("tables.md").exists() && !fresh.join("reproduce.json").exists());
+}

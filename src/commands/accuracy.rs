@@ -8,6 +8,7 @@ use crate::dataset::read::{load, manifest, DepthSource, Sample};
 use crate::detect::grconvnet::{GrConvNetOnnx, SIZE};
 use crate::detect::{DetectorInput, GraspDetector};
 use crate::error::{Error, Result};
+use crate::experiment::{AccuracySource, Experiment, SPLITS};
 use crate::grasp::ImageGrasp;
 use crate::output::write_atomic;
 use crate::provenance::{sha256_file, Build};
@@ -60,10 +61,10 @@ struct PerImage {
 }
 
 pub fn run(req: &AccuracyRequest) -> Result<AccuracyOutcome> {
-    if !["train", "test", "objects"].contains(&req.split.as_str()) {
+    if !SPLITS.contains(&req.split.as_str()) {
         return Err(Error::Argument {
             flag: "--split".into(),
-            message: format!("`{}` is not a split (train, test, objects)", req.split),
+            message: format!("`{}` is not a split ({})", req.split, SPLITS.join(", ")),
         });
     }
     let rows = manifest(&req.dataset)?;
@@ -127,6 +128,29 @@ pub fn run(req: &AccuracyRequest) -> Result<AccuracyOutcome> {
         write_atomic(file, format!("{text}\n").as_bytes())?;
     }
     Ok(outcome)
+}
+
+/// The Acc of each row of an experiment that runs a GR-ConvNet-format model, on `source`, in
+/// the rows' order (None for a row without a model file, or whose file is missing: that row is
+/// not run either). Rows are scored in parallel, each on its own session.
+pub fn experiment_accuracy(exp: &Experiment, source: &AccuracySource) -> Result<Vec<Option<AccuracyOutcome>>> {
+    use rayon::prelude::*;
+    exp.entries
+        .par_iter()
+        .map(|e| match &e.config.models.detector_model {
+            Some(model) if e.config.detector == "grconvnet-onnx" && model.is_file() => run(&AccuracyRequest {
+                model: model.clone(),
+                dataset: source.dataset.clone(),
+                split: source.split.clone(),
+                depth: DepthSource::Stereo,
+                include_empty: false,
+                per_image: None,
+                json: None,
+            })
+            .map(Some),
+            _ => Ok(None),
+        })
+        .collect()
 }
 
 /// The model's top grasp on a sample, and the ground truth, both at the network's 224 pixels.

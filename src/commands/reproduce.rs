@@ -8,20 +8,23 @@
 //! DIR/tables.md, DIR/tables.csv
 //! DIR/plots/table-N[-scene]-failures.svg, ...-gsr.svg
 //! DIR/table-N/experiment.toml   the experiment file as run
+//! DIR/table-N/accuracy.json     the Acc of each row's detector model (an experiment with [accuracy])
 //! DIR/table-N/<scene>/<id>/     attempts.csv, trials.csv, summary.json, scene.toml, trials/
 //! ```
 
+use super::accuracy::{experiment_accuracy, AccuracyOutcome};
 use super::render::RendererChoice;
 use super::run::{
     check_runs, plan_experiment, ExperimentOptions, ExperimentPlan, Progress, RunOutcome, RunRequest, QUICK_TRIALS,
 };
 use crate::error::{Error, Result};
-use crate::experiment::Experiment;
+use crate::experiment::{AccuracySource, Experiment};
 use crate::output::{ensure_dir, write_atomic};
 use crate::report::plot::{self, FailureSeries, GsrBar};
 use crate::report::{markdown_table, RowResult, TableRow};
 use crate::trial::metrics::{Metrics, CAUSES};
 use serde::Serialize;
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -42,6 +45,9 @@ pub struct ReproduceRequest {
     pub out: PathBuf,
     /// The command line as typed, for the report's header.
     pub command: String,
+    /// Scores the detector models on this dataset instead of the one an experiment's
+    /// `[accuracy]` names (same split); experiments without `[accuracy]` are not scored.
+    pub accuracy_dataset: Option<PathBuf>,
 }
 
 /// `--only I,III` (or `1,3`): table numbers, 1-based, in the paper's order without repeats.
@@ -84,6 +90,8 @@ pub struct TableReport {
     pub runs: Vec<Option<RunStats>>,
     /// Whether the experiment has several scenes (one table each).
     pub per_scene: bool,
+    /// Where the Acc column was measured, when the table has one.
+    pub accuracy: Option<AccuracySource>,
 }
 
 /// What the report keeps of a run.
@@ -129,6 +137,16 @@ struct Loaded {
     table: usize,
     exp: Experiment,
     plan: ExperimentPlan,
+    /// The rows' Acc, in the experiment's order, where it scores its models.
+    accuracy: Vec<Option<AccuracyOutcome>>,
+}
+
+/// `table-N/accuracy.json`: where the Acc column comes from.
+#[derive(Serialize)]
+struct AccuracyFile<'a> {
+    source: &'a AccuracySource,
+    /// By row id; rows without a model are absent.
+    rows: BTreeMap<&'a str, &'a AccuracyOutcome>,
 }
 
 /// Runs the tables and writes the report. Every experiment is loaded and every run checked
@@ -152,7 +170,23 @@ pub fn run(req: &ReproduceRequest, progress: &mut dyn FnMut(Progress)) -> Result
     for &t in &tables {
         let exp = Experiment::load(req.experiments.join(format!("table-{t}.toml")))?;
         let plan = plan_experiment(&exp, &req.out.join(format!("table-{t}")), &opts)?;
-        loaded.push(Loaded { table: t, exp, plan });
+        let source = exp.accuracy.clone().map(|a| AccuracySource {
+            dataset: req.accuracy_dataset.clone().unwrap_or(a.dataset),
+            ..a
+        });
+        // Scored before any trial runs: a model that cannot be read fails the command at once.
+        let accuracy = match &source {
+            Some(source) => experiment_accuracy(&exp, source)?,
+            None => vec![None; exp.entries.len()],
+        };
+        let mut exp = exp;
+        exp.accuracy = source;
+        loaded.push(Loaded {
+            table: t,
+            exp,
+            plan,
+            accuracy,
+        });
     }
     let requests: Vec<RunRequest> = loaded
         .iter()
@@ -179,6 +213,23 @@ pub fn run(req: &ReproduceRequest, progress: &mut dyn FnMut(Progress)) -> Result
     write_atomic(&req.out.join("reproduce.json"), format!("{json}\n").as_bytes())?;
     for l in &loaded {
         l.plan.write_experiment_file()?;
+        if let Some(source) = &l.exp.accuracy {
+            let file = AccuracyFile {
+                source,
+                rows: l
+                    .exp
+                    .entries
+                    .iter()
+                    .zip(&l.accuracy)
+                    .filter_map(|(e, a)| a.as_ref().map(|a| (e.id.as_str(), a)))
+                    .collect(),
+            };
+            let text =
+                serde_json::to_string_pretty(&file).map_err(|e| Error::Internal(format!("accuracy.json: {e}")))?;
+            let dir = req.out.join(format!("table-{}", l.table));
+            ensure_dir(&dir)?;
+            write_atomic(&dir.join("accuracy.json"), format!("{text}\n").as_bytes())?;
+        }
     }
     // An earlier report in this folder must not sit beside a new, unfinished one.
     for old in ["tables.md", "tables.csv"] {
@@ -285,6 +336,8 @@ fn table_reports(l: &Loaded, runs: Vec<RunOutcome>) -> Vec<TableReport> {
             rows.push(TableRow {
                 label: e.label.clone(),
                 paper_gsr: e.paper_gsr.get(&scene.name).copied(),
+                acc: l.accuracy[i].as_ref().map(|a| a.acc),
+                paper_acc: e.paper_acc,
                 result,
             });
             stats.push(stat);
@@ -301,6 +354,7 @@ fn table_reports(l: &Loaded, runs: Vec<RunOutcome>) -> Vec<TableReport> {
             reference,
             runs: stats,
             per_scene,
+            accuracy: l.exp.accuracy.clone(),
         });
     }
     reports
@@ -407,6 +461,17 @@ fn tables_md_text(
            the figures are in plots/.\n\n";
     for t in reports {
         md += &markdown_table(&t.title, &t.rows, t.reference);
+        if let Some(a) = &t.accuracy {
+            md += &format!(
+                "\nAcc: the detection accuracy of the row's network on the `{}` split of `{}` \
+                 (`pmsgp accuracy`: the top-quality grasp of each image with a positive rectangle is \
+                 correct when it overlaps one by IoU > 25 % within 30 degrees), with its 95 % Wilson \
+                 interval and the images scored; per model in table-{}/accuracy.json.\n",
+                a.split,
+                a.dataset.display(),
+                t.table
+            );
+        }
         md += "\n";
     }
     md += "## Time per attempt\n\nMedians over each run's attempts, milliseconds. render: the views \

@@ -1,7 +1,9 @@
 //! Reports of experiments shaped like the paper's tables: a row per policy with the failures of
 //! each trial (T1-T5), the paper GSR with its 95 % Wilson interval beside the paper's figure, a
 //! two-sided Fisher exact test of each row against the reference row (PMSGP) on (objects,
-//! failures), and the failures by cause under the table. `pmsgp reproduce` writes these into
+//! failures), and the failures by cause under the table. A table whose rows have detection
+//! accuracies (Table I) gets the paper's Acc column too: the Acc measured on a dataset split with
+//! its interval and image count, beside the paper's. `pmsgp reproduce` writes these into
 //! tables.md; the rendering is a pure function so that a golden file pins it down.
 
 use crate::trial::metrics::Rate;
@@ -16,6 +18,9 @@ pub struct TableRow {
     pub label: String,
     /// The paper's GSR, percent.
     pub paper_gsr: Option<f64>,
+    /// The row's detector's Acc, measured (`pmsgp accuracy`), and the paper's, percent.
+    pub acc: Option<Rate>,
+    pub paper_acc: Option<f64>,
     pub result: RowResult,
 }
 
@@ -86,15 +91,29 @@ pub fn markdown_table(title: &str, rows: &[TableRow], reference: usize) -> Strin
         })
         .max()
         .unwrap_or(0);
+    let with_acc = rows.iter().any(|r| r.acc.is_some() || r.paper_acc.is_some());
     let mut out = format!("### {title}\n\n| policy |");
     for t in 1..=trials {
         let _ = write!(out, " T{t} |");
     }
+    if with_acc {
+        out += " Acc % [95 % CI] (images) | paper Acc % |";
+    }
     out += " GSR % [95 % CI] | paper GSR % | Fisher p vs ";
     out += rows.get(reference).map_or("reference", |r| r.label.as_str());
     out += " |\n| --- |";
-    out += &" ---: |".repeat(trials + 3);
+    out += &" ---: |".repeat(trials + 3 + if with_acc { 2 } else { 0 });
     out += "\n";
+    let acc_cells = |row: &TableRow| -> String {
+        if !with_acc {
+            return String::new();
+        }
+        let measured = row.acc.as_ref().map_or("-".to_string(), |a| {
+            format!("{} [{}, {}] ({})", pct(a.value), pct(a.ci95[0]), pct(a.ci95[1]), a.n)
+        });
+        let paper = row.paper_acc.map_or("-".to_string(), |p| format!("{p:.1}"));
+        format!(" {measured} | {paper} |")
+    };
     let reference_gsr = rows.get(reference).and_then(|r| match &r.result {
         RowResult::Ran { gsr, .. } => Some(gsr),
         RowResult::NotAvailable(_) => None,
@@ -106,6 +125,7 @@ pub fn markdown_table(title: &str, rows: &[TableRow], reference: usize) -> Strin
             RowResult::NotAvailable(why) => {
                 let _ = write!(out, "| {} |", row.label);
                 out += &" |".repeat(trials);
+                out += &acc_cells(row);
                 let _ = writeln!(out, " not run: {why} | {paper} | |");
             }
             RowResult::Ran {
@@ -122,6 +142,7 @@ pub fn markdown_table(title: &str, rows: &[TableRow], reference: usize) -> Strin
                         None => out += " |",
                     }
                 }
+                out += &acc_cells(row);
                 let test = match (i == reference, reference_gsr) {
                     (true, _) => "-".to_string(),
                     (false, Some(r)) => p_value(fisher_exact(gsr.k, gsr.n - gsr.k, r.k, r.n - r.k)),
@@ -194,21 +215,57 @@ mod tests {
             TableRow {
                 label: "GG-CNN (quality-score sampling)".into(),
                 paper_gsr: Some(82.6),
+                acc: None,
+                paper_acc: None,
                 result: RowResult::NotAvailable("model file not found: models/ggcnn.onnx".into()),
             },
             TableRow {
                 label: "quality-argmax (antipodal)".into(),
                 paper_gsr: None,
+                acc: None,
+                paper_acc: None,
                 result: ran(&[9, 7, 8, 10, 6], 100, &[("no_grasp", 30), ("slipped", 10)]),
             },
             TableRow {
                 label: "PMSGP".into(),
                 paper_gsr: Some(93.5),
+                acc: None,
+                paper_acc: None,
                 result: ran(&[1, 2, 0, 3, 1], 100, &[("slipped", 7)]),
             },
         ];
         let got = markdown_table("Table I: mid clutter", &rows, 2);
         let golden = include_str!("../../tests/golden/table.md");
+        assert_eq!(got, golden, "\n{got}");
+    }
+
+    #[test]
+    fn a_table_with_accuracies_renders_like_its_golden_file() {
+        let rows = vec![
+            TableRow {
+                label: "GG-CNN (quality-score sampling)".into(),
+                paper_gsr: Some(82.6),
+                acc: Some(Rate::new(31, 40)),
+                paper_acc: Some(22.3),
+                result: ran(&[4, 6, 5, 3, 2], 100, &[("empty", 20)]),
+            },
+            TableRow {
+                label: "SE-ResUNet (quality-score sampling)".into(),
+                paper_gsr: Some(73.5),
+                acc: None,
+                paper_acc: Some(45.0),
+                result: RowResult::NotAvailable("model file not found: models/se-resunet.onnx".into()),
+            },
+            TableRow {
+                label: "PMSGP".into(),
+                paper_gsr: Some(93.5),
+                acc: Some(Rate::new(22, 40)),
+                paper_acc: None,
+                result: ran(&[1, 2, 0, 3, 1], 100, &[("slipped", 7)]),
+            },
+        ];
+        let got = markdown_table("Table I: mid clutter", &rows, 2);
+        let golden = include_str!("../../tests/golden/table-acc.md");
         assert_eq!(got, golden, "\n{got}");
     }
 }

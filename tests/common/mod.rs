@@ -112,3 +112,42 @@ pub fn onnx_model(name: &str) -> PathBuf {
     );
     p
 }
+
+/// A one-image dataset by hand: a 13-px raised square (a single smoothed peak, at pixel 98)
+/// in a 224-px view, and one true rectangle there at `theta` degrees (Jacquard's convention).
+pub fn hand_made(dir: &Path, theta: f32) {
+    let n = 224u32;
+    std::fs::create_dir_all(dir.join("g")).unwrap();
+    let raised = |x: u32, y: u32| (92..105).contains(&x) && (92..105).contains(&y);
+    let depth: Vec<f32> = (0..n * n)
+        .map(|k| if raised(k % n, k / n) { 0.38 } else { 0.40 })
+        .collect();
+    for name in ["perfect", "stereo"] {
+        let mut bytes = std::io::Cursor::new(Vec::new());
+        tiff::encoder::TiffEncoder::new(&mut bytes)
+            .unwrap()
+            .write_image::<tiff::encoder::colortype::Gray32Float>(n, n, &depth)
+            .unwrap();
+        std::fs::write(dir.join(format!("g/000000_{name}_depth.tiff")), bytes.get_ref()).unwrap();
+    }
+    let rgb = image::RgbImage::from_fn(n, n, |x, y| {
+        image::Rgb(if raised(x, y) { [200, 30, 30] } else { [120, 110, 90] })
+    });
+    rgb.save(dir.join("g/000000_RGB.png")).unwrap();
+    image::GrayImage::from_fn(n, n, |x, y| image::Luma([if raised(x, y) { 255 } else { 0 }]))
+        .save(dir.join("g/000000_mask.png"))
+        .unwrap();
+    std::fs::write(
+        dir.join("g/000000_grasps.txt"),
+        format!("98.00;98.00;{theta:.2};45.00;22.50\n"),
+    )
+    .unwrap();
+    std::fs::write(
+        dir.join("manifest.csv"),
+        format!(
+            "{}\n000000,g,hand,1,1,aligned,test,1,1,224,lone,1,0,0.4,0,645\n",
+            pmsgp::dataset::MANIFEST_HEADER
+        ),
+    )
+    .unwrap();
+}
