@@ -59,7 +59,8 @@ class Recipe:
     lr: float
     augment: bool
     images: int | None  # training images used (a seeded subset); None = the whole train split
-    val_images: int | None  # validation images used; None = the whole test split
+    val_images: int | None  # validation images; None = a tenth of the train split (or the whole test split)
+    validation: str  # "train": held out of the train split (default); "test": the test split, as the public code
     depth: str
     background: str
     seed: int
@@ -68,10 +69,10 @@ class Recipe:
 
 RECIPES: dict[str, dict[str, Any]] = {
     # The public code's defaults (ggcnn train_ggcnn.py, robotic-grasping train_network.py).
-    "paper": dict(epochs=50, batches_per_epoch=1000, batch_size=8, lr=1e-3, augment=True, images=None, val_images=None),
+    "paper": dict(epochs=50, batches_per_epoch=1000, batch_size=8, lr=1e-3, augment=True, images=None, val_images=None, validation="train"),
     # A fifth of the paper's samples (80,000) and a 200-image validation: about an hour for the
     # GG-CNNs on 2 CPU cores (README table). Same optimiser, batch and augmentation.
-    "cpu": dict(epochs=20, batches_per_epoch=500, batch_size=8, lr=1e-3, augment=True, images=None, val_images=200),
+    "cpu": dict(epochs=20, batches_per_epoch=500, batch_size=8, lr=1e-3, augment=True, images=None, val_images=200, validation="train"),
 }
 
 # Fields that may change between a run and its resumption: they do not change what an epoch
@@ -92,6 +93,27 @@ def subset(n: int, k: int | None, seed: int, stream: int) -> list[int]:
     if k is None or k >= n:
         return list(range(n))
     return sorted(int(i) for i in _seed(seed, stream).choice(n, size=k, replace=False))
+
+
+def split_rows(rows: Sequence[ManifestRow], recipe: Recipe) -> tuple[list[ManifestRow], list[ManifestRow]]:
+    """(training, validation) images. Validation is held out of the train split by default, so
+    that choosing best.pt by it leaves the test split unseen and its Acc unbiased; the public
+    code validates (and keeps its best model) on the test split, `validation="test"`. Every
+    image is its own pile, so images held out are scenes held out. The training images are then
+    a seeded subset of what is left (`images`)."""
+    train = rows_of_split(rows, "train")
+    if recipe.validation == "test":
+        val = rows_of_split(rows, "test")
+        val = [val[i] for i in subset(len(val), recipe.val_images, recipe.seed, _VAL_SUBSET)]
+    elif recipe.validation == "train":
+        k = recipe.val_images if recipe.val_images is not None else len(train) // 10
+        held = set(subset(len(train), min(k, max(len(train) - 1, 0)), recipe.seed, _VAL_SUBSET))
+        val = [r for i, r in enumerate(train) if i in held]
+        train = [r for i, r in enumerate(train) if i not in held]
+    else:
+        raise ValueError(f"validation {recipe.validation!r}: train or test")
+    train = [train[i] for i in subset(len(train), recipe.images, recipe.seed, _SUBSET)]
+    return train, val
 
 
 def epoch_order(n: int, samples: int, seed: int, epoch: int) -> np.ndarray:
@@ -244,12 +266,9 @@ def train(
     dev = torch.device(device)
     rows = read_manifest(dataset)
     sha = manifest_sha256(dataset)
-    train_rows: list[ManifestRow] = rows_of_split(rows, "train")
-    val_rows: list[ManifestRow] = rows_of_split(rows, "test")
+    train_rows, val_rows = split_rows(rows, recipe)
     if not train_rows:
         raise ValueError(f"{dataset}: no image in the train split")
-    train_rows = [train_rows[i] for i in subset(len(train_rows), recipe.images, recipe.seed, _SUBSET)]
-    val_rows = [val_rows[i] for i in subset(len(val_rows), recipe.val_images, recipe.seed, _VAL_SUBSET)]
     train_data = GraspDataset(dataset, train_rows, recipe.depth, recipe.background)  # type: ignore[arg-type]
     val_data = GraspDataset(dataset, val_rows, recipe.depth, recipe.background)  # type: ignore[arg-type]
 
@@ -363,6 +382,11 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     p.add_argument("--lr", type=float)
     p.add_argument("--images", type=int, help="train on a seeded subset of this many images")
     p.add_argument("--val-images", type=int, help="validate on a seeded subset of this many images")
+    p.add_argument(
+        "--validation",
+        choices=["train", "test"],
+        help="where validation images come from: held out of the train split (default) or the test split (the public code's)",
+    )
     p.add_argument("--no-augment", action="store_true", help="turn off rotation and zoom")
     p.add_argument("--dropout", type=float, help="head dropout (default: the public code's, 0.1 or 0)")
     p.add_argument("--depth", choices=("stereo", "perfect"), default="stereo")
@@ -378,7 +402,7 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
 
 def recipe_from_args(a: argparse.Namespace) -> Recipe:
     base = dict(RECIPES[a.recipe])
-    for key in ("epochs", "batches_per_epoch", "batch_size", "lr", "images", "val_images"):
+    for key in ("epochs", "batches_per_epoch", "batch_size", "lr", "images", "val_images", "validation"):
         if getattr(a, key) is not None:
             base[key] = getattr(a, key)
     if a.no_augment:

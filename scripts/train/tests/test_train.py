@@ -10,7 +10,7 @@ import pytest
 import torch
 
 from pmsgp_train import train as T
-from pmsgp_train.data import manifest_sha256
+from pmsgp_train.data import manifest_sha256, read_manifest, rows_of_split
 
 
 def tiny_args(
@@ -85,3 +85,16 @@ def test_epoch_order_cycles_through_shuffled_passes() -> None:
     assert len(order) == 12 and sorted(order[:5]) == list(range(5)) and sorted(order[5:10]) == list(range(5))
     assert (order == T.epoch_order(5, 12, seed=1, epoch=0)).all()
     assert not (order == T.epoch_order(5, 12, seed=1, epoch=1)).all()
+
+
+def test_validation_is_held_out_of_the_train_split_and_never_trained_on(tiny_dataset: Path) -> None:
+    rows = read_manifest(tiny_dataset)
+    recipe = T.recipe_from_args(T.parse_args(["--arch", "ggcnn", "--dataset", "x", "--out", "y", "--val-images", "2"]))
+    train, val = T.split_rows(rows, recipe)
+    ids = lambda rs: {r.id for r in rs}  # noqa: E731
+    assert len(val) == 2 and not ids(train) & ids(val)
+    assert all(r.split == "train" for r in train + val) and len(train) + len(val) == len(rows_of_split(rows, "train"))
+    # The public code's choice, by flag: validation on the test split, training on all of train.
+    public = T.recipe_from_args(T.parse_args(["--arch", "ggcnn", "--dataset", "x", "--out", "y", "--validation", "test"]))
+    train, val = T.split_rows(rows, public)
+    assert ids(val) == ids(rows_of_split(rows, "test")) and ids(train) == ids(rows_of_split(rows, "train"))
