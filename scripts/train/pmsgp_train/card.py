@@ -1,0 +1,143 @@
+"""Writes assets/models/README.md, a model card per network, and models.json, from what the
+training and scoring left behind: each run's recipe.json and log.csv, and the JSON files of
+`pmsgp accuracy --json` (the harness's Acc, which Table I reports) for each model and split.
+
+    python -m pmsgp_train.card --runs RUNS --models ../../assets/models --acc ACC_DIR \
+        --dataset DATA [--objects-dataset DATA_OBJ] [--device-note TEXT]
+
+RUNS/<arch>/ holds a training run; ACC_DIR/<arch>-<split>.json the accuracy of
+assets/models/<arch>.onnx on `test` (DATA's whole test split), `objects` (the imported-object
+split) and `small` (the committed assets/datasets/table-1-test). models.json keeps, per model,
+its file's sha256 and the `small` result, which a Rust test re-scores on every run of the
+test suite (tests/models.rs), so a model whose export broke cannot land.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import hashlib
+import json
+import sys
+from pathlib import Path
+from typing import Any, Sequence
+
+from . import models
+
+ORDER = ("ggcnn", "ggcnn2", "grconvnet", "se-resunet", "fcgnet")
+
+SOURCES = {
+    "ggcnn": ("GG-CNN", "Morrison, Corke, Leitner, RSS 2018", "dougsm/ggcnn `models/ggcnn.py`", 22.3),
+    "ggcnn2": ("GG-CNN2", "Morrison, Corke, Leitner, IJRR 2020", "dougsm/ggcnn `models/ggcnn2.py`", 37.7),
+    "grconvnet": (
+        "GR-ConvNet",
+        "Kumra, Joshi, Sahin, IROS 2020",
+        "skumra/robotic-grasping `inference/models/grconvnet3.py` (GenerativeResnet, 32 channels)",
+        52.0,
+    ),
+    "se-resunet": (
+        "SE-ResUNet",
+        "Yu et al., RA-L 2022",
+        "BIT-robot-group/SE-ResUNet `inference/models/senetgrasp.py` (not checked against the paper)",
+        45.0,
+    ),
+    "fcgnet": ("FCG-Net", "Shan et al., CPS-ResNet, 2022", "clee-jaist/QFAAP `inference/models/fcgnet.py`", 52.0),
+}
+
+
+def sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def read_json(path: Path) -> dict[str, Any] | None:
+    return json.loads(path.read_text()) if path.is_file() else None
+
+
+def pct(rate: dict[str, Any]) -> str:
+    lo, hi = rate["ci95"]
+    return f"{100 * rate['value']:.1f} % [{100 * lo:.1f}, {100 * hi:.1f}] ({rate['k']} of {rate['n']})"
+
+
+def best_epoch(log: Path) -> tuple[int, float] | None:
+    """The epoch best.pt holds (the highest validation Acc, ties to the lower loss), as
+    train.py chooses it."""
+    if not log.is_file():
+        return None
+    rows = list(csv.DictReader(log.open()))
+    if not rows:
+        return None
+    best = max(rows, key=lambda r: (float(r["val_acc"]), -float(r["val_loss"])))
+    return int(best["epoch"]), float(best["val_acc"])
+
+
+def card(arch: str, runs: Path, model_dir: Path, acc: Path, dataset_cmd: str, device_note: str) -> tuple[str, dict[str, Any]]:
+    name, paper, code, paper_acc = SOURCES[arch]
+    onnx = model_dir / f"{arch}.onnx"
+    recipe = read_json(runs / arch / "recipe.json")
+    results = {s: read_json(acc / f"{arch}-{s}.json") for s in ("test", "objects", "small")}
+    lines = [f"## {name} (`{arch}.onnx`)", ""]
+    lines.append(f"- Architecture: {paper}; layers from {code}, as `scripts/train/pmsgp_train/models.py` writes them "
+                 "(deviations: scripts/train/README.md, \"Deviations from the public code\").")
+    lines.append(f"- Parameters: {models.ARCHS[arch].params:,}.")
+    if onnx.is_file():
+        lines.append(f"- File: {onnx.stat().st_size / 1e6:.1f} MB, sha256 `{sha256(onnx)}`.")
+    if recipe is not None:
+        r = recipe["recipe"]
+        samples = r["epochs"] * r["batches_per_epoch"] * r["batch_size"]
+        best = best_epoch(runs / arch / "log.csv")
+        lines.append(
+            f"- Recipe: {recipe['epochs_done']} of {r['epochs']} epochs x {r['batches_per_epoch']} batches of "
+            f"{r['batch_size']} ({samples:,} samples planned), Adam lr {r['lr']}, augmentation "
+            f"{'on' if r['augment'] else 'off'}, head dropout {r['dropout']}, depth `{r['depth']}`, seed {r['seed']}; "
+            f"{recipe['train_images']} training images, {recipe['val_images']} validation images held out of the "
+            f"train split (`validation = {r.get('validation', 'test')}`)."
+        )
+        lines.append(
+            f"- Trained on {recipe['device']} ({recipe['threads']} threads), torch {recipe['torch']}, "
+            f"{recipe['wall_s'] / 3600:.2f} h of training wall time{device_note}."
+        )
+        if best is not None:
+            lines.append(f"- Kept: epoch {best[0]} (validation Acc {100 * best[1]:.1f} %).")
+        lines.append(f"- Dataset: manifest sha256 `{recipe['manifest_sha256']}`, made by `{dataset_cmd}`.")
+    else:
+        lines.append("- Not trained: no run folder.")
+    labels = {
+        "test": "Acc, the dataset's whole test split",
+        "objects": "Acc, imported objects never trained on (`objects` split)",
+        "small": "Acc, the committed split (assets/datasets/table-1-test; tests/models.rs checks it)",
+    }
+    for split, res in results.items():
+        if res is not None:
+            lines.append(f"- {labels[split]}: {pct(res['acc'])}.")
+    lines.append(f"- The paper's Acc (Cornell + OCID, its own training): {paper_acc:.1f} %.")
+    record: dict[str, Any] = {"file": f"{arch}.onnx", "sha256": sha256(onnx) if onnx.is_file() else None}
+    if results["small"] is not None:
+        record["small"] = {"k": results["small"]["acc"]["k"], "n": results["small"]["acc"]["n"]}
+    return "\n".join(lines) + "\n", record
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m pmsgp_train.card", description=__doc__.split("\n\n")[0])
+    p.add_argument("--runs", required=True, type=Path)
+    p.add_argument("--models", required=True, type=Path)
+    p.add_argument("--acc", required=True, type=Path)
+    p.add_argument("--dataset-command", required=True, help="the command that made the training dataset")
+    p.add_argument("--device-note", default="", help="appended to each card's training line")
+    p.add_argument("--header", type=Path, help="Markdown put before the cards")
+    a = p.parse_args(argv)
+    head = a.header.read_text() if a.header else "# Trained grasp networks\n\n"
+    cards, records = [], {}
+    for arch in ORDER:
+        if not (a.models / f"{arch}.onnx").is_file():
+            continue
+        text, record = card(arch, a.runs, a.models, a.acc, a.dataset_command, a.device_note)
+        cards.append(text)
+        records[arch] = record
+    (a.models / "README.md").write_text(head + "\n".join(cards))
+    (a.models / "models.json").write_text(json.dumps(records, indent=2) + "\n")
+    print(f"{a.models}: {len(cards)} model cards")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

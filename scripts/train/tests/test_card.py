@@ -1,0 +1,41 @@
+"""Model cards from a run folder and accuracy files."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from pmsgp_train import card as C
+
+
+def acc(k: int, n: int) -> dict:
+    return {"acc": {"k": k, "n": n, "value": k / n, "ci95": [0.1, 0.9]}}
+
+
+def test_a_card_lists_recipe_best_epoch_and_every_accuracy_and_models_json_keeps_the_small_split(tmp_path: Path) -> None:
+    runs, models, accs = tmp_path / "runs", tmp_path / "models", tmp_path / "acc"
+    for d in (runs / "ggcnn", models, accs):
+        d.mkdir(parents=True)
+    (models / "ggcnn.onnx").write_bytes(b"not really a model")
+    recipe = {
+        "recipe": {"epochs": 20, "batches_per_epoch": 500, "batch_size": 8, "lr": 0.001, "augment": True,
+                   "dropout": 0.0, "depth": "stereo", "seed": 0, "validation": "train"},
+        "epochs_done": 20, "train_images": 2430, "val_images": 200, "device": "cpu", "threads": 2,
+        "torch": "2.15.0", "wall_s": 3600.0, "manifest_sha256": "ab" * 32,
+    }  # fmt: skip
+    (runs / "ggcnn" / "recipe.json").write_text(json.dumps(recipe))
+    (runs / "ggcnn" / "log.csv").write_text(
+        "epoch,train_loss,val_loss,val_acc,seconds\n1,1,0.5,0.30,1\n2,1,0.4,0.45,1\n3,1,0.3,0.45,1\n4,1,0.2,0.40,1\n"
+    )
+    for split, (k, n) in {"test": (120, 300), "objects": (10, 40), "small": (17, 40)}.items():
+        (accs / f"ggcnn-{split}.json").write_text(json.dumps(acc(k, n)))
+    assert C.main(["--runs", str(runs), "--models", str(models), "--acc", str(accs), "--dataset-command", "scripts/dataset.sh"]) == 0
+    text = (models / "README.md").read_text()
+    assert "## GG-CNN (`ggcnn.onnx`)" in text and "70,196" in text
+    assert "20 of 20 epochs x 500 batches of 8 (80,000 samples planned)" in text
+    assert "Kept: epoch 3 (validation Acc 45.0 %)" in text, "ties go to the lower validation loss"
+    assert "40.0 % [10.0, 90.0] (120 of 300)" in text and "(10 of 40)" in text and "(17 of 40)" in text
+    assert "1.00 h" in text and "ab" * 32 in text
+    record = json.loads((models / "models.json").read_text())
+    assert record["ggcnn"]["small"] == {"k": 17, "n": 40} and len(record["ggcnn"]["sha256"]) == 64
+    assert "ggcnn2" not in record, "only the models that are there"
