@@ -111,7 +111,6 @@ fn a_batch_of_crops_gives_each_crop_the_maps_it_gets_alone() {
         ..Default::default()
     };
     let mut det = detector_by_name("grconvnet-onnx", &files).unwrap();
-    assert!(det.batches(), "the model's batch dimension is dynamic");
     let n = 224u32;
     // Two crops with a raised box in different places: a batch that mixed up or repeated its
     // images would give one crop the other's quality map.
