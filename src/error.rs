@@ -63,6 +63,10 @@ pub enum Error {
     /// `pmsgp accuracy`): the file and what is wrong with it.
     #[error("{}: {message}", file.display())]
     Dataset { file: PathBuf, message: String },
+    /// A shard folder (`--shard K/N`, `pmsgp merge`) that does not belong with the others or
+    /// with this request: the folder and what is wrong, naming the shard or (run, trial).
+    #[error("{}: {message}", dir.display())]
+    Shard { dir: PathBuf, message: String },
     /// The ONNX Runtime library is missing or cannot be loaded; the message names the fix.
     #[error("{0}")]
     Runtime(String),

@@ -63,19 +63,31 @@ impl RunJson {
 
 /// How to treat an interrupted run found in the output folder.
 #[derive(Debug, Clone, Copy)]
-pub struct ResumeRules {
-    pub trials: u32,
+pub struct ResumeRules<'a> {
+    /// The trials the folder holds when finished, in order: all of the run's, or a shard's.
+    pub trials: &'a [u32],
     /// Carry on a run made by another build (recorded in run.json and summary.json).
     pub any_build: bool,
+    /// The folder is a shard's, read by `pmsgp merge` (the errors say so).
+    pub merging: bool,
 }
 
-/// The finished trials of an interrupted run in `state` (a prefix 0..k, as trials are written
-/// in order), after checking that the run there is this one; `run` gets the builds of the
-/// earlier trials when they differ from this one.
+/// The finished trials of an interrupted run in `state` (a prefix of `rules.trials`, as trials
+/// are written in order), after checking that the run there is this one; `run` gets the builds
+/// of the earlier trials when they differ from this one.
 pub fn resumed(state: &Path, run: &mut RunJson, rules: ResumeRules) -> Result<Vec<TrialResult>> {
-    let mismatch = |why: String| Error::Argument {
-        flag: "--resume".into(),
-        message: format!("{}: {why}; run without --resume or use another --out", state.display()),
+    let mismatch = |why: String| {
+        if rules.merging {
+            Error::Shard {
+                dir: state.to_path_buf(),
+                message: format!("{why}; it does not belong to this request"),
+            }
+        } else {
+            Error::Argument {
+                flag: "--resume".into(),
+                message: format!("{}: {why}; run without --resume or use another --out", state.display()),
+            }
+        }
     };
     let file = state.join("run.json");
     let Ok(text) = std::fs::read_to_string(&file) else {
@@ -89,10 +101,15 @@ pub fn resumed(state: &Path, run: &mut RunJson, rules: ResumeRules) -> Result<Ve
     let mut builds = previous.earlier_builds.clone();
     if previous.build != run.build {
         if !rules.any_build {
+            let (flag, doing) = if rules.merging {
+                ("--any-build", "merge")
+            } else {
+                ("--resume-any-build", "carry on")
+            };
             return Err(Error::Argument {
-                flag: "--resume".into(),
+                flag: if rules.merging { "merge" } else { "--resume" }.into(),
                 message: format!(
-                    "{}: its trials were made by {}, this is {}; pass --resume-any-build to carry on anyway (recorded)",
+                    "{}: its trials were made by {}, this is {}; pass {flag} to {doing} anyway (recorded)",
                     state.display(),
                     previous.build,
                     run.build
@@ -104,7 +121,7 @@ pub fn resumed(state: &Path, run: &mut RunJson, rules: ResumeRules) -> Result<Ve
     builds.dedup();
     run.earlier_builds = builds;
     let mut done = Vec::new();
-    for t in 0..rules.trials {
+    for &t in rules.trials {
         let path = state.join(format!("trial-{t:03}.json"));
         let Ok(text) = std::fs::read_to_string(&path) else {
             break;
@@ -201,8 +218,9 @@ mod tests {
     }
 
     const RULES: ResumeRules = ResumeRules {
-        trials: 4,
+        trials: &[0, 1, 2, 3],
         any_build: false,
+        merging: false,
     };
 
     #[test]
@@ -212,7 +230,10 @@ mod tests {
         let run = RunJson::new(identity("aa"));
         write_run(state, &run, 4);
         assert_eq!(resumed(state, &mut run.clone(), RULES).unwrap().len(), 4);
-        let three = ResumeRules { trials: 3, ..RULES };
+        let three = ResumeRules {
+            trials: &[0, 1, 2],
+            ..RULES
+        };
         assert_eq!(
             resumed(state, &mut run.clone(), three).unwrap().len(),
             3,
@@ -224,6 +245,25 @@ mod tests {
         std::fs::write(state.join("trial-001.json"), serde_json::to_string(&trial(3)).unwrap()).unwrap();
         let e = resumed(state, &mut run.clone(), RULES).unwrap_err().to_string();
         assert!(e.contains("holds trial 3"), "{e}");
+    }
+
+    #[test]
+    fn a_shard_resumes_its_own_trials_only_up_to_the_first_missing_one() {
+        let d = tempfile::tempdir().unwrap();
+        let run = RunJson::new(identity("aa"));
+        write_run(d.path(), &run, 4);
+        let shard = ResumeRules {
+            trials: &[1, 3],
+            ..RULES
+        };
+        let got: Vec<u32> = resumed(d.path(), &mut run.clone(), shard)
+            .unwrap()
+            .iter()
+            .map(|t| t.trial)
+            .collect();
+        assert_eq!(got, vec![1, 3]);
+        std::fs::remove_file(d.path().join("trial-001.json")).unwrap();
+        assert!(resumed(d.path(), &mut run.clone(), shard).unwrap().is_empty());
     }
 
     #[test]

@@ -30,6 +30,8 @@ pub(super) struct RunPlan<'a> {
     /// must match.
     pub(super) run_json: RunJson,
     pub(super) renderer: RendererInfo,
+    /// The trials this invocation holds, in order: all of them, or a shard's (`--shard`).
+    pub(super) held: Vec<u32>,
 }
 
 /// What a run reports of its renderer: the name, the device, and a fallback note.
@@ -86,6 +88,7 @@ impl<'a> RunPlan<'a> {
                 device: String::new(),
                 fallback: None,
             },
+            held: (0..req.trials).collect(),
         };
         Ok((plan, policy))
     }
@@ -95,13 +98,19 @@ impl<'a> RunPlan<'a> {
     pub(super) fn resumed(&mut self) -> Result<Vec<TrialResult>> {
         if self.req.resume {
             let rules = ResumeRules {
-                trials: self.req.trials,
+                trials: &self.held,
                 any_build: self.req.resume_any_build,
+                merging: false,
             };
             resumed(&self.req.pile.out.join("trials"), &mut self.run_json, rules)
         } else {
             Ok(Vec::new())
         }
+    }
+
+    /// Whether this invocation holds only some of the run's trials (a shard).
+    pub(super) fn partial(&self) -> bool {
+        self.held.len() != self.req.trials as usize
     }
 
     /// The error of trial `trial`'s unit, which panicked.

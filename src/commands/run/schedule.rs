@@ -19,7 +19,7 @@ pub(super) fn run_units(
     progress: &mut dyn FnMut(Progress),
 ) -> Result<()> {
     progress(Progress::Started {
-        trials: plans.iter().map(|p| p.req.trials).sum(),
+        trials: plans.iter().map(|p| p.held.len() as u32).sum(),
     });
     for w in writers.iter_mut() {
         for t in std::mem::take(&mut w.results) {
@@ -32,7 +32,7 @@ pub(super) fn run_units(
     order.sort_by_key(|&i| std::cmp::Reverse(plans[i].scene.spec.objects.count));
     let units: Vec<(usize, u32)> = order
         .iter()
-        .flat_map(|&i| (writers[i].results.len() as u32..plans[i].req.trials).map(move |t| (i, t)))
+        .flat_map(|&i| plans[i].held[writers[i].results.len()..].iter().map(move |&t| (i, t)))
         .collect();
 
     // Units run on threads of their own, not on the rayon pool: a rayon worker waiting in a
@@ -85,7 +85,8 @@ pub(super) fn run_units(
                 Event::Done(run, trial, result) => result.and_then(|r| {
                     finished[run].insert(trial, r);
                     let w = &mut writers[run];
-                    while let Some(next) = finished[run].remove(&(w.results.len() as u32)) {
+                    let held = &plans[run].held;
+                    while let Some(next) = held.get(w.results.len()).and_then(|t| finished[run].remove(t)) {
                         w.write(&next)?;
                         progress(Progress::TrialDone { trial: &next });
                         w.results.push(next);

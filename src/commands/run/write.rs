@@ -25,7 +25,7 @@ pub(super) struct RunWriter {
     fallback: Option<String>,
     attempts_csv: CsvFile,
     trials_csv: CsvFile,
-    /// Written in order: trials 0..k.
+    /// Written in order: the first k of the plan's `held` trials (0..k unless a shard).
     pub(super) results: Vec<TrialResult>,
     resumed: u32,
 }
@@ -88,10 +88,29 @@ impl RunWriter {
         )
     }
 
-    /// summary.json, once every trial is written.
+    /// summary.json, once every trial is written; a shard's part of a run has none, as its
+    /// metrics would be of some trials only (`pmsgp merge` writes it).
     pub(super) fn finish(self, plan: &RunPlan) -> Result<RunOutcome> {
-        let (req, scene) = (plan.req, &plan.scene);
         let metrics = Metrics::of(&self.results);
+        if !plan.partial() {
+            self.write_summary(plan, &metrics)?;
+        }
+        Ok(RunOutcome {
+            policy: self.policy.name().to_string(),
+            scene: plan.scene.name.clone(),
+            renderer: self.renderer,
+            device: self.device,
+            fallback: self.fallback,
+            metrics,
+            out: self.out,
+            trials: self.results,
+            resumed: self.resumed,
+            notes: plan.source.notes(),
+        })
+    }
+
+    fn write_summary(&self, plan: &RunPlan, metrics: &Metrics) -> Result<()> {
+        let (req, scene) = (plan.req, &plan.scene);
         let summary = Summary {
             pmsgp_version: env!("CARGO_PKG_VERSION"),
             build: Build::current(),
@@ -116,7 +135,7 @@ impl RunWriter {
             trials: req.trials,
             gripper: &plan.gripper,
             protocol: &plan.protocol,
-            metrics: &metrics,
+            metrics,
             per_trial: self
                 .results
                 .iter()
@@ -130,19 +149,7 @@ impl RunWriter {
                 .collect(),
         };
         let json = serde_json::to_string_pretty(&summary).map_err(|e| Error::Internal(format!("summary.json: {e}")))?;
-        write_atomic(&self.out.join("summary.json"), format!("{json}\n").as_bytes())?;
-        Ok(RunOutcome {
-            policy: self.policy.name().to_string(),
-            scene: scene.name.clone(),
-            renderer: self.renderer,
-            device: self.device,
-            fallback: self.fallback,
-            metrics,
-            out: self.out,
-            trials: self.results,
-            resumed: self.resumed,
-            notes: plan.source.notes(),
-        })
+        write_atomic(&self.out.join("summary.json"), format!("{json}\n").as_bytes())
     }
 }
 
