@@ -167,6 +167,26 @@ enum Command {
     /// detection accuracy (the top grasp within 30 degrees and over 25 % IoU of a true rectangle),
     /// with a 95 % interval.
     Accuracy(AccuracyArgs),
+    /// Merge the folders of `--shard K/N` runs (reproduce, sweep, run --experiment) into what
+    /// one run would have written: every run's files, tables.md, tables.csv and plots (or
+    /// sweep.csv and sweep.svg). Run it where the shards ran: it reads the same experiment,
+    /// scene and model files, and checks that the folders are the N shards of one request made
+    /// by this build, every (run, trial) exactly once.
+    Merge(MergeArgs),
+}
+
+#[derive(Args)]
+struct MergeArgs {
+    /// The shards' --out folders, one for each K of N.
+    #[arg(value_name = "DIR", required = true)]
+    shards: Vec<PathBuf>,
+    /// Merge although another build of pmsgp made the shards (the builds are recorded in
+    /// every summary.json's earlier_builds).
+    #[arg(long)]
+    any_build: bool,
+    /// Output folder, created if missing.
+    #[arg(long, value_name = "DIR")]
+    out: PathBuf,
 }
 
 #[derive(Args)]
@@ -229,6 +249,11 @@ struct RunArgs {
     /// M_f and M_r outlined and the CPS prompts; the candidates, MGA's survivors and g*.
     #[arg(long, value_name = "DIR")]
     debug_dir: Option<PathBuf>,
+    /// Run only shard K of N (K from 0) of the request's (run, trial) units into --out, with
+    /// a manifest (shard.json) for `pmsgp merge`; the units are dealt out by pile size, so
+    /// the shards take about as long.
+    #[arg(long, value_name = "K/N", requires = "experiment")]
+    shard: Option<String>,
 }
 
 #[derive(Args)]
@@ -253,6 +278,11 @@ struct ReproduceArgs {
     /// `gpu` or `cpu`; default gpu, falling back to cpu with a note when no adapter exists.
     #[arg(long, value_name = "NAME", value_parser = ["gpu", "cpu"])]
     renderer: Option<String>,
+    /// Run only shard K of N (K from 0) of the request's (run, trial) units into --out, with
+    /// a manifest (shard.json) for `pmsgp merge`; the units are dealt out by pile size, so
+    /// the shards take about as long.
+    #[arg(long, value_name = "K/N")]
+    shard: Option<String>,
     /// Output folder, created if missing.
     #[arg(long, value_name = "DIR")]
     out: PathBuf,
@@ -287,6 +317,11 @@ struct SweepArgs {
     /// the builds are recorded in trials/run.json and summary.json.
     #[arg(long, requires = "resume")]
     resume_any_build: bool,
+    /// Run only shard K of N (K from 0) of the request's (run, trial) units into --out, with
+    /// a manifest (shard.json) for `pmsgp merge`; the units are dealt out by pile size, so
+    /// the shards take about as long.
+    #[arg(long, value_name = "K/N")]
+    shard: Option<String>,
     /// Output folder, created if missing.
     #[arg(long, value_name = "DIR")]
     out: PathBuf,
@@ -418,6 +453,7 @@ fn run() -> anyhow::Result<()> {
         Command::Dataset(args) => dataset_command(args)?,
         Command::Accuracy(args) => accuracy_command(args)?,
         Command::Check(args) => check_command(args)?,
+        Command::Merge(args) => merge_command(args)?,
         Command::Defaults => {
             let text = toml::to_string(&pmsgp::scene::SceneSpec::default()).context("serialising defaults")?;
             println!("# Every scene key at its default (documented in src/scene/spec.rs).");
@@ -499,10 +535,12 @@ fn run_command(
         resume,
         resume_any_build,
         debug_dir,
+        shard,
     }: RunArgs,
 ) -> anyhow::Result<()> {
     let renderer = renderer_choice(renderer.as_deref());
     if let Some(file) = experiment {
+        let shard = shard.as_deref().map(run::Shard::parse).transpose()?;
         let exp = pmsgp::experiment::Experiment::load(&file)?;
         let bar = progress_bar();
         let opts = run::ExperimentOptions {
@@ -513,6 +551,14 @@ fn run_command(
             resume,
             resume_any_build,
         };
+        if let Some(shard) = shard {
+            let done = run::run_experiment_shard(&exp, &overrides.out, &opts, shard, command_line(), &mut |p| {
+                show_progress(&bar, p)
+            })?;
+            bar.finish_and_clear();
+            print_shard(&done);
+            return Ok(());
+        }
         let done = run::run_experiment(&exp, &overrides.out, &opts, &mut |p| show_progress(&bar, p))?;
         bar.finish_and_clear();
         print_notes(done.runs.iter().flat_map(|r| &r.notes));
@@ -554,9 +600,11 @@ fn reproduce_command(
         resume_any_build,
         experiments,
         renderer,
+        shard,
         out,
     }: ReproduceArgs,
 ) -> anyhow::Result<()> {
+    let shard = shard.as_deref().map(run::Shard::parse).transpose()?;
     let req = ReproduceRequest {
         experiments,
         only: match only.as_deref() {
@@ -571,8 +619,28 @@ fn reproduce_command(
         command: command_line(),
     };
     let bar = progress_bar();
+    if let Some(shard) = shard {
+        let done = reproduce::run_shard(&req, shard, &mut |p| show_progress(&bar, p))?;
+        bar.finish_and_clear();
+        print_shard(&done);
+        return Ok(());
+    }
     let done = reproduce::run(&req, &mut |p| show_progress(&bar, p))?;
     bar.finish_and_clear();
+    print_reproduce(&done);
+    println!(
+        "{} trials run ({} resumed) in {:.0} s -> {}, {}, {} plots",
+        done.trials_run,
+        done.trials_resumed,
+        done.wall_s,
+        done.tables_md.display(),
+        done.tables_csv.display(),
+        done.plots.len()
+    );
+    Ok(())
+}
+
+fn print_reproduce(done: &reproduce::ReproduceOutcome) {
     if let Some(note) = &done.fallback {
         eprintln!("note: {note}");
     }
@@ -597,16 +665,6 @@ fn reproduce_command(
             }
         }
     }
-    println!(
-        "{} trials run ({} resumed) in {:.0} s -> {}, {}, {} plots",
-        done.trials_run,
-        done.trials_resumed,
-        done.wall_s,
-        done.tables_md.display(),
-        done.tables_csv.display(),
-        done.plots.len()
-    );
-    Ok(())
 }
 
 fn sweep_command(
@@ -620,9 +678,11 @@ fn sweep_command(
         renderer,
         resume,
         resume_any_build,
+        shard,
         out,
     }: SweepArgs,
 ) -> anyhow::Result<()> {
+    let shard = shard.as_deref().map(run::Shard::parse).transpose()?;
     let req = SweepRequest {
         scene,
         policies,
@@ -636,8 +696,19 @@ fn sweep_command(
         out,
     };
     let bar = progress_bar();
+    if let Some(shard) = shard {
+        let done = sweep::run_shard(&req, shard, command_line(), &mut |p| show_progress(&bar, p))?;
+        bar.finish_and_clear();
+        print_shard(&done);
+        return Ok(());
+    }
     let done = sweep::run(&req, &mut |p| show_progress(&bar, p))?;
     bar.finish_and_clear();
+    print_sweep(&done);
+    Ok(())
+}
+
+fn print_sweep(done: &sweep::SweepOutcome) {
     if let Some(note) = &done.fallback {
         eprintln!("note: {note}");
     }
@@ -654,6 +725,61 @@ fn sweep_command(
         );
     }
     println!("-> {}, {}", done.csv.display(), done.svg.display());
+}
+
+/// What a shard ran, and what comes next.
+fn print_shard(done: &run::ShardOutcome) {
+    print_notes(&done.notes);
+    if let Some(note) = &done.fallback {
+        eprintln!("note: {note}");
+    }
+    println!(
+        "shard {}: {} units of {} runs ({:.0} % of the estimated work), {} trials run ({} resumed) in {:.0} s -> {}; merge the shards' folders with `pmsgp merge DIR... --out DIR`",
+        done.shard,
+        done.units,
+        done.runs,
+        100.0 * done.share,
+        done.trials_run,
+        done.trials_resumed,
+        done.wall_s,
+        done.manifest.display()
+    );
+}
+
+fn merge_command(MergeArgs { shards, any_build, out }: MergeArgs) -> anyhow::Result<()> {
+    let req = pmsgp::commands::merge::MergeRequest {
+        shards,
+        any_build,
+        out,
+        command: command_line(),
+    };
+    let done = pmsgp::commands::merge::run(&req)?;
+    use pmsgp::commands::merge::Merged;
+    let wrote = match &done.merged {
+        Merged::Reproduce(r) => {
+            print_reproduce(r);
+            format!(
+                "{}, {}, {} plots",
+                r.tables_md.display(),
+                r.tables_csv.display(),
+                r.plots.len()
+            )
+        }
+        Merged::Sweep(r) => {
+            print_sweep(r);
+            String::new()
+        }
+        Merged::Experiment(r) => {
+            r.runs.iter().for_each(print_run);
+            format!("{} runs", r.runs.len())
+        }
+    };
+    println!(
+        "merged {} units from {} shards -> {} {wrote}",
+        done.units,
+        done.shards,
+        req.out.display()
+    );
     Ok(())
 }
 

@@ -4,6 +4,7 @@
 pub mod accuracy;
 pub mod check;
 pub mod dataset;
+pub mod merge;
 pub mod pile;
 pub mod render;
 pub mod reproduce;

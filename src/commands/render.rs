@@ -10,7 +10,8 @@ use serde::Serialize;
 use std::path::PathBuf;
 
 /// Which renderer the user asked for.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum RendererChoice {
     /// The GPU, or the CPU reference (saying so on stderr) when no adapter exists.
     #[default]

@@ -13,7 +13,8 @@
 
 use super::render::RendererChoice;
 use super::run::{
-    check_runs, plan_experiment, ExperimentOptions, ExperimentPlan, Progress, RunOutcome, RunRequest, QUICK_TRIALS,
+    check_runs, check_shard, plan_experiment, unsharded, ExperimentOptions, ExperimentPlan, InputFiles, Progress,
+    RunOutcome, RunRequest, Shard, ShardOf, ShardOutcome, ShardedRequest, QUICK_TRIALS,
 };
 use crate::error::{Error, Result};
 use crate::experiment::Experiment;
@@ -42,6 +43,18 @@ pub struct ReproduceRequest {
     pub out: PathBuf,
     /// The command line as typed, for the report's header.
     pub command: String,
+}
+
+impl ReproduceRequest {
+    /// What a shard's manifest records of the request.
+    pub fn sharded(&self) -> ShardedRequest {
+        ShardedRequest::Reproduce {
+            experiments: self.experiments.clone(),
+            only: self.only.clone(),
+            quick: self.quick,
+            renderer: self.renderer,
+        }
+    }
 }
 
 /// `--only I,III` (or `1,3`): table numbers, 1-based, in the paper's order without repeats.
@@ -131,10 +144,50 @@ struct Loaded {
     plan: ExperimentPlan,
 }
 
+/// A reproduction's tables loaded and planned as runs; nothing checked or written yet.
+pub struct Planned {
+    tables: Vec<usize>,
+    loaded: Vec<Loaded>,
+    /// Every table's runs, in table order.
+    pub requests: Vec<RunRequest>,
+}
+
+/// How the report's trials were made, for its header.
+pub enum Made<'a> {
+    /// By this invocation (and any it resumed).
+    Here,
+    /// By `shards` shards (`pmsgp merge`), the first run as `command`.
+    Merged { shards: u32, command: &'a str },
+}
+
 /// Runs the tables and writes the report. Every experiment is loaded and every run checked
 /// before anything is written.
 pub fn run(req: &ReproduceRequest, progress: &mut dyn FnMut(Progress)) -> Result<ReproduceOutcome> {
     let started = Instant::now();
+    let planned = plan(req)?;
+    let checked = check_runs(&planned.requests)?;
+    unsharded(&req.out, req.resume)?;
+    planned.write_setup(req)?;
+    let outcomes = checked.run(progress)?;
+    planned.report(req, outcomes, started, Made::Here)
+}
+
+/// Runs shard `shard` of the reproduction's units into `req.out` (no report: the shards'
+/// folders are merged by `pmsgp merge`). Every run is checked, as for a whole reproduction.
+pub fn run_shard(req: &ReproduceRequest, shard: Shard, progress: &mut dyn FnMut(Progress)) -> Result<ShardOutcome> {
+    let planned = plan(req)?;
+    let of = ShardOf {
+        request: req.sharded(),
+        files: planned.files(),
+        command: req.command.clone(),
+    };
+    let runs = check_shard(&planned.requests, &req.out, shard, of)?;
+    planned.write_setup(req)?;
+    runs.run(progress)
+}
+
+/// Loads the tables' experiment files and plans their runs.
+pub fn plan(req: &ReproduceRequest) -> Result<Planned> {
     let tables: Vec<usize> = if req.only.is_empty() {
         (1..=TABLES.len()).collect()
     } else {
@@ -158,78 +211,128 @@ pub fn run(req: &ReproduceRequest, progress: &mut dyn FnMut(Progress)) -> Result
         .iter()
         .flat_map(|l| l.plan.runs.iter().map(|r| r.request.clone()))
         .collect();
-    let checked = check_runs(&requests)?;
-    ensure_dir(&req.out)?;
-    let resolved = Resolved {
-        pmsgp_version: env!("CARGO_PKG_VERSION"),
-        command: &req.command,
-        tables: tables.iter().map(|&t| TABLES[t - 1]).collect(),
-        experiments: loaded.iter().map(|l| l.exp.file.as_path()).collect(),
-        quick: req.quick,
-        trials: loaded.iter().map(|l| l.plan.trials).collect(),
-        objects: if req.quick {
-            "quick: a fifth of each scene's objects, at least 4"
-        } else {
-            "each scene's own count"
-        },
-        renderer: format!("{:?}", req.renderer).to_lowercase(),
-        threads: rayon::current_num_threads(),
-    };
-    let json = serde_json::to_string_pretty(&resolved).map_err(|e| Error::Internal(format!("reproduce.json: {e}")))?;
-    write_atomic(&req.out.join("reproduce.json"), format!("{json}\n").as_bytes())?;
-    for l in &loaded {
-        l.plan.write_experiment_file()?;
-    }
-    // An earlier report in this folder must not sit beside a new, unfinished one.
-    for old in ["tables.md", "tables.csv"] {
-        let path = req.out.join(old);
-        if path.exists() {
-            std::fs::remove_file(&path).map_err(|e| Error::io(&path, e))?;
-        }
-    }
-    let plots_dir = req.out.join("plots");
-    if plots_dir.exists() {
-        std::fs::remove_dir_all(&plots_dir).map_err(|e| Error::io(&plots_dir, e))?;
-    }
-    let mut outcomes = checked.run(progress)?.into_iter();
-    let (mut trials_run, mut trials_resumed) = (0, 0);
-    let mut reports = Vec::new();
-    let mut every_trial = Vec::new();
-    let mut fallback = None;
-    for l in &loaded {
-        let runs: Vec<RunOutcome> = outcomes.by_ref().take(l.plan.runs.len()).collect();
-        for r in &runs {
-            fallback = fallback.or_else(|| r.fallback.clone());
-            trials_run += r.trials.len() as u32 - r.resumed;
-            trials_resumed += r.resumed;
-            every_trial.extend(r.trials.iter().cloned());
-        }
-        reports.extend(table_reports(l, runs));
-    }
-    let pooled = Metrics::of(&every_trial);
-    drop(every_trial);
-
-    ensure_dir(&plots_dir)?;
-    let mut plots = Vec::new();
-    for t in &reports {
-        plots.extend(write_plots(&plots_dir, t)?);
-    }
-    let tables_csv = req.out.join("tables.csv");
-    write_atomic(&tables_csv, &tables_csv_bytes(&reports)?)?;
-    let wall_s = started.elapsed().as_secs_f64();
-    let tables_md = req.out.join("tables.md");
-    let md = tables_md_text(req, &reports, &pooled, wall_s, trials_run, trials_resumed);
-    write_atomic(&tables_md, md.as_bytes())?;
-    Ok(ReproduceOutcome {
-        tables: reports,
-        tables_md,
-        tables_csv,
-        plots,
-        trials_run,
-        trials_resumed,
-        wall_s,
-        fallback,
+    Ok(Planned {
+        tables,
+        loaded,
+        requests,
     })
+}
+
+impl Planned {
+    /// The experiment files' SHA-256 (their labels and the paper's figures are in the report).
+    pub fn files(&self) -> InputFiles {
+        self.loaded
+            .iter()
+            .map(|l| (l.exp.file.display().to_string(), l.plan.text_sha256()))
+            .collect()
+    }
+
+    /// reproduce.json and each table's experiment file, once every run is checked; an earlier
+    /// report in the folder goes.
+    pub fn write_setup(&self, req: &ReproduceRequest) -> Result<()> {
+        let (tables, loaded) = (&self.tables, &self.loaded);
+        ensure_dir(&req.out)?;
+        let resolved = Resolved {
+            pmsgp_version: env!("CARGO_PKG_VERSION"),
+            command: &req.command,
+            tables: tables.iter().map(|&t| TABLES[t - 1]).collect(),
+            experiments: loaded.iter().map(|l| l.exp.file.as_path()).collect(),
+            quick: req.quick,
+            trials: loaded.iter().map(|l| l.plan.trials).collect(),
+            objects: if req.quick {
+                "quick: a fifth of each scene's objects, at least 4"
+            } else {
+                "each scene's own count"
+            },
+            renderer: format!("{:?}", req.renderer).to_lowercase(),
+            threads: rayon::current_num_threads(),
+        };
+        let json =
+            serde_json::to_string_pretty(&resolved).map_err(|e| Error::Internal(format!("reproduce.json: {e}")))?;
+        write_atomic(&req.out.join("reproduce.json"), format!("{json}\n").as_bytes())?;
+        for l in loaded {
+            l.plan.write_experiment_file()?;
+        }
+        // An earlier report in this folder must not sit beside a new, unfinished one.
+        for old in ["tables.md", "tables.csv"] {
+            let path = req.out.join(old);
+            if path.exists() {
+                std::fs::remove_file(&path).map_err(|e| Error::io(&path, e))?;
+            }
+        }
+        let plots_dir = req.out.join("plots");
+        if plots_dir.exists() {
+            std::fs::remove_dir_all(&plots_dir).map_err(|e| Error::io(&plots_dir, e))?;
+        }
+        Ok(())
+    }
+
+    /// The report (tables.md, tables.csv, plots/) from every run's outcome, in request order.
+    pub fn report(
+        &self,
+        req: &ReproduceRequest,
+        outcomes: Vec<RunOutcome>,
+        started: Instant,
+        made: Made,
+    ) -> Result<ReproduceOutcome> {
+        let mut outcomes = outcomes.into_iter();
+        let (mut trials_run, mut trials_resumed) = (0, 0);
+        let mut reports = Vec::new();
+        let mut every_trial = Vec::new();
+        let mut fallback = None;
+        for l in &self.loaded {
+            let runs: Vec<RunOutcome> = outcomes.by_ref().take(l.plan.runs.len()).collect();
+            for r in &runs {
+                fallback = fallback.or_else(|| r.fallback.clone());
+                trials_run += r.trials.len() as u32 - r.resumed;
+                trials_resumed += r.resumed;
+                every_trial.extend(r.trials.iter().cloned());
+            }
+            reports.extend(table_reports(l, runs));
+        }
+        let pooled = Metrics::of(&every_trial);
+        drop(every_trial);
+
+        let plots_dir = req.out.join("plots");
+        ensure_dir(&plots_dir)?;
+        let mut plots = Vec::new();
+        for t in &reports {
+            plots.extend(write_plots(&plots_dir, t)?);
+        }
+        let tables_csv = req.out.join("tables.csv");
+        write_atomic(&tables_csv, &tables_csv_bytes(&reports)?)?;
+        let wall_s = started.elapsed().as_secs_f64();
+        let tables_md = req.out.join("tables.md");
+        let header = match made {
+            Made::Here => {
+                let resumed = if trials_resumed > 0 {
+                    format!(" (and {trials_resumed} taken from an earlier invocation, `--resume`)")
+                } else {
+                    String::new()
+                };
+                format!(
+                    "{trials_run} trials run{resumed} in {wall_s:.0} s on {} threads",
+                    rayon::current_num_threads()
+                )
+            }
+            Made::Merged { shards, command } => format!(
+                "{} trials merged in {wall_s:.0} s from {shards} shards, the first made by `{command}`",
+                trials_run + trials_resumed
+            ),
+        };
+        let md = tables_md_text(req, &reports, &pooled, &header);
+        write_atomic(&tables_md, md.as_bytes())?;
+        Ok(ReproduceOutcome {
+            tables: reports,
+            tables_md,
+            tables_csv,
+            plots,
+            trials_run,
+            trials_resumed,
+            wall_s,
+            fallback,
+        })
+    }
 }
 
 /// A table per scene of the experiment: a row per policy entry, in the file's order.
@@ -374,14 +477,8 @@ fn write_plots(dir: &Path, t: &TableReport) -> Result<Vec<PathBuf>> {
     Ok(vec![failures_svg, gsr_svg])
 }
 
-fn tables_md_text(
-    req: &ReproduceRequest,
-    reports: &[TableReport],
-    pooled: &Metrics,
-    wall_s: f64,
-    trials_run: u32,
-    trials_resumed: u32,
-) -> String {
+/// `header`: how the trials were made, for the line under the title.
+fn tables_md_text(req: &ReproduceRequest, reports: &[TableReport], pooled: &Metrics, header: &str) -> String {
     let mut md = String::from("# PMSGP in simulation: the paper's Tables I-V\n\n");
     if req.quick {
         md += &format!(
@@ -389,17 +486,7 @@ fn tables_md_text(
              It shows that the harness runs end to end; its figures are not comparable with the paper's.\n\n"
         );
     }
-    let resumed = if trials_resumed > 0 {
-        format!(" (and {trials_resumed} taken from an earlier invocation, `--resume`)")
-    } else {
-        String::new()
-    };
-    md += &format!(
-        "`{}` (pmsgp {}): {trials_run} trials run{resumed} in {wall_s:.0} s on {} threads.\n\n",
-        req.command,
-        env!("CARGO_PKG_VERSION"),
-        rayon::current_num_threads()
-    );
+    md += &format!("`{}` (pmsgp {}): {header}.\n\n", req.command, env!("CARGO_PKG_VERSION"));
     md += "GSR is the paper's: objects / (objects + failures), pooled over the trials, with its 95 % \
            Wilson interval; T1, T2, ... are each trial's grasp failures; p is a two-sided Fisher exact \
            test of the row's (objects, failures) against PMSGP's. A row whose model file is missing is \

@@ -10,7 +10,9 @@
 
 use super::pile::PileRequest;
 use super::render::RendererChoice;
-use super::run::{run_many, Progress, RunOutcome, RunRequest};
+use super::run::{
+    check_runs, check_shard, unsharded, Progress, RunOutcome, RunRequest, Shard, ShardOf, ShardOutcome, ShardedRequest,
+};
 use crate::error::{Error, Result};
 use crate::output::{ensure_dir, write_atomic};
 use crate::policy::PolicyConfig;
@@ -71,7 +73,56 @@ fn argument(flag: &str, message: String) -> Error {
     }
 }
 
+impl SweepRequest {
+    /// What a shard's manifest records of the request.
+    pub fn sharded(&self) -> ShardedRequest {
+        ShardedRequest::Sweep {
+            scene: self.scene.clone(),
+            policies: self.policies.clone(),
+            densities: self.densities.clone(),
+            trials: self.trials,
+            seed: self.seed,
+            policy_config: self.policy_config.clone(),
+            renderer: self.renderer,
+        }
+    }
+}
+
+/// A sweep's runs: one per (policy, object count), densities ascending.
+pub struct SweepPlan {
+    densities: Vec<u32>,
+    pub requests: Vec<RunRequest>,
+}
+
 pub fn run(req: &SweepRequest, progress: &mut dyn FnMut(Progress)) -> Result<SweepOutcome> {
+    let plan = plan(req)?;
+    // Every run is checked (policy names, scene, renderer, resumed folders) before anything is
+    // written.
+    let checked = check_runs(&plan.requests)?;
+    unsharded(&req.out, req.resume)?;
+    let outcomes = checked.run(progress)?;
+    plan.report(req, &outcomes)
+}
+
+/// Runs shard `shard` of the sweep's units into `req.out` (no sweep.csv: the shards' folders
+/// are merged by `pmsgp merge`); `command` is the command line, for the merged report.
+pub fn run_shard(
+    req: &SweepRequest,
+    shard: Shard,
+    command: String,
+    progress: &mut dyn FnMut(Progress),
+) -> Result<ShardOutcome> {
+    let plan = plan(req)?;
+    let of = ShardOf {
+        request: req.sharded(),
+        files: Default::default(),
+        command,
+    };
+    check_shard(&plan.requests, &req.out, shard, of)?.run(progress)
+}
+
+/// Checks the policies and counts and plans a run per point.
+pub fn plan(req: &SweepRequest) -> Result<SweepPlan> {
     if req.policies.is_empty() {
         return Err(argument("--policies", "no policy given".into()));
     }
@@ -117,56 +168,61 @@ pub fn run(req: &SweepRequest, progress: &mut dyn FnMut(Progress)) -> Result<Swe
             });
         }
     }
-    // run_many checks every run (policy names, scene, renderer, resumed folders) before it
-    // writes anything.
-    let outcomes = run_many(&requests, progress)?;
-    let rows: Vec<SweepRow> = requests.iter().zip(&outcomes).map(|(r, o)| row(r, o)).collect();
+    Ok(SweepPlan { densities, requests })
+}
 
-    let json = serde_json::to_string_pretty(&serde_json::json!({
-        "pmsgp_version": env!("CARGO_PKG_VERSION"),
-        "scene": req.scene,
-        "policies": req.policies,
-        "densities": densities,
-        "trials": req.trials,
-        "seed": req.seed,
-        "policy_config": req.policy_config,
-        "renderer": format!("{:?}", req.renderer).to_lowercase(),
-    }))
-    .map_err(|e| Error::Internal(format!("sweep.json: {e}")))?;
-    ensure_dir(&req.out)?;
-    write_atomic(&req.out.join("sweep.json"), format!("{json}\n").as_bytes())?;
-    let mut w = csv::Writer::from_writer(Vec::new());
-    for r in &rows {
-        w.serialize(r).map_err(|e| Error::Internal(format!("sweep.csv: {e}")))?;
-    }
-    let bytes = w.into_inner().map_err(|e| Error::Internal(format!("sweep.csv: {e}")))?;
-    let csv = req.out.join("sweep.csv");
-    write_atomic(&csv, &bytes)?;
+impl SweepPlan {
+    /// sweep.json, sweep.csv and sweep.svg from every run's outcome, in request order.
+    pub fn report(&self, req: &SweepRequest, outcomes: &[RunOutcome]) -> Result<SweepOutcome> {
+        let (densities, requests) = (&self.densities, &self.requests);
+        let rows: Vec<SweepRow> = requests.iter().zip(outcomes).map(|(r, o)| row(r, o)).collect();
 
-    let scene = outcomes.first().map_or(String::new(), |o| o.scene.clone());
-    let series: Vec<SweepSeries> = req
-        .policies
-        .iter()
-        .map(|p| SweepSeries {
-            label: p,
-            points: requests
-                .iter()
-                .zip(&outcomes)
-                .filter(|(r, _)| &r.policy == p)
-                .map(|(r, o)| (r.pile.objects.unwrap_or(0), o.metrics.gsr_paper))
-                .collect(),
+        let json = serde_json::to_string_pretty(&serde_json::json!({
+            "pmsgp_version": env!("CARGO_PKG_VERSION"),
+            "scene": req.scene,
+            "policies": req.policies,
+            "densities": densities,
+            "trials": req.trials,
+            "seed": req.seed,
+            "policy_config": req.policy_config,
+            "renderer": format!("{:?}", req.renderer).to_lowercase(),
+        }))
+        .map_err(|e| Error::Internal(format!("sweep.json: {e}")))?;
+        ensure_dir(&req.out)?;
+        write_atomic(&req.out.join("sweep.json"), format!("{json}\n").as_bytes())?;
+        let mut w = csv::Writer::from_writer(Vec::new());
+        for r in &rows {
+            w.serialize(r).map_err(|e| Error::Internal(format!("sweep.csv: {e}")))?;
+        }
+        let bytes = w.into_inner().map_err(|e| Error::Internal(format!("sweep.csv: {e}")))?;
+        let csv = req.out.join("sweep.csv");
+        write_atomic(&csv, &bytes)?;
+
+        let scene = outcomes.first().map_or(String::new(), |o| o.scene.clone());
+        let series: Vec<SweepSeries> = req
+            .policies
+            .iter()
+            .map(|p| SweepSeries {
+                label: p,
+                points: requests
+                    .iter()
+                    .zip(outcomes)
+                    .filter(|(r, _)| &r.policy == p)
+                    .map(|(r, o)| (r.pile.objects.unwrap_or(0), o.metrics.gsr_paper))
+                    .collect(),
+            })
+            .collect();
+        let title = format!("{scene}: GSR against clutter ({} trials per point)", req.trials);
+        let svg = req.out.join("sweep.svg");
+        write_atomic(&svg, plot::gsr_against_objects(&title, &series)?.as_bytes())?;
+        let fallback = outcomes.iter().find_map(|o| o.fallback.clone());
+        Ok(SweepOutcome {
+            rows,
+            fallback,
+            csv,
+            svg,
         })
-        .collect();
-    let title = format!("{scene}: GSR against clutter ({} trials per point)", req.trials);
-    let svg = req.out.join("sweep.svg");
-    write_atomic(&svg, plot::gsr_against_objects(&title, &series)?.as_bytes())?;
-    let fallback = outcomes.iter().find_map(|o| o.fallback.clone());
-    Ok(SweepOutcome {
-        rows,
-        fallback,
-        csv,
-        svg,
-    })
+    }
 }
 
 fn row(req: &RunRequest, o: &RunOutcome) -> SweepRow {

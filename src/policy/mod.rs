@@ -222,7 +222,7 @@ pub trait Policy {
 
 /// What a policy is built with besides its name: the segmenter and detector it uses (where it
 /// uses them), by registry name, and the model files of learned ones.
-#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct PolicyConfig {
     pub segmenter: String,
     pub detector: String,

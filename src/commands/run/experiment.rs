@@ -7,7 +7,8 @@ use crate::error::{Error, Result};
 use crate::output::{ensure_dir, write_atomic};
 use std::path::{Path, PathBuf};
 
-use super::{check_runs, Progress, RunOutcome, RunRequest};
+use super::{check_runs, check_shard, unsharded, Progress, RunOutcome, RunRequest};
+use super::{Shard, ShardOf, ShardOutcome, ShardedRequest};
 
 /// How an experiment is run: overrides of its trials and seed, a quick run, the renderer.
 #[derive(Debug, Clone, Copy, Default)]
@@ -138,6 +139,11 @@ pub fn plan_experiment(
 }
 
 impl ExperimentPlan {
+    /// SHA-256 of the experiment file as planned (its labels and figures go into reports).
+    pub fn text_sha256(&self) -> String {
+        crate::provenance::sha256(&self.text)
+    }
+
     /// Copies the experiment file to `out/experiment.toml`, beside its runs.
     pub fn write_experiment_file(&self) -> Result<()> {
         ensure_dir(&self.out)?;
@@ -156,10 +162,38 @@ pub fn run_experiment(
     let requests: Vec<RunRequest> = plan.runs.iter().map(|r| r.request.clone()).collect();
     // Every run is checked before the experiment file marks the folder as this experiment's.
     let checked = check_runs(&requests)?;
+    unsharded(out, opts.resume)?;
     plan.write_experiment_file()?;
     let runs = checked.run(progress)?;
     Ok(ExperimentOutcome {
         runs,
         skipped: plan.skipped,
     })
+}
+
+/// Plans an experiment and runs shard `shard` of its units into `out` (see
+/// [`check_shard`]); `command` is the command line, for the merged report.
+pub fn run_experiment_shard(
+    exp: &crate::experiment::Experiment,
+    out: &Path,
+    opts: &ExperimentOptions,
+    shard: Shard,
+    command: String,
+    progress: &mut dyn FnMut(Progress),
+) -> Result<ShardOutcome> {
+    let plan = plan_experiment(exp, out, opts)?;
+    let requests: Vec<RunRequest> = plan.runs.iter().map(|r| r.request.clone()).collect();
+    let of = ShardOf {
+        request: ShardedRequest::Experiment {
+            file: exp.file.clone(),
+            trials: opts.trials,
+            seed: opts.seed,
+            renderer: opts.renderer,
+        },
+        files: [(exp.file.display().to_string(), plan.text_sha256())].into(),
+        command,
+    };
+    let runs = check_shard(&requests, out, shard, of)?;
+    plan.write_experiment_file()?;
+    runs.run(progress)
 }

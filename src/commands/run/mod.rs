@@ -6,17 +6,21 @@
 //! of a run share (the resolved scene, the identity a resumed run must match, one trial as a
 //! unit); [`schedule`] runs the units on threads and hands finished trials to the writers in
 //! order; [`write`] the files (attempts.csv, trials.csv, summary.json, trials/); [`experiment`]
-//! turns an experiment file into runs.
+//! turns an experiment file into runs; [`shard`] deals a request's units out to `--shard K/N`
+//! and records what a shard holds.
 
 mod experiment;
 mod plan;
 mod schedule;
+mod shard;
 mod write;
 
 pub use experiment::*;
+pub use shard::*;
 
 use crate::commands::pile::PileRequest;
 use crate::commands::render::{choose, RendererChoice};
+use crate::commands::resume::RunJson;
 use crate::error::{Error, Result};
 use crate::policy::PolicyConfig;
 use crate::provenance::FileHashes;
@@ -106,6 +110,20 @@ pub struct CheckedRuns<'a> {
 
 /// Checks every run; see [`run_many`].
 pub fn check_runs(reqs: &[RunRequest]) -> Result<CheckedRuns<'_>> {
+    let mut checked = plan_runs(reqs, true)?;
+    checked.resume()?;
+    Ok(checked)
+}
+
+/// Checks runs as [`check_runs`] does but neither starts a renderer nor reads their folders:
+/// for `pmsgp merge`, which takes every trial from shard folders
+/// ([`CheckedRuns::take_finished`]).
+pub fn check_runs_to_merge(reqs: &[RunRequest]) -> Result<CheckedRuns<'_>> {
+    plan_runs(reqs, false)
+}
+
+/// Every run checked, its renderer chosen when `renderer`; nothing resumed yet.
+fn plan_runs(reqs: &[RunRequest], renderer: bool) -> Result<CheckedRuns<'_>> {
     let mut plans = Vec::new();
     let mut policies = Vec::new();
     // Starting a GPU device takes a while; one per choice tells every run what it will get.
@@ -120,6 +138,11 @@ pub fn check_runs(reqs: &[RunRequest]) -> Result<CheckedRuns<'_>> {
         }
         // Input errors (trials, policy, scene) come before the renderer, whose driver may talk.
         let (mut plan, policy) = RunPlan::new(r, &mut hashes)?;
+        if !renderer {
+            plans.push(plan);
+            policies.push(policy);
+            continue;
+        }
         plan.renderer = match renderers.iter().find(|(c, _)| *c == r.renderer) {
             Some((_, info)) => info.clone(),
             None => {
@@ -142,11 +165,46 @@ pub fn check_runs(reqs: &[RunRequest]) -> Result<CheckedRuns<'_>> {
         plans.push(plan);
         policies.push(policy);
     }
-    let done = plans.iter_mut().map(RunPlan::resumed).collect::<Result<_>>()?;
+    let done = plans.iter().map(|_| Vec::new()).collect();
     Ok(CheckedRuns { plans, policies, done })
 }
 
 impl CheckedRuns<'_> {
+    /// The trials that interrupted runs finished (`--resume`), up to their held trials.
+    fn resume(&mut self) -> Result<()> {
+        self.done = self.plans.iter_mut().map(RunPlan::resumed).collect::<Result<_>>()?;
+        Ok(())
+    }
+
+    /// Gives every run all its trials from elsewhere instead of running them (`pmsgp merge`):
+    /// `trials(run, its run.json)` returns run `run`'s trials, all of them in order, and may
+    /// record earlier builds in the run.json; `renderer` and `device` are what made them.
+    pub fn take_finished(
+        &mut self,
+        renderer: &'static str,
+        device: &str,
+        mut trials: impl FnMut(usize, &mut RunJson) -> Result<Vec<TrialResult>>,
+    ) -> Result<()> {
+        for (i, plan) in self.plans.iter_mut().enumerate() {
+            let done = trials(i, &mut plan.run_json)?;
+            if !done.iter().map(|t| t.trial).eq(0..plan.req.trials) {
+                return Err(Error::Internal(format!(
+                    "{}: merged trials are not 0..{}",
+                    plan.req.pile.out.display(),
+                    plan.req.trials
+                )));
+            }
+            plan.renderer = RendererInfo {
+                choice: plan.req.renderer,
+                name: renderer,
+                device: device.to_string(),
+                fallback: None,
+            };
+            self.done[i] = done;
+        }
+        Ok(())
+    }
+
     /// Prepares every folder, then runs every unit; see [`run_many`].
     pub fn run(self, progress: &mut dyn FnMut(Progress)) -> Result<Vec<RunOutcome>> {
         let CheckedRuns { plans, policies, done } = self;
