@@ -112,3 +112,106 @@ pub fn onnx_model(name: &str) -> PathBuf {
     );
     p
 }
+
+/// A folder with a table-1.toml (Table I's shape: a row without its model, a baseline, PMSGP)
+/// and a table-3.toml, each on 4-object piles with 2 trials once --quick applies.
+pub fn experiments(dir: &Path) -> PathBuf {
+    let exps = dir.join("experiments");
+    std::fs::create_dir_all(&exps).unwrap();
+    let mid = scene("mid-clutter");
+    let one = format!(
+        r#"name = "table-1"
+title = "Table I: small"
+scenes = ["{}"]
+seed = 3
+
+[[policies]]
+id = "ggcnn"
+label = "GG-CNN (quality-score sampling)"
+policy = "quality-argmax"
+detector_model = "absent.onnx"
+paper_gsr = {{ mid-clutter = 82.6 }}
+
+[[policies]]
+id = "random"
+label = "random antipodal"
+policy = "random-antipodal"
+
+[[policies]]
+id = "pmsgp"
+label = "PMSGP"
+policy = "pmsgp"
+segmenter = "oracle"
+paper_gsr = {{ mid-clutter = 93.5 }}
+"#,
+        mid.display()
+    );
+    std::fs::write(exps.join("table-1.toml"), one).unwrap();
+    let three = format!(
+        r#"name = "table-3"
+title = "Table III: small"
+scenes = ["{}"]
+seed = 4
+
+[[policies]]
+id = "pmsgp-no-tva"
+label = "PMSGP without TVA"
+policy = "pmsgp-no-tva"
+segmenter = "oracle"
+
+[[policies]]
+id = "pmsgp"
+label = "PMSGP"
+policy = "pmsgp"
+segmenter = "oracle"
+"#,
+        mid.display()
+    );
+    std::fs::write(exps.join("table-3.toml"), three).unwrap();
+    exps
+}
+
+pub fn read(path: &Path) -> String {
+    std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+/// tables.csv without its timing columns, which are the only ones that differ between runs.
+pub fn csv_without_timing(path: &Path) -> Vec<Vec<String>> {
+    let mut r = csv::Reader::from_path(path).unwrap();
+    let headers = r.headers().unwrap().clone();
+    r.records()
+        .map(|rec| {
+            let rec = rec.unwrap();
+            headers
+                .iter()
+                .zip(rec.iter())
+                .filter(|(h, _)| !h.ends_with("_ms"))
+                .map(|(_, v)| v.to_string())
+                .collect()
+        })
+        .collect()
+}
+
+/// tables.md from the first table to the timing section (the header has the wall time).
+pub fn tables_part(md: &str) -> &str {
+    let start = md.find("### ").unwrap();
+    let end = md.find("## Time per attempt").unwrap();
+    &md[start..end]
+}
+
+/// `pmsgp reproduce --quick` on `exps` (see [`experiments`]) on the CPU renderer, with `extra`
+/// arguments and environment variables.
+pub fn reproduce(exps: &Path, out: &Path, extra: &[&str], env: &[(&str, &str)]) -> std::process::Output {
+    let mut args = vec![
+        "reproduce",
+        "--quick",
+        "--experiments",
+        exps.to_str().unwrap(),
+        "--renderer",
+        "cpu",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    pmsgp(&args, env)
+}
