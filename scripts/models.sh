@@ -1,0 +1,33 @@
+#!/usr/bin/env bash
+# After scripts/train-all.sh: exports each trained network's best.pt to assets/models/<arch>.onnx
+# (SE-ResUNet with float16 weights, to stay near 33 MB), scores it with `pmsgp accuracy` on the
+# training dataset's whole test split, on the imported-object dataset's `objects` split and on the
+# committed assets/datasets/table-1-test, and writes the model cards (assets/models/README.md)
+# and models.json from those files. ARCHS limits it to some networks.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+data=${DATA_DIR:-out/dataset}
+objects=${OBJECTS_DIR:-out/dataset-objects}
+runs=${RUNS_DIR:-out/runs}
+small=assets/datasets/table-1-test
+archs=${ARCHS:-ggcnn ggcnn2 grconvnet se-resunet fcgnet}
+py=.venv-train/bin/python
+acc=$runs/acc
+mkdir -p assets/models "$acc"
+cargo build --release --locked --quiet
+for arch in $archs; do
+    [ -f "$runs/$arch/best.pt" ] || { echo "$arch: no $runs/$arch/best.pt, skipped" >&2; continue; }
+    fp16=()
+    [ "$arch" = se-resunet ] && fp16=(--fp16)
+    PYTHONPATH=scripts/train "$py" -m pmsgp_train.export --checkpoint "$runs/$arch/best.pt" \
+        --out "assets/models/$arch.onnx" "${fp16[@]}" > "$acc/$arch-export.json"
+    score() { target/release/pmsgp accuracy --model "assets/models/$arch.onnx" --dataset "$1" --split "$2" --json "$acc/$arch-$3.json"; }
+    score "$data" test test
+    [ -d "$objects" ] && score "$objects" objects objects
+    score "$small" test small
+done
+images=$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["images"])' "$data/dataset.json")
+header=()
+[ -f assets/models/HEADER.md ] && header=(--header assets/models/HEADER.md)
+PYTHONPATH=scripts/train "$py" -m pmsgp_train.card --runs "$runs" --models assets/models --acc "$acc" \
+    --dataset-command "scripts/dataset.sh ($images images, seed 0; the request in $data/dataset.json)" "${header[@]}"
