@@ -4,10 +4,18 @@
 # folder (DATA_DIR.pmsgp), and a resumed run uses it, so a dataset that spans sessions is made by
 # one build even when the checkout has moved on (pmsgp dataset --resume refuses another build).
 # IMAGES (default 3000) images over the mid- and high-clutter scenes, 32 candidates each.
+# OBJECTS=1 makes the imported-object test set instead (default out/dataset-objects): IMAGES
+# (default 300) images of assets/objects' 32 URDF objects, none of them in the catalog the
+# networks are trained on, all in the `objects` split.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-dir=${DATA_DIR:-out/dataset}
-images=${IMAGES:-3000}
+if [ "${OBJECTS:-0}" = 1 ]; then
+    dir=${DATA_DIR:-out/dataset-objects}
+    count=(--images 0 --mesh-dir assets/objects --mesh-images "${IMAGES:-300}")
+else
+    dir=${DATA_DIR:-out/dataset}
+    count=(--images "${IMAGES:-3000}")
+fi
 bin="$dir.pmsgp"
 scenes=scenes/mid-clutter.toml,scenes/mid-clutter-household.toml,scenes/high-clutter-household.toml,scenes/high-clutter-snacks.toml,scenes/high-clutter-toys.toml,scenes/high-clutter-ragdolls.toml
 resume=()
@@ -19,5 +27,5 @@ else
     mkdir -p "$(dirname "$dir")"
     cp target/release/pmsgp "$bin"
 fi
-"$bin" dataset --scenes "$scenes" --images "$images" --seed 0 --candidates 32 --image-size 224 \
+"$bin" dataset --scenes "$scenes" "${count[@]}" --seed 0 --candidates 32 --image-size 224 \
     "${resume[@]}" --out "$dir" 2>&1 | { grep -v XDG_RUNTIME_DIR || true; }
