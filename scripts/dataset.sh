@@ -3,18 +3,20 @@
 # out/dataset), or with RESUME=1 carries it on. The binary that started it is kept beside the
 # folder (DATA_DIR.pmsgp), and a resumed run uses it, so a dataset that spans sessions is made by
 # one build even when the checkout has moved on (pmsgp dataset --resume refuses another build).
-# IMAGES (default 3000) images over the mid- and high-clutter scenes, 32 candidates each.
+# IMAGES (default 800) images over the mid- and high-clutter scenes, 32 candidates each: about
+# 40 minutes on 2 cores, sized with scripts/train-all.sh's session budget so that making the
+# data, training and exporting fit one working session (give more where the machine allows).
 # OBJECTS=1 makes the imported-object test set instead (default out/dataset-objects): IMAGES
-# (default 300) images of assets/objects' 32 URDF objects, none of them in the catalog the
+# (default 100) images of assets/objects' 32 URDF objects, none of them in the catalog the
 # networks are trained on, all in the `objects` split.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 if [ "${OBJECTS:-0}" = 1 ]; then
     dir=${DATA_DIR:-out/dataset-objects}
-    count=(--images 0 --mesh-dir assets/objects --mesh-images "${IMAGES:-300}")
+    count=(--images 0 --mesh-dir assets/objects --mesh-images "${IMAGES:-100}")
 else
     dir=${DATA_DIR:-out/dataset}
-    count=(--images "${IMAGES:-3000}")
+    count=(--images "${IMAGES:-800}")
 fi
 bin="$dir.pmsgp"
 scenes=scenes/mid-clutter.toml,scenes/mid-clutter-household.toml,scenes/high-clutter-household.toml,scenes/high-clutter-snacks.toml,scenes/high-clutter-toys.toml,scenes/high-clutter-ragdolls.toml

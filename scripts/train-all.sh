@@ -4,16 +4,25 @@
 # carries on from its last epoch (pmsgp_train.train --resume continues exactly), a finished one
 # is skipped. Then scripts/models.sh exports, scores and writes the model cards.
 #
-# DEVICE=cpu (default) trains the reduced CPU budgets below; DEVICE=cuda the paper's recipe
+# DEVICE=cpu (default) trains a CPU budget (BUDGET below); DEVICE=cuda the paper's recipe
 # (50 epochs x 1000 batches of 8) for all five. ARCHS="ggcnn grconvnet" trains only those.
 #
-# CPU budgets (samples = epochs x batches x 8), sized from the measured cost per sample on
-# these 2 cores (scripts/train/README.md) to about 1 to 2 hours each:
-#   ggcnn, ggcnn2   the `cpu` recipe: 20 x 500  (80,000 samples, about 1 h each)
-#   grconvnet       10 x 250 (20,000 samples, about 2.2 h at 399 ms)
-#   fcgnet           8 x 250 (16,000 samples, about 2.3 h at about 510 ms)
-#   se-resunet       4 x 250  (8,000 samples, about 2 h at about 890 ms)
+# CPU budgets (samples = epochs x batches x 8), from the measured cost per sample on these
+# 2 cores (scripts/train/README.md: GG-CNN 42 ms, GR-ConvNet 399 ms, FCG-Net about 510 ms,
+# SE-ResUNet about 890 ms):
+#   BUDGET=session (default): all five in about 80 minutes, so the dataset, the training and the
+#     export fit one 3-hour working session on a machine whose working files do not outlive it:
+#       ggcnn, ggcnn2   5 x 300 (12,000 samples, 3 % of the paper's 400,000)
+#       grconvnet       4 x 150  (4,800 samples, 1.2 %)
+#       fcgnet          3 x 100  (2,400 samples)
+#       se-resunet      2 x 70   (1,120 samples)
+#   BUDGET=long: about 9 hours, resumable across sessions where out/ survives:
+#       ggcnn, ggcnn2   the `cpu` recipe, 20 x 500 (80,000)
+#       grconvnet       10 x 250 (20,000)
+#       fcgnet           8 x 250 (16,000)
+#       se-resunet       4 x 250  (8,000)
 # The architectures never change; only the number of samples does (the model cards say which).
+# Validation holds VAL_IMAGES (default 60) training images out.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 data=${DATA_DIR:-out/dataset}
@@ -22,20 +31,27 @@ device=${DEVICE:-cpu}
 archs=${ARCHS:-ggcnn grconvnet ggcnn2 fcgnet se-resunet}
 py=.venv-train/bin/python
 [ -x "$py" ] || bash scripts/train/setup.sh
+budget=${BUDGET:-session}
+val=${VAL_IMAGES:-60}
 budget() {
     if [ "$device" != cpu ]; then echo "--recipe paper --device $device"; return; fi
-    case $1 in
-        ggcnn | ggcnn2) echo "--recipe cpu" ;;
-        grconvnet) echo "--recipe cpu --epochs 10 --batches-per-epoch 250" ;;
-        fcgnet) echo "--recipe cpu --epochs 8 --batches-per-epoch 250" ;;
-        se-resunet) echo "--recipe cpu --epochs 4 --batches-per-epoch 250" ;;
+    case $budget:$1 in
+        session:ggcnn | session:ggcnn2) echo "--recipe cpu --epochs 5 --batches-per-epoch 300" ;;
+        session:grconvnet) echo "--recipe cpu --epochs 4 --batches-per-epoch 150" ;;
+        session:fcgnet) echo "--recipe cpu --epochs 3 --batches-per-epoch 100" ;;
+        session:se-resunet) echo "--recipe cpu --epochs 2 --batches-per-epoch 70" ;;
+        long:ggcnn | long:ggcnn2) echo "--recipe cpu" ;;
+        long:grconvnet) echo "--recipe cpu --epochs 10 --batches-per-epoch 250" ;;
+        long:fcgnet) echo "--recipe cpu --epochs 8 --batches-per-epoch 250" ;;
+        long:se-resunet) echo "--recipe cpu --epochs 4 --batches-per-epoch 250" ;;
     esac
 }
+case $budget in session | long) ;; *) echo "train-all: BUDGET=$budget: session or long" >&2; exit 2 ;; esac
 for arch in $archs; do
     out="$runs/$arch"
     resume=()
     [ -f "$out/checkpoint.pt" ] && resume=(--resume)
     # shellcheck disable=SC2046
     PYTHONPATH=scripts/train "$py" -m pmsgp_train.train --arch "$arch" --dataset "$data" --out "$out" \
-        $(budget "$arch") --quiet "${resume[@]}"
+        $(budget "$arch") --val-images "$val" --quiet "${resume[@]}"
 done
