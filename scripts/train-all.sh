@@ -22,7 +22,7 @@
 #       fcgnet           8 x 250 (16,000)
 #       se-resunet       4 x 250  (8,000)
 # The architectures never change; only the number of samples does (the model cards say which).
-# Validation holds VAL_IMAGES (default 60) training images out.
+# Validation holds VAL_IMAGES (default 40) training images out.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 data=${DATA_DIR:-out/dataset}
@@ -32,7 +32,7 @@ archs=${ARCHS:-ggcnn grconvnet ggcnn2 fcgnet se-resunet}
 py=.venv-train/bin/python
 [ -x "$py" ] || bash scripts/train/setup.sh
 budget=${BUDGET:-session}
-val=${VAL_IMAGES:-60}
+val=${VAL_IMAGES:-40}
 budget() {
     if [ "$device" != cpu ]; then echo "--recipe paper --device $device"; return; fi
     case $budget:$1 in
