@@ -10,12 +10,14 @@
 # CPU budgets (samples = epochs x batches x 8), from the measured cost per sample on these
 # 2 cores (scripts/train/README.md: GG-CNN 42 ms, GR-ConvNet 399 ms, FCG-Net about 510 ms,
 # SE-ResUNet about 890 ms):
-#   BUDGET=session (default): all five in about 80 minutes, so the dataset, the training and the
-#     export fit one 3-hour working session on a machine whose working files do not outlive it:
-#       ggcnn, ggcnn2   5 x 300 (12,000 samples, 3 % of the paper's 400,000)
-#       grconvnet       4 x 150  (4,800 samples, 1.2 %)
-#       fcgnet          3 x 100  (2,400 samples)
-#       se-resunet      2 x 70   (1,120 samples)
+#   BUDGET=session (default): all five in about 90 minutes, so the dataset, the training and the
+#     export fit one 3-hour working session on a machine whose working files do not outlive it.
+#     Measured in training (2026-12-17), a step costs about 3 times the table's figures (GG-CNN
+#     135 ms per sample with data loading, the model's forward and backward 90 % of it), so:
+#       ggcnn, ggcnn2   2 x 300 (4,800 samples, 1.2 % of the paper's 400,000)
+#       grconvnet       2 x 150 (2,400 samples, 0.6 %)
+#       fcgnet          1 x 150 (1,200 samples)
+#       se-resunet      1 x 60    (480 samples)
 #   BUDGET=long: about 9 hours, resumable across sessions where out/ survives:
 #       ggcnn, ggcnn2   the `cpu` recipe, 20 x 500 (80,000)
 #       grconvnet       10 x 250 (20,000)
@@ -36,10 +38,10 @@ val=${VAL_IMAGES:-40}
 budget() {
     if [ "$device" != cpu ]; then echo "--recipe paper --device $device"; return; fi
     case $budget:$1 in
-        session:ggcnn | session:ggcnn2) echo "--recipe cpu --epochs 5 --batches-per-epoch 300" ;;
-        session:grconvnet) echo "--recipe cpu --epochs 4 --batches-per-epoch 150" ;;
-        session:fcgnet) echo "--recipe cpu --epochs 3 --batches-per-epoch 100" ;;
-        session:se-resunet) echo "--recipe cpu --epochs 2 --batches-per-epoch 70" ;;
+        session:ggcnn | session:ggcnn2) echo "--recipe cpu --epochs 2 --batches-per-epoch 300" ;;
+        session:grconvnet) echo "--recipe cpu --epochs 2 --batches-per-epoch 150" ;;
+        session:fcgnet) echo "--recipe cpu --epochs 1 --batches-per-epoch 150" ;;
+        session:se-resunet) echo "--recipe cpu --epochs 1 --batches-per-epoch 60" ;;
         long:ggcnn | long:ggcnn2) echo "--recipe cpu" ;;
         long:grconvnet) echo "--recipe cpu --epochs 10 --batches-per-epoch 250" ;;
         long:fcgnet) echo "--recipe cpu --epochs 8 --batches-per-epoch 250" ;;
