@@ -26,12 +26,13 @@ fn images(c: &mut Criterion) {
         let chosen: Vec<&ImagePlan> = plans.iter().filter(|p| p.setting == setting).take(4).collect();
         let mut k = 0;
         let mut renderer = CpuRenderer::new();
+        let source = pmsgp::catalog::source_for(&scene).expect("the scene's objects");
         group.bench_function(name, |b| {
             b.iter(|| {
                 let plan = chosen[k % chosen.len()];
                 k += 1;
                 let s = scene_for(&scene, plan, None).expect("scene resolves");
-                make(&s, plan, &spec, &mut renderer).expect("image made")
+                make(&s, source.as_ref(), plan, &spec, &mut renderer).expect("image made")
             })
         });
     }

@@ -142,6 +142,11 @@ fn bad_dataset_requests_exit_2_naming_what_is_wrong() {
         (vec!["--images", "0"], "--images"),
         (vec!["--images", "2", "--image-size", "8"], "--image-size"),
         (vec!["--images", "2", "--lone-fraction", "1.5"], "--lone-fraction"),
+        // The mesh folder is read once, for all images, and before anything is written.
+        (
+            vec!["--images", "1", "--mesh-images", "1", "--mesh-dir", "no/such/meshes"],
+            "no/such/meshes",
+        ),
     ] {
         let mut a = vec!["dataset", "--scenes", scene, "--out", out.to_str().unwrap()];
         a.extend(args);

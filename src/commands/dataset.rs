@@ -9,6 +9,7 @@
 //! whether or not it was resumed.
 
 use super::render::{choose, RendererChoice};
+use crate::catalog::{source_for, ObjectSource};
 use crate::dataset::{make, scene_for, write, DatasetSpec, Image, ImagePlan, ManifestRow};
 use crate::error::{Error, Result};
 use crate::output::{ensure_dir, write_atomic};
@@ -19,7 +20,7 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
-use std::sync::Mutex;
+use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 /// What the user asked for.
@@ -90,6 +91,9 @@ pub fn run(req: &DatasetRequest, progress: &(dyn Fn(Progress) + Sync)) -> Result
     };
     let (renderer, device) = (probe.name(), probe.device());
     drop(probe);
+    let plans = ImagePlan::all(req.seed, scenes.len(), req.images, req.mesh_images, &req.spec);
+    // Before anything is written: a mesh folder that cannot be read fails here.
+    let sources = Sources::load(&scenes, &plans, req.mesh_dir.as_ref())?;
     let manifest = req.out.join("manifest.csv");
     let done = if req.resume {
         resumed(&req.out, &json)?
@@ -98,7 +102,6 @@ pub fn run(req: &DatasetRequest, progress: &(dyn Fn(Progress) + Sync)) -> Result
     };
     let text = serde_json::to_string_pretty(&json).map_err(|e| Error::Internal(format!("dataset.json: {e}")))?;
     write_atomic(&req.out.join("dataset.json"), format!("{text}\n").as_bytes())?;
-    let plans = ImagePlan::all(req.seed, scenes.len(), req.images, req.mesh_images, &req.spec);
     let todo: Vec<&ImagePlan> = plans.iter().filter(|p| !done.contains_key(&p.id())).collect();
     progress(Progress::Started {
         images: plans.len() as u32,
@@ -112,7 +115,7 @@ pub fn run(req: &DatasetRequest, progress: &(dyn Fn(Progress) + Sync)) -> Result
             |renderer, plan| -> Result<()> {
                 let renderer = renderer.as_mut().map_err(|e| Error::Runtime(e.to_string()))?;
                 let scene = scene_for(&scenes[plan.scene], plan, req.mesh_dir.as_ref())?;
-                let image = make(&scene, plan, &req.spec, renderer.as_mut())?;
+                let image = make(&scene, sources.of(plan)?, plan, &req.spec, renderer.as_mut())?;
                 let row = row_of(&image, &scene, plan);
                 let folder = req.out.join(&row.group);
                 ensure_dir(&folder)?;
@@ -186,12 +189,60 @@ fn check(req: &DatasetRequest) -> Result<Vec<Scene>> {
         }
     }
     let scenes = req.scenes.iter().map(Scene::load).collect::<Result<Vec<_>>>()?;
-    if let Some(dir) = &req.mesh_dir {
-        // The same checks `pmsgp pile --mesh-dir` makes, before anything is written.
-        let probe = scenes[0].clone().with_mesh_dir(dir.clone());
-        crate::catalog::source_for(&probe)?;
-    }
+    // A --mesh-dir gets the checks `pmsgp pile --mesh-dir` makes when [`Sources::load`] reads
+    // it, before anything is written.
     Ok(scenes)
+}
+
+/// The object sources the images draw from, each loaded once per distinct origin and mesh
+/// settings. Loading a mesh folder decomposes every mesh in it; when each image loaded its own,
+/// that was about 75 core-seconds of an imported image.
+struct Sources {
+    /// By (scene index, imported).
+    by_image: BTreeMap<(usize, bool), Arc<dyn ObjectSource>>,
+}
+
+impl Sources {
+    fn load(scenes: &[Scene], plans: &[ImagePlan], mesh_dir: Option<&PathBuf>) -> Result<Sources> {
+        let mut by_origin: BTreeMap<String, Arc<dyn ObjectSource>> = BTreeMap::new();
+        let mut by_image = BTreeMap::new();
+        for plan in plans {
+            let slot = (plan.scene, plan.imported);
+            if by_image.contains_key(&slot) {
+                continue;
+            }
+            let mut scene = scenes[plan.scene].clone();
+            if let (true, Some(dir)) = (plan.imported, mesh_dir) {
+                scene = scene.with_mesh_dir(dir.clone());
+            }
+            // A source depends on where the objects come from and the mesh settings, not on
+            // how many are drawn (a lone image draws one from the same source).
+            let mut settings = scene.spec.objects.clone();
+            settings.count = 0;
+            let origin = format!(
+                "{:?} {}",
+                scene.source,
+                serde_json::to_string(&settings).map_err(|e| Error::Internal(format!("objects spec: {e}")))?
+            );
+            let source = match by_origin.get(&origin) {
+                Some(s) => Arc::clone(s),
+                None => {
+                    let s: Arc<dyn ObjectSource> = Arc::from(source_for(&scene)?);
+                    by_origin.insert(origin, Arc::clone(&s));
+                    s
+                }
+            };
+            by_image.insert(slot, source);
+        }
+        Ok(Sources { by_image })
+    }
+
+    fn of(&self, plan: &ImagePlan) -> Result<&dyn ObjectSource> {
+        self.by_image
+            .get(&(plan.scene, plan.imported))
+            .map(|s| s.as_ref())
+            .ok_or_else(|| Error::Internal(format!("image {}: no object source", plan.id())))
+    }
 }
 
 /// A new dataset folder: refuses one that already holds a dataset (it would be mixed).

@@ -23,9 +23,10 @@ pub mod read;
 pub mod views;
 pub mod write;
 
+use crate::catalog::ObjectSource;
 use crate::error::Result;
 use crate::execution::Workspace;
-use crate::pile::build_from_scene;
+use crate::pile::build_with;
 use crate::render::{Renderer, SceneGeometry};
 use crate::rng::{derive_seed, rng_for, Stream};
 use crate::scene::Scene;
@@ -201,9 +202,17 @@ pub fn scene_for(base: &Scene, plan: &ImagePlan, mesh_dir: Option<&PathBuf>) -> 
     Ok(scene)
 }
 
-/// Builds, views and labels one image. `renderer` is prepared here with the image's pile.
-pub fn make(scene: &Scene, plan: &ImagePlan, spec: &DatasetSpec, renderer: &mut dyn Renderer) -> Result<Image> {
-    let (pile, _) = build_from_scene(scene)?;
+/// Builds, views and labels one image, its objects drawn from `source` (the scene's, loaded
+/// once for all images: a mesh folder's decompositions are the costly part of an imported
+/// image). `renderer` is prepared here with the image's pile.
+pub fn make(
+    scene: &Scene,
+    source: &dyn ObjectSource,
+    plan: &ImagePlan,
+    spec: &DatasetSpec,
+    renderer: &mut dyn Renderer,
+) -> Result<Image> {
+    let pile = build_with(scene, source)?;
     renderer.prepare(&SceneGeometry::of_pile(&pile, &scene.spec.table))?;
     let poses = SceneGeometry::poses(&pile);
     let mut rng = rng_for(plan.seed, Stream::DatasetLabel, plan.index as u64);
