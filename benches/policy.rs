@@ -5,6 +5,8 @@
 //! mean over mixed views would say little), and the inference time of a GR-ConvNet-size network:
 //! - `plan/pmsgp/seedN`: PMSGP with its defaults (rgbd-grow, antipodal): TVA's arithmetic,
 //!   segmentation, CPS, detection, MSP. Target <= 50 ms.
+//! - `plan/pmsgp-grconvnet/seedN`: PMSGP as the paper's tables run it, on the committed
+//!   GR-ConvNet (assets/models/grconvnet.onnx; skipped when it is missing). Target <= 250 ms.
 //! - `plan/pmsgp-no-msp/seedN`, `plan/pmsgp-no-tva/seedN`: the ablations' planning.
 //! - `plan/{quality-argmax,random-antipodal,graspnet-planar-style,mask-guided,dexnet4-style}/seed0`:
 //!   the baselines' planning on the first view.
@@ -19,7 +21,7 @@ use pmsgp::commands::render::{choose, RendererChoice};
 use pmsgp::detect::{detector_by_name, DetectorInput};
 use pmsgp::onnx::ModelFiles;
 use pmsgp::pile::build_from_scene;
-use pmsgp::policy::{policy_by_name, Observation, Policy};
+use pmsgp::policy::{build_policy, policy_by_name, Observation, Policy, PolicyConfig};
 use pmsgp::render::Renderer;
 use pmsgp::render::SceneGeometry;
 use pmsgp::scene::Scene;
@@ -66,8 +68,38 @@ fn planning(c: &mut Criterion) {
     let (mut renderer, _) = choose(RendererChoice::Auto).expect("a renderer");
     let mut group = c.benchmark_group("plan");
     group.sample_size(10);
-    for name in ["pmsgp", "pmsgp-no-msp", "pmsgp-no-tva"] {
-        let mut policy = policy_by_name(name).expect("registered");
+    let grconvnet = PathBuf::from("assets/models/grconvnet.onnx");
+    let paper_pmsgp = || -> Option<Box<dyn Policy>> {
+        if !grconvnet.is_file() {
+            eprintln!("plan/pmsgp-grconvnet skipped: {} is missing", grconvnet.display());
+            return None;
+        }
+        let config = PolicyConfig {
+            detector: "grconvnet-onnx".into(),
+            models: ModelFiles {
+                detector_model: Some(grconvnet.clone()),
+                ..Default::default()
+            },
+            ..Default::default()
+        };
+        Some(build_policy("pmsgp", &config).expect("the committed GR-ConvNet loads"))
+    };
+    let policies: Vec<(&str, Box<dyn Policy>)> = [
+        ("pmsgp", Some(policy_by_name("pmsgp").expect("registered"))),
+        ("pmsgp-grconvnet", paper_pmsgp()),
+        (
+            "pmsgp-no-msp",
+            Some(policy_by_name("pmsgp-no-msp").expect("registered")),
+        ),
+        (
+            "pmsgp-no-tva",
+            Some(policy_by_name("pmsgp-no-tva").expect("registered")),
+        ),
+    ]
+    .into_iter()
+    .filter_map(|(name, p)| p.map(|p| (name, p)))
+    .collect();
+    for (name, mut policy) in policies {
         let mut attempt = 0u64;
         for k in 0..piles.len() {
             renderer

@@ -13,11 +13,13 @@
 #   BUDGET=session (default): all five in about 90 minutes, so the dataset, the training and the
 #     export fit one 3-hour working session on a machine whose working files do not outlive it.
 #     Measured in training (2026-12-17), a step costs about 3 times the table's figures (GG-CNN
-#     135 ms per sample with data loading, the model's forward and backward 90 % of it), so:
-#       ggcnn, ggcnn2   2 x 300 (4,800 samples, 1.2 % of the paper's 400,000)
-#       grconvnet       2 x 150 (2,400 samples, 0.6 %)
-#       fcgnet          1 x 150 (1,200 samples)
-#       se-resunet      1 x 60    (480 samples)
+#     135 ms per sample with data loading, the model's forward and backward 90 % of it;
+#     GR-ConvNet about 1.1 s), so GR-ConvNet, which PMSGP runs, gets most of the time:
+#       grconvnet       2 x 150 (2,400 samples, 0.6 % of the paper's 400,000)
+#       ggcnn           2 x 300 (4,800 samples, 1.2 %)
+#       ggcnn2          1 x 300 (2,400 samples)
+#       fcgnet          1 x 40    (320 samples)
+#       se-resunet      1 x 20    (160 samples)
 #   BUDGET=long: about 9 hours, resumable across sessions where out/ survives:
 #       ggcnn, ggcnn2   the `cpu` recipe, 20 x 500 (80,000)
 #       grconvnet       10 x 250 (20,000)
@@ -30,7 +32,7 @@ cd "$(dirname "$0")/.."
 data=${DATA_DIR:-out/dataset}
 runs=${RUNS_DIR:-out/runs}
 device=${DEVICE:-cpu}
-archs=${ARCHS:-ggcnn grconvnet ggcnn2 fcgnet se-resunet}
+archs=${ARCHS:-grconvnet ggcnn ggcnn2 fcgnet se-resunet}
 py=.venv-train/bin/python
 [ -x "$py" ] || bash scripts/train/setup.sh
 budget=${BUDGET:-session}
@@ -38,10 +40,11 @@ val=${VAL_IMAGES:-40}
 budget() {
     if [ "$device" != cpu ]; then echo "--recipe paper --device $device"; return; fi
     case $budget:$1 in
-        session:ggcnn | session:ggcnn2) echo "--recipe cpu --epochs 2 --batches-per-epoch 300" ;;
+        session:ggcnn) echo "--recipe cpu --epochs 2 --batches-per-epoch 300" ;;
+        session:ggcnn2) echo "--recipe cpu --epochs 1 --batches-per-epoch 300" ;;
         session:grconvnet) echo "--recipe cpu --epochs 2 --batches-per-epoch 150" ;;
-        session:fcgnet) echo "--recipe cpu --epochs 1 --batches-per-epoch 150" ;;
-        session:se-resunet) echo "--recipe cpu --epochs 1 --batches-per-epoch 60" ;;
+        session:fcgnet) echo "--recipe cpu --epochs 1 --batches-per-epoch 40" ;;
+        session:se-resunet) echo "--recipe cpu --epochs 1 --batches-per-epoch 20" ;;
         long:ggcnn | long:ggcnn2) echo "--recipe cpu" ;;
         long:grconvnet) echo "--recipe cpu --epochs 10 --batches-per-epoch 250" ;;
         long:fcgnet) echo "--recipe cpu --epochs 8 --batches-per-epoch 250" ;;

@@ -22,6 +22,9 @@
 //! [accuracy]                                # optional: score every row's detector model
 //! dataset = "../assets/datasets/table-1-test"   # a `pmsgp dataset` folder, relative to this file
 //! split = "test"                            # default test
+//!
+//! note = "..."                              # optional, top level: Markdown printed under the
+//!                                           # table in tables.md (what a reader must know)
 //! ```
 
 use crate::error::{Error, Result};
@@ -52,6 +55,8 @@ struct ExperimentSpec {
     policies: Vec<PolicySpec>,
     #[serde(default)]
     accuracy: Option<AccuracySpec>,
+    #[serde(default)]
+    note: Option<String>,
 }
 
 #[derive(Debug, Clone, Deserialize, Serialize)]
@@ -130,6 +135,9 @@ pub struct Experiment {
     pub entries: Vec<Entry>,
     /// Where the rows' detector models are scored (the paper's Acc column), if anywhere.
     pub accuracy: Option<AccuracySource>,
+    /// Markdown for tables.md, under the table: what a reader of the figures must know (which
+    /// models the rows ran, how they were trained).
+    pub note: Option<String>,
 }
 
 impl Entry {
@@ -308,6 +316,7 @@ impl Experiment {
             objects: spec.objects,
             entries,
             accuracy,
+            note: spec.note.map(|n| n.trim().to_string()).filter(|n| !n.is_empty()),
         })
     }
 }
@@ -360,6 +369,21 @@ detector_model = "m.onnx"
             assert_eq!(e.name, format!("table-{k}"));
             assert!(e.entries.iter().any(|r| r.policy == "pmsgp"), "table {k} has PMSGP");
             assert!(e.entries.iter().all(|r| r.label != r.id || r.policy == r.id));
+            // PMSGP and its ablations run the trained GR-ConvNet, as the paper's do; a row on
+            // another detector says so in its label.
+            for r in e.entries.iter().filter(|r| r.policy.starts_with("pmsgp")) {
+                let model = r.config.models.detector_model.as_deref();
+                if r.config.detector == "antipodal" {
+                    assert!(r.label.contains("antipodal") && model.is_none(), "table {k}: {}", r.id);
+                } else {
+                    assert_eq!(r.config.detector, "grconvnet-onnx", "table {k}: {}", r.id);
+                    assert!(
+                        model.is_some_and(|m| m.ends_with("assets/models/grconvnet.onnx")),
+                        "table {k}: {} runs {model:?}",
+                        r.id
+                    );
+                }
+            }
         }
     }
 

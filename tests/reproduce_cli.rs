@@ -305,6 +305,7 @@ fn table_one_scores_its_networks_on_the_accuracy_dataset_beside_the_papers_acc()
 title = "Table I: small"
 scenes = ["{}"]
 seed = 3
+note = "The tiny network is the test model of scripts/make_onnx_models.py."
 
 [accuracy]
 dataset = "{}"
@@ -335,6 +336,11 @@ segmenter = "oracle"
     let row = md.lines().find(|l| l.starts_with("| tiny network")).unwrap();
     assert!(row.contains("| 100.0 [20.7, 100.0] (1) | 52.0 |"), "{row}");
     assert!(md.contains(&format!("`test` split of `{}`", hit.display())), "{md}");
+    // The experiment's note is printed under its table, before the next section.
+    let note = md
+        .find("The tiny network is the test model")
+        .expect("the note is in tables.md");
+    assert!(note > md.find("| tiny network").unwrap() && note < md.find("## Time per attempt").unwrap());
     let acc: serde_json::Value = serde_json::from_str(&read(&out.join("table-1").join("accuracy.json"))).unwrap();
     assert_eq!(acc["rows"]["tiny"]["acc"]["k"], 1);
     assert!(acc["rows"].get("pmsgp").is_none(), "PMSGP here runs no model");

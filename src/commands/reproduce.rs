@@ -106,6 +106,8 @@ pub struct TableReport {
     pub per_scene: bool,
     /// Where the Acc column was measured, when the table has one.
     pub accuracy: Option<AccuracySource>,
+    /// The experiment's note, printed under the table.
+    pub note: Option<String>,
 }
 
 /// What the report keeps of a run.
@@ -408,13 +410,14 @@ fn write_accuracy(out: &Path, l: &Loaded, source: &AccuracySource, scored: &[Opt
 fn table_reports(l: &Loaded, runs: Vec<RunOutcome>, accuracy: &[Option<AccuracyOutcome>]) -> Vec<TableReport> {
     let mut runs: Vec<Option<RunOutcome>> = runs.into_iter().map(Some).collect();
     let per_scene = l.exp.scenes.len() > 1;
-    // PMSGP is what every other row is tested against (the last such row).
-    let reference = l
-        .exp
-        .entries
+    // PMSGP is what every other row is tested against: the row with id `pmsgp` (the paper's
+    // PMSGP; Table I also has PMSGP on another detector), else the last row of that policy.
+    let entries = &l.exp.entries;
+    let reference = entries
         .iter()
-        .rposition(|e| e.policy == "pmsgp")
-        .unwrap_or(l.exp.entries.len().saturating_sub(1));
+        .position(|e| e.id == "pmsgp")
+        .or_else(|| entries.iter().rposition(|e| e.policy == "pmsgp"))
+        .unwrap_or(entries.len().saturating_sub(1));
     let mut reports = Vec::new();
     for scene in &l.exp.scenes {
         let mut rows = Vec::new();
@@ -476,6 +479,7 @@ fn table_reports(l: &Loaded, runs: Vec<RunOutcome>, accuracy: &[Option<AccuracyO
             runs: stats,
             per_scene,
             accuracy: l.exp.accuracy.clone(),
+            note: l.exp.note.clone(),
         });
     }
     reports
@@ -576,6 +580,9 @@ fn tables_md_text(req: &ReproduceRequest, reports: &[TableReport], pooled: &Metr
                 a.dataset.display(),
                 t.table
             );
+        }
+        if let Some(note) = &t.note {
+            md += &format!("\n{note}\n");
         }
         md += "\n";
     }
