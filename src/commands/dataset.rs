@@ -211,10 +211,7 @@ impl Sources {
             if by_image.contains_key(&slot) {
                 continue;
             }
-            let mut scene = scenes[plan.scene].clone();
-            if let (true, Some(dir)) = (plan.imported, mesh_dir) {
-                scene = scene.with_mesh_dir(dir.clone());
-            }
+            let scene = scene_for(&scenes[plan.scene], plan, mesh_dir)?;
             // A source depends on where the objects come from and the mesh settings, not on
             // how many are drawn (a lone image draws one from the same source).
             let mut settings = scene.spec.objects.clone();
