@@ -83,7 +83,7 @@ fn every_table_one_network_is_committed_as_its_card_records_it() {
     }
     // The cards name every network.
     let cards = read(&models_dir().join("README.md"));
-    for (arch, _) in committed.iter().copied() {
+    for (arch, _) in committed {
         assert!(
             cards.contains(&format!("(`{arch}.onnx`)")),
             "README.md has no card for {arch}"
