@@ -10,6 +10,11 @@ assets/models/<arch>.onnx on `test` (DATA's whole test split), `objects` (the im
 split) and `small` (the committed assets/datasets/table-1-test). models.json keeps, per model,
 its file's sha256 and the `small` result, which a Rust test re-scores on every run of the
 test suite (tests/models.rs), so a model whose export broke cannot land.
+
+A model with neither a run folder nor accuracy files keeps the card and record it already has,
+as long as its file is still the one that card describes (same sha256): a checkout whose
+working files (out/) are gone can retrain and re-card one network without erasing what the
+others' cards say. A model whose file changed without a run is written as "Not trained".
 """
 
 from __future__ import annotations
@@ -116,6 +121,33 @@ def card(arch: str, runs: Path, model_dir: Path, acc: Path, dataset_cmd: str, de
     return "\n".join(lines) + "\n", record
 
 
+def previous_cards(model_dir: Path) -> tuple[dict[str, str], dict[str, Any]]:
+    """The cards of README.md by architecture (each from its `## ` heading to the next) and the
+    records of models.json, as the last run of this module wrote them."""
+    readme, record_file = model_dir / "README.md", model_dir / "models.json"
+    cards: dict[str, str] = {}
+    if readme.is_file():
+        sections = readme.read_text().split("\n## ")[1:]
+        for section in sections:
+            for arch in ORDER:
+                if section.startswith(f"{SOURCES[arch][0]} (`{arch}.onnx`)"):
+                    cards[arch] = "## " + section.rstrip("\n") + "\n"
+    records = read_json(record_file) or {}
+    return cards, records
+
+
+def kept(arch: str, runs: Path, model_dir: Path, acc: Path, cards: dict[str, str], records: dict[str, Any]) -> tuple[str, dict[str, Any]] | None:
+    """The previous card and record of `arch` when nothing new was made for it and its file is
+    the one they describe; None otherwise."""
+    fresh = (runs / arch).is_dir() or any((acc / f"{arch}-{s}.json").is_file() for s in ("test", "objects", "small"))
+    record = records.get(arch)
+    if fresh or arch not in cards or record is None:
+        return None
+    if record.get("sha256") != sha256(model_dir / f"{arch}.onnx"):
+        return None
+    return cards[arch], record
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m pmsgp_train.card", description=__doc__.split("\n\n")[0])
     p.add_argument("--runs", required=True, type=Path)
@@ -126,11 +158,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--header", type=Path, help="Markdown put before the cards")
     a = p.parse_args(argv)
     head = a.header.read_text() if a.header else "# Trained grasp networks\n\n"
+    old_cards, old_records = previous_cards(a.models)
     cards, records = [], {}
     for arch in ORDER:
         if not (a.models / f"{arch}.onnx").is_file():
             continue
-        text, record = card(arch, a.runs, a.models, a.acc, a.dataset_command, a.device_note)
+        old = kept(arch, a.runs, a.models, a.acc, old_cards, old_records)
+        text, record = old if old is not None else card(arch, a.runs, a.models, a.acc, a.dataset_command, a.device_note)
         cards.append(text)
         records[arch] = record
     (a.models / "README.md").write_text(head + "\n".join(cards))

@@ -39,3 +39,33 @@ def test_a_card_lists_recipe_best_epoch_and_every_accuracy_and_models_json_keeps
     record = json.loads((models / "models.json").read_text())
     assert record["ggcnn"]["small"] == {"k": 17, "n": 40} and len(record["ggcnn"]["sha256"]) == 64
     assert "ggcnn2" not in record, "only the models that are there"
+
+
+def test_a_model_without_a_run_keeps_its_card_while_its_file_is_unchanged(tmp_path: Path) -> None:
+    runs, models, accs = tmp_path / "runs", tmp_path / "models", tmp_path / "acc"
+    for d in (runs, models, accs):
+        d.mkdir(parents=True)
+    (models / "ggcnn.onnx").write_bytes(b"model one")
+    (models / "grconvnet.onnx").write_bytes(b"model two")
+    (accs / "ggcnn-small.json").write_text(json.dumps(acc(8, 40)))
+    (accs / "grconvnet-small.json").write_text(json.dumps(acc(7, 40)))
+    args = ["--runs", str(runs), "--models", str(models), "--acc", str(accs), "--dataset-command", "d"]
+    assert C.main(args) == 0
+    first = (models / "README.md").read_text()
+    assert "(7 of 40)" in first
+    # The working files of grconvnet are gone; ggcnn is scored again with a new result.
+    (accs / "grconvnet-small.json").unlink()
+    (accs / "ggcnn-small.json").write_text(json.dumps(acc(9, 40)))
+    assert C.main(args) == 0
+    text = (models / "README.md").read_text()
+    record = json.loads((models / "models.json").read_text())
+    assert "(9 of 40)" in text and "(8 of 40)" not in text, "a model with new results gets a new card"
+    assert "(7 of 40)" in text and record["grconvnet"]["small"] == {"k": 7, "n": 40}, "the other card is kept"
+    assert text.index("## GG-CNN (") < text.index("## GR-ConvNet ("), "cards stay in Table I's order"
+    # A changed file without a run must not keep a card that describes another file.
+    (models / "grconvnet.onnx").write_bytes(b"another model")
+    assert C.main(args) == 0
+    text = (models / "README.md").read_text()
+    record = json.loads((models / "models.json").read_text())
+    assert "(7 of 40)" not in text and "Not trained: no run folder" in text
+    assert "small" not in record["grconvnet"]
