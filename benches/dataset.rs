@@ -26,7 +26,8 @@ fn images(c: &mut Criterion) {
         let chosen: Vec<&ImagePlan> = plans.iter().filter(|p| p.setting == setting).take(4).collect();
         let mut k = 0;
         let mut renderer = CpuRenderer::new();
-        let source = pmsgp::catalog::source_for(&scene).expect("the scene's objects");
+        let source = pmsgp::catalog::source_for(&scene, &pmsgp::catalog::store::MeshStore::disabled())
+            .expect("the scene's objects");
         group.bench_function(name, |b| {
             b.iter(|| {
                 let plan = chosen[k % chosen.len()];

@@ -18,7 +18,7 @@ fn settle(c: &mut Criterion) {
     ] {
         let scene = Scene::load(scene).expect("committed scene loads");
         assert_eq!(scene.spec.objects.count, count);
-        let source = source_for(&scene).expect("object source");
+        let source = source_for(&scene, &pmsgp::catalog::store::MeshStore::disabled()).expect("object source");
         group.bench_function(label, |b| {
             b.iter_batched(
                 || source.objects(count, scene.spec.seed).expect("objects"),

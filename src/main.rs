@@ -3,6 +3,7 @@
 
 use anyhow::Context as _;
 use clap::{Args, Parser, Subcommand};
+use pmsgp::catalog::store::MeshStore;
 use pmsgp::commands::dataset::{self, DatasetRequest};
 use pmsgp::commands::pile::{self, PileRequest};
 use pmsgp::commands::render::{self, RenderRequest, RendererChoice};
@@ -23,6 +24,26 @@ use std::process::ExitCode;
 struct Cli {
     #[command(subcommand)]
     command: Command,
+    #[command(flatten)]
+    cache: CacheArgs,
+}
+
+/// Where imported meshes' convex decompositions are kept between runs (every command).
+#[derive(Args)]
+struct CacheArgs {
+    /// Folder of stored mesh decompositions (default .cache/pmsgp, or PMSGP_CACHE_DIR). They
+    /// are keyed by the mesh's contents, scale and VHACD parameters, so results never depend on it.
+    #[arg(long, global = true, value_name = "DIR")]
+    cache_dir: Option<PathBuf>,
+    /// Decompose every imported mesh afresh and store nothing (or PMSGP_NO_CACHE=1).
+    #[arg(long, global = true)]
+    no_cache: bool,
+}
+
+impl CacheArgs {
+    fn store(self) -> MeshStore {
+        MeshStore::resolve(self.cache_dir, self.no_cache, |k| std::env::var(k).ok())
+    }
 }
 
 /// What every pile-building command takes: the scene and its overrides, and where to write.
@@ -54,20 +75,21 @@ struct SceneOverrides {
 }
 
 impl SceneOverrides {
-    fn request(self, scene: PathBuf) -> PileRequest {
+    fn request(self, scene: PathBuf, cache: MeshStore) -> PileRequest {
         PileRequest {
             scene,
             seed: self.seed,
             objects: self.objects,
             mesh_dir: self.mesh_dir,
             out: self.out,
+            cache,
         }
     }
 }
 
-impl From<PileArgs> for PileRequest {
-    fn from(a: PileArgs) -> Self {
-        a.overrides.request(a.scene)
+impl PileArgs {
+    fn request(self, cache: MeshStore) -> PileRequest {
+        self.overrides.request(self.scene, cache)
     }
 }
 
@@ -448,16 +470,18 @@ fn print_notes<'a>(notes: impl IntoIterator<Item = &'a String>) {
 }
 
 fn run() -> anyhow::Result<()> {
-    match Cli::parse().command {
-        Command::Pile(args) => pile_command(args)?,
-        Command::Render(args) => render_command(args)?,
-        Command::Run(args) => run_command(args)?,
-        Command::Reproduce(args) => reproduce_command(args)?,
-        Command::Sweep(args) => sweep_command(args)?,
-        Command::Dataset(args) => dataset_command(args)?,
+    let cli = Cli::parse();
+    let store = cli.cache.store();
+    match cli.command {
+        Command::Pile(args) => pile_command(args, store)?,
+        Command::Render(args) => render_command(args, store)?,
+        Command::Run(args) => run_command(args, store)?,
+        Command::Reproduce(args) => reproduce_command(args, store)?,
+        Command::Sweep(args) => sweep_command(args, store)?,
+        Command::Dataset(args) => dataset_command(args, store)?,
         Command::Accuracy(args) => accuracy_command(args)?,
-        Command::Check(args) => check_command(args)?,
-        Command::Merge(args) => merge_command(args)?,
+        Command::Check(args) => check_command(args, &store)?,
+        Command::Merge(args) => merge_command(args, store)?,
         Command::Defaults => {
             let text = toml::to_string(&pmsgp::scene::SceneSpec::default()).context("serialising defaults")?;
             println!("# Every scene key at its default (documented in src/scene/spec.rs).");
@@ -468,8 +492,8 @@ fn run() -> anyhow::Result<()> {
     Ok(())
 }
 
-fn pile_command(PileCommand { pile: args }: PileCommand) -> anyhow::Result<()> {
-    let req = PileRequest::from(args);
+fn pile_command(PileCommand { pile: args }: PileCommand, store: MeshStore) -> anyhow::Result<()> {
+    let req = args.request(store);
     let done = pile::run(&req)?;
     print_notes(&done.notes);
     let r = &done.report;
@@ -505,10 +529,11 @@ fn render_command(
         no_noise,
         raw,
     }: RenderArgs,
+    store: MeshStore,
 ) -> anyhow::Result<()> {
     let choice = renderer_choice(renderer.as_deref());
     let req = RenderRequest {
-        pile: args.into(),
+        pile: args.request(store),
         renderer: choice,
         no_noise,
         raw,
@@ -541,6 +566,7 @@ fn run_command(
         debug_dir,
         shard,
     }: RunArgs,
+    store: MeshStore,
 ) -> anyhow::Result<()> {
     let renderer = renderer_choice(renderer.as_deref());
     if let Some(file) = experiment {
@@ -554,6 +580,7 @@ fn run_command(
             renderer,
             resume,
             resume_any_build,
+            cache: store,
         };
         if let Some(shard) = shard {
             let done = run::run_experiment_shard(&exp, &overrides.out, &opts, shard, command_line(), &mut |p| {
@@ -579,7 +606,7 @@ fn run_command(
         anyhow::bail!("give --scene and --policy, or --experiment");
     };
     let req = RunRequest {
-        pile: overrides.request(scene),
+        pile: overrides.request(scene, store),
         policy,
         policy_config: parts.config(),
         trials: trials.unwrap_or(5),
@@ -608,6 +635,7 @@ fn reproduce_command(
         shard,
         out,
     }: ReproduceArgs,
+    store: MeshStore,
 ) -> anyhow::Result<()> {
     let shard = shard.as_deref().map(run::Shard::parse).transpose()?;
     let req = ReproduceRequest {
@@ -623,6 +651,7 @@ fn reproduce_command(
         out,
         command: command_line(),
         accuracy_dataset: acc_dataset,
+        cache: store,
     };
     let bar = progress_bar();
     if let Some(shard) = shard {
@@ -687,6 +716,7 @@ fn sweep_command(
         shard,
         out,
     }: SweepArgs,
+    store: MeshStore,
 ) -> anyhow::Result<()> {
     let shard = shard.as_deref().map(run::Shard::parse).transpose()?;
     let req = SweepRequest {
@@ -700,6 +730,7 @@ fn sweep_command(
         resume,
         resume_any_build,
         out,
+        cache: store,
     };
     let bar = progress_bar();
     if let Some(shard) = shard {
@@ -752,12 +783,13 @@ fn print_shard(done: &run::ShardOutcome) {
     );
 }
 
-fn merge_command(MergeArgs { shards, any_build, out }: MergeArgs) -> anyhow::Result<()> {
+fn merge_command(MergeArgs { shards, any_build, out }: MergeArgs, store: MeshStore) -> anyhow::Result<()> {
     let req = pmsgp::commands::merge::MergeRequest {
         shards,
         any_build,
         out,
         command: command_line(),
+        cache: store,
     };
     let done = pmsgp::commands::merge::run(&req)?;
     use pmsgp::commands::merge::Merged;
@@ -830,10 +862,10 @@ fn accuracy_command(
     Ok(())
 }
 
-fn check_command(CheckArgs { files }: CheckArgs) -> anyhow::Result<()> {
+fn check_command(CheckArgs { files }: CheckArgs, store: &MeshStore) -> anyhow::Result<()> {
     use pmsgp::commands::check::{check, Checked};
     for f in &files {
-        match check(f)? {
+        match check(f, store)? {
             Checked::Scene {
                 file,
                 name,
@@ -914,7 +946,7 @@ fn print_run(done: &run::RunOutcome) {
 }
 
 /// `pmsgp dataset`: makes it with a progress bar and prints what it made.
-fn dataset_command(args: DatasetArgs) -> anyhow::Result<()> {
+fn dataset_command(args: DatasetArgs, store: MeshStore) -> anyhow::Result<()> {
     let req = DatasetRequest {
         mesh_images: args.mesh_images.unwrap_or(if args.mesh_dir.is_some() {
             args.images.div_ceil(10)
@@ -935,6 +967,7 @@ fn dataset_command(args: DatasetArgs) -> anyhow::Result<()> {
         renderer: renderer_choice(args.renderer.as_deref()),
         resume: args.resume,
         out: args.out,
+        cache: store,
     };
     let bar = progress_bar_with("{elapsed_precise} [{bar:30}] image {pos}/{len} {msg}");
     let done = dataset::run(&req, &|p| match p {

@@ -262,12 +262,14 @@ fn a_mesh_that_needs_a_fallback_loads_with_a_note_and_pile_json_says_which() {
     let o = pmsgp_on(
         "pile",
         &s,
-        &["--mesh-dir", dir.to_str().unwrap(), "--objects", "4"],
+        &["--mesh-dir", dir.to_str().unwrap(), "--objects", "6"],
         &out,
         &[],
     );
     let err = errors(&o);
     assert!(o.status.success(), "{err}");
+    // Notes cover the objects the pile drew (a file is decomposed when drawn); 6 draws of this
+    // scene's seed take odd.obj twice.
     let notes: Vec<&str> = err.lines().filter(|l| l.starts_with("note: ")).collect();
     assert_eq!(notes.len(), 1, "{err}");
     assert!(
@@ -275,7 +277,12 @@ fn a_mesh_that_needs_a_fallback_loads_with_a_note_and_pile_json_says_which() {
         "{err}"
     );
     let pile: serde_json::Value = read_json(&out.join("pile.json"));
-    for o in pile["objects"].as_array().unwrap() {
+    let objects = pile["objects"].as_array().unwrap();
+    assert!(
+        objects.iter().any(|o| o["name"] == "odd"),
+        "the pile holds the odd mesh"
+    );
+    for o in objects {
         let fallback = o.get("collision_fallback");
         assert_eq!(fallback.is_some(), o["name"] == "odd", "{o}");
     }
@@ -304,29 +311,46 @@ fn a_mesh_under_5_mm_is_rejected_with_the_scale_hint() {
 
 #[test]
 fn the_real_world_mesh_that_crashed_vhacd_loads_with_a_note() {
-    // pybullet_data/random_urdfs/702: parry's VHACD panics on it at resolution 64.
-    let dir = repo().join("tests/corpus/pybullet-702");
+    // pybullet_data/random_urdfs/702: parry's VHACD panics on it at resolution 64. The file is
+    // four convex objects, which is a decomposition already and never goes to VHACD; written as
+    // one object (its `o` lines dropped), it is what VHACD panicked on.
     let d = tempfile::tempdir().unwrap();
-    let out = d.path().join("out");
+    let corpus = repo().join("tests/corpus/pybullet-702");
+    let dir = d.path().join("702-as-one");
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::copy(corpus.join("702.urdf"), dir.join("702.urdf")).unwrap();
+    let text = std::fs::read_to_string(corpus.join("702.obj")).unwrap();
+    let one: String = text
+        .lines()
+        .filter(|l| !l.starts_with("o "))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    std::fs::write(dir.join("702.obj"), one).unwrap();
     let s = scene("mid-clutter");
-    let o = pmsgp_on(
-        "pile",
-        &s,
-        &["--mesh-dir", dir.to_str().unwrap(), "--objects", "3"],
-        &out,
-        &[],
-    );
-    let err = errors(&o);
-    assert!(o.status.success(), "{err}");
+    let pile_of = |dir: &Path, out: &Path| {
+        let o = pmsgp_on(
+            "pile",
+            &s,
+            &["--mesh-dir", dir.to_str().unwrap(), "--objects", "3"],
+            out,
+            &[],
+        );
+        let err = errors(&o);
+        assert!(o.status.success(), "{err}");
+        let pile: serde_json::Value = read_json(&out.join("pile.json"));
+        (err, pile["objects"].as_array().unwrap().clone())
+    };
+    let (err, objects) = pile_of(&dir, &d.path().join("one"));
     assert!(
         err.contains("702.obj: VHACD at resolution 48 (after VHACD at resolution 64: panicked: ")
             && err.contains("exiting an unfinished work"),
         "{err}"
     );
-    let pile: serde_json::Value = read_json(&out.join("pile.json"));
-    let objects = pile["objects"].as_array().unwrap();
     assert!(!objects.is_empty());
     assert!(objects.iter().all(|o| o["collision_fallback"]
         .as_str()
         .is_some_and(|f| f.contains("resolution 48"))));
+    let (err, objects) = pile_of(&corpus, &d.path().join("parts"));
+    assert!(!err.contains("702.obj"), "its own four parts need no fallback: {err}");
+    assert!(objects.iter().all(|o| o["collision_fallback"].is_null()), "{objects:?}");
 }

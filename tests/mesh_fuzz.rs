@@ -56,7 +56,11 @@ fn sphere(rings: usize, segments: usize) -> RawMesh {
             indices.push([b, c, d]);
         }
     }
-    RawMesh { vertices, indices }
+    RawMesh {
+        vertices,
+        indices,
+        parts: vec![],
+    }
 }
 
 /// A sphere with about `n` vertices.
@@ -95,6 +99,7 @@ fn generate(seed: u64, index: u64) -> (&'static str, RawMesh) {
             RawMesh {
                 indices: random_triangles(&mut rng, n, count),
                 vertices,
+                parts: vec![],
             }
         }
         "coplanar" => {
@@ -106,6 +111,7 @@ fn generate(seed: u64, index: u64) -> (&'static str, RawMesh) {
             RawMesh {
                 indices: random_triangles(&mut rng, n, count),
                 vertices,
+                parts: vec![],
             }
         }
         "collinear" => {
@@ -117,6 +123,7 @@ fn generate(seed: u64, index: u64) -> (&'static str, RawMesh) {
             RawMesh {
                 indices: random_triangles(&mut rng, n, count),
                 vertices,
+                parts: vec![],
             }
         }
         "duplicates" => {
@@ -168,7 +175,11 @@ fn generate(seed: u64, index: u64) -> (&'static str, RawMesh) {
                     indices.push([1, 0, v]);
                 }
             }
-            RawMesh { vertices, indices }
+            RawMesh {
+                vertices,
+                indices,
+                parts: vec![],
+            }
         }
         "union" => {
             // Overlapping convex pieces written into one file, each closed, none merged: how
@@ -176,6 +187,7 @@ fn generate(seed: u64, index: u64) -> (&'static str, RawMesh) {
             let mut m = RawMesh {
                 vertices: vec![],
                 indices: vec![],
+                parts: vec![],
             };
             for _ in 0..rng.random_range(2..9) {
                 let centre = Vector3::new(unit(&mut rng), unit(&mut rng), unit(&mut rng)) * 0.6;
@@ -235,6 +247,7 @@ fn generate(seed: u64, index: u64) -> (&'static str, RawMesh) {
     let mesh = RawMesh {
         vertices: mesh.vertices.iter().map(|p| p * size).collect(),
         indices: mesh.indices,
+        parts: mesh.parts,
     };
     (kind, mesh)
 }

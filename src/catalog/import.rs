@@ -10,6 +10,7 @@
 //! PyBullet's `<contact><lateral_friction value=.../>`; colour is the first visual material.
 
 use super::shapes::{hull, volume, Pieces};
+use super::store::{MeshStore, VhacdOutput};
 use super::{Appearance, Category, ObjectModel, ObjectSource, Part, Texture, VisualMesh};
 use crate::error::{Error, Result};
 use crate::rng::{rng_for, Stream};
@@ -21,13 +22,16 @@ use parry3d::transformation::vhacd::VHACDParameters;
 use rand::Rng as _;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 
 /// A mesh as read from its file, unscaled.
 #[derive(Debug, Clone)]
 pub struct RawMesh {
     pub vertices: Vec<Point3<f32>>,
     pub indices: Vec<[u32; 3]>,
+    /// The triangles of each object of an OBJ file with several (`o`/`g`), in order; empty for
+    /// a mesh of one part.
+    pub parts: Vec<std::ops::Range<usize>>,
 }
 
 /// Largest object extent accepted after scaling; a larger one is almost always a mesh in
@@ -89,13 +93,31 @@ impl Default for VhacdSpec {
     }
 }
 
+/// A mesh file at a scale: its canonical path and the scale's bits.
+type MeshKey = (PathBuf, [u32; 3]);
+
+/// A mesh an object file uses: its key, the path as the file gives it (for notes) and the scale.
+#[derive(Debug, Clone)]
+struct MeshUse {
+    key: MeshKey,
+    path: PathBuf,
+    scale: Vector3<f32>,
+}
+
 /// Meshes loaded so far, keyed by canonical path (raw) and by path and scale (shapes).
 #[derive(Default)]
 pub struct MeshCache {
     /// How non-convex meshes are decomposed.
     pub vhacd: VhacdSpec,
+    /// Where VHACD's answers are kept between runs.
+    pub store: MeshStore,
+    /// Check meshes without decomposing them: [`MeshCache::scaled`] gives the mesh's hull (after
+    /// every check a decomposition makes) and records the use, for [`MeshCache::fill`] later.
+    defer: bool,
     raw: HashMap<PathBuf, Arc<RawMesh>>,
-    shapes: HashMap<(PathBuf, [u32; 3]), Imported>,
+    shapes: HashMap<MeshKey, Imported>,
+    /// The uses [`MeshCache::scaled`] was asked for while deferring, in order.
+    deferred: Vec<MeshUse>,
     /// Number of mesh files read from disk.
     pub files_read: usize,
     /// One `FILE: what was used instead` line per mesh and scale that needed a fallback.
@@ -123,23 +145,96 @@ impl MeshCache {
         if let Some(v) = self.shapes.get(&key) {
             return Ok(v.clone());
         }
-        let (visual, d) = scaled_decomposition(path, &raw, scale, self.vhacd)?;
-        if let Some(f) = &d.fallback {
+        if self.defer {
+            let (visual, d) = scaled_decomposition(path, &raw, scale, self.vhacd, None)?;
+            self.deferred.push(MeshUse {
+                key,
+                path: path.to_path_buf(),
+                scale,
+            });
+            return Ok(Imported::of(visual, d));
+        }
+        let (visual, d) = scaled_decomposition(path, &raw, scale, self.vhacd, Some(&self.store))?;
+        let v = Imported::of(visual, d);
+        self.add(key, path, v.clone());
+        Ok(v)
+    }
+
+    fn add(&mut self, key: MeshKey, path: &Path, v: Imported) {
+        if let Some(f) = &v.fallback {
             self.notes.push(format!("{}: {f}", path.display()));
         }
-        let v = Imported::of(visual, d);
-        self.shapes.insert(key, v.clone());
-        Ok(v)
+        self.shapes.insert(key, v);
+    }
+
+    /// Decomposes the meshes of `uses` not decomposed yet, on every core (each mesh is
+    /// independent of the others, so the shapes do not depend on the number of threads).
+    fn fill(&mut self, uses: &[MeshUse]) -> Result<()> {
+        let mut todo: Vec<&MeshUse> = Vec::new();
+        for u in uses {
+            if !self.shapes.contains_key(&u.key) && !todo.iter().any(|t| t.key == u.key) {
+                todo.push(u);
+            }
+        }
+        let raws: Vec<Arc<RawMesh>> = todo
+            .iter()
+            .map(|u| {
+                self.raw
+                    .get(&u.key.0)
+                    .cloned()
+                    .ok_or_else(|| Error::Internal(format!("{} was not read", u.path.display())))
+            })
+            .collect::<Result<_>>()?;
+        let threads = std::thread::available_parallelism()
+            .map_or(1, |n| n.get())
+            .min(todo.len().max(1));
+        let (vhacd, store) = (self.vhacd, &self.store);
+        let mut done: Vec<Option<Result<(VisualMesh, Decomposition)>>> = (0..todo.len()).map(|_| None).collect();
+        std::thread::scope(|scope| {
+            let workers: Vec<_> = (0..threads)
+                .map(|t| {
+                    let (todo, raws) = (&todo, &raws);
+                    scope.spawn(move || {
+                        (t..todo.len())
+                            .step_by(threads)
+                            .map(|k| {
+                                (
+                                    k,
+                                    scaled_decomposition(&todo[k].path, &raws[k], todo[k].scale, vhacd, Some(store)),
+                                )
+                            })
+                            .collect::<Vec<_>>()
+                    })
+                })
+                .collect();
+            for w in workers {
+                // A panic here is a bug of ours (decompositions run behind guard::catch).
+                if let Ok(results) = w.join() {
+                    for (k, r) in results {
+                        done[k] = Some(r);
+                    }
+                }
+            }
+        });
+        for (u, r) in todo.iter().zip(done) {
+            let (visual, d) =
+                r.ok_or_else(|| Error::Internal(format!("decomposing {} panicked", u.path.display())))??;
+            self.add(u.key.clone(), &u.path, Imported::of(visual, d));
+        }
+        Ok(())
     }
 }
 
 /// Checks a raw mesh, scales it, checks its size and decomposes it: everything between a file's
-/// contents and a collision shape. Never panics: see [`decompose`].
+/// contents and a collision shape. Never panics: see [`decompose`]. With no `store`, it makes
+/// every check and stops before VHACD (the shape is the mesh's hull): what checking a folder
+/// up front needs, without the cost of decomposing what a pile may never draw.
 pub fn scaled_decomposition(
     path: &Path,
     raw: &RawMesh,
     scale: Vector3<f32>,
     vhacd: VhacdSpec,
+    store: Option<&MeshStore>,
 ) -> Result<(VisualMesh, Decomposition)> {
     check_mesh(path, raw)?;
     let raw = &compact(raw);
@@ -163,12 +258,54 @@ pub fn scaled_decomposition(
             format!("the mesh is {ext:.2} m across after scaling; is it in millimetres? set a scale"),
         ));
     }
-    let d = decompose(path, &vertices, &raw.indices, vhacd)?;
+    let given = given_pieces(&vertices, &raw.indices, &raw.parts).map(|shape| Decomposition { shape, fallback: None });
+    let d = match (given, store) {
+        (Some(d), _) => d,
+        (None, Some(store)) => decompose(path, &vertices, &raw.indices, vhacd, store)?,
+        (None, None) => decompose_with(path, &vertices, &raw.indices, vhacd, &MeshStore::disabled(), None)?,
+    };
     let visual = VisualMesh {
         vertices,
         indices: raw.indices.clone(),
     };
     Ok((visual, d))
+}
+
+/// An OBJ of several objects, each of them convex, is a convex decomposition already: what
+/// VHACD writes, and what PyBullet's and VGN's object sets ship as collision meshes. It becomes
+/// the compound of its parts' hulls, as PyBullet loads it, with no VHACD. None when the mesh has
+/// one part, or any part is not convex (within 5 % of its hull, as for a whole mesh) or has no
+/// usable hull: then the mesh is decomposed as a whole.
+fn given_pieces(
+    vertices: &[Point3<f32>],
+    indices: &[[u32; 3]],
+    parts: &[std::ops::Range<usize>],
+) -> Option<SharedShape> {
+    if parts.len() < 2 {
+        return None;
+    }
+    let mut pieces: Pieces = Vec::new();
+    for range in parts {
+        let triangles = indices.get(range.clone())?;
+        let mut seen = std::collections::HashSet::new();
+        let corners: Vec<Point3<f32>> = triangles
+            .iter()
+            .flatten()
+            .filter(|&&i| seen.insert(i))
+            .map(|&i| vertices[i as usize])
+            .collect();
+        let piece = match crate::guard::catch(|| hull(&corners)) {
+            Ok(Ok(h)) if usable(&h) => h,
+            _ => return None,
+        };
+        let v = volume(piece.as_ref());
+        if !(v.is_finite() && v > 0.0 && mesh_volume(vertices, triangles) >= 0.95 * v) {
+            return None;
+        }
+        pieces.push((Isometry3::identity(), piece));
+    }
+    let shape = crate::guard::catch(|| SharedShape::compound(pieces)).ok()?;
+    usable(&shape).then_some(shape)
 }
 
 /// An object under [`MIN_EXTENT`] across is refused with the `scale` hint. Checked on whole
@@ -207,7 +344,11 @@ fn compact(raw: &RawMesh) -> RawMesh {
             })
         })
         .collect();
-    RawMesh { vertices, indices }
+    RawMesh {
+        vertices,
+        indices,
+        parts: raw.parts.clone(),
+    }
 }
 
 fn first_non_finite(v: &[Point3<f32>]) -> Option<usize> {
@@ -301,20 +442,49 @@ fn whole_piece(s: &SharedShape) -> bool {
         .is_none_or(|c| c.faces().len() >= 4 && c.points().len() >= 4)
 }
 
+/// One piece as VHACD gave it: a polyhedron's corners, or another shape, kept as it is.
+enum RawPiece {
+    Corners(Vec<Point3<f32>>),
+    Other(SharedShape),
+}
+
+fn raw_pieces(shape: &SharedShape) -> Vec<(Isometry3<f32>, RawPiece)> {
+    super::shapes::convex_pieces(shape)
+        .into_iter()
+        .map(|(pose, piece)| match piece.as_convex_polyhedron() {
+            Some(c) => (pose, RawPiece::Corners(c.points().to_vec())),
+            None => (pose, RawPiece::Other(piece)),
+        })
+        .collect()
+}
+
+/// VHACD's output as the store keeps it: only when every piece is a polyhedron (parry's VHACD
+/// makes nothing else).
+fn storable(pieces: &[(Isometry3<f32>, RawPiece)]) -> Option<VhacdOutput> {
+    pieces
+        .iter()
+        .map(|(pose, piece)| match piece {
+            RawPiece::Corners(c) => Some((*pose, c.clone())),
+            RawPiece::Other(_) => None,
+        })
+        .collect::<Option<Vec<_>>>()
+        .map(VhacdOutput::Pieces)
+}
+
 /// VHACD's pieces made anew as the convex hulls of their own corners, without those parry
 /// cannot collide. VHACD assembles each piece from triangles it takes to be a convex,
 /// outward-facing hull; on messy input some are neither (measured: a 7-vertex soup's piece let
 /// the table 10 mm into it, its hull rests on it), and some have no faces at all, which parry's
 /// contact code indexes and panics on.
-fn whole_pieces(shape: SharedShape) -> Option<SharedShape> {
+fn whole_pieces(pieces: Vec<(Isometry3<f32>, RawPiece)>) -> Option<SharedShape> {
     let mut kept: Pieces = Vec::new();
-    for (pose, piece) in super::shapes::convex_pieces(&shape) {
-        let rebuilt = match piece.as_convex_polyhedron() {
-            Some(c) => match crate::guard::catch(|| hull(c.points())) {
+    for (pose, piece) in pieces {
+        let rebuilt = match piece {
+            RawPiece::Corners(c) => match crate::guard::catch(|| hull(&c)) {
                 Ok(Ok(h)) => h,
                 _ => continue,
             },
-            None => piece,
+            RawPiece::Other(shape) => shape,
         };
         if whole_piece(&rebuilt) {
             kept.push((pose, rebuilt));
@@ -347,28 +517,36 @@ fn usable(shape: &SharedShape) -> bool {
 /// Convex hull for (nearly) convex meshes, VHACD for the rest. Third-party geometry runs behind
 /// [`crate::guard::catch`]: when VHACD panics or yields nothing usable, other parameters are
 /// tried, then the mesh's convex hull is used, and the result says so. Only a mesh whose convex
-/// hull cannot be made (flat, a line, or a hull that panics) is an error.
+/// hull cannot be made (flat, a line, or a hull that panics) is an error. VHACD's answers come
+/// from `store` when it has them ([`MeshStore`]; the shapes are the same either way).
 pub fn decompose(
     path: &Path,
     vertices: &[Point3<f32>],
     indices: &[[u32; 3]],
     vhacd: VhacdSpec,
+    store: &MeshStore,
 ) -> Result<Decomposition> {
-    decompose_with(path, vertices, indices, vhacd, &|v, i, p| {
-        SharedShape::convex_decomposition_with_params(v, i, p)
-    })
+    decompose_with(
+        path,
+        vertices,
+        indices,
+        vhacd,
+        store,
+        Some(&|v, i, p| SharedShape::convex_decomposition_with_params(v, i, p)),
+    )
 }
 
 /// A VHACD implementation (parry's, or a test's that fails on purpose).
 type Vhacd<'a> = dyn Fn(&[Point3<f32>], &[[u32; 3]], &VHACDParameters) -> SharedShape + 'a;
 
-/// [`decompose`] with the VHACD to call.
+/// [`decompose`] with the VHACD to call; with none, a mesh that needs one gets its hull.
 fn decompose_with(
     path: &Path,
     vertices: &[Point3<f32>],
     indices: &[[u32; 3]],
     vhacd: VhacdSpec,
-    run_vhacd: &Vhacd<'_>,
+    store: &MeshStore,
+    run_vhacd: Option<&Vhacd<'_>>,
 ) -> Result<Decomposition> {
     let degenerate = || Error::mesh(path, "mesh", "degenerate: its triangles enclose no volume");
     let try_hull = |points: &[Point3<f32>]| match crate::guard::catch(|| hull(points)) {
@@ -415,18 +593,41 @@ fn decompose_with(
             fallback: hull_note,
         });
     }
+    let Some(run_vhacd) = run_vhacd else {
+        return Ok(Decomposition {
+            shape: convex,
+            fallback: hull_note,
+        });
+    };
     let mut failures: Vec<String> = Vec::new();
     for (k, (params, name)) in vhacd_attempts(vhacd).into_iter().enumerate() {
-        let why = match crate::guard::catch(|| run_vhacd(vertices, indices, &params)) {
-            Ok(shape) => {
-                if let Some(shape) = whole_pieces(shape).filter(usable) {
-                    let fallback = (k > 0).then(|| format!("{name} (after {})", failures.join("; ")));
-                    return Ok(Decomposition { shape, fallback });
+        // What VHACD made, as the store keeps it, or (for a shape it cannot keep) as it is.
+        let mut unstored = None;
+        let out = store.vhacd(vertices, indices, &params, || {
+            match crate::guard::catch(|| run_vhacd(vertices, indices, &params)) {
+                Ok(shape) => {
+                    let pieces = raw_pieces(&shape);
+                    storable(&pieces).unwrap_or_else(|| {
+                        unstored = Some(pieces);
+                        VhacdOutput::Uncacheable
+                    })
                 }
-                "no usable pieces".to_string()
+                Err(p) => VhacdOutput::Panicked(p.message),
             }
-            Err(p) => format!("panicked: {}", p.message),
+        });
+        let pieces = match out {
+            VhacdOutput::Pieces(p) => Some(p.into_iter().map(|(pose, c)| (pose, RawPiece::Corners(c))).collect()),
+            VhacdOutput::Uncacheable => unstored.take(),
+            VhacdOutput::Panicked(m) => {
+                failures.push(format!("{name}: panicked: {m}"));
+                continue;
+            }
         };
+        if let Some(shape) = pieces.and_then(whole_pieces).filter(usable) {
+            let fallback = (k > 0).then(|| format!("{name} (after {})", failures.join("; ")));
+            return Ok(Decomposition { shape, fallback });
+        }
+        let why = "no usable pieces".to_string();
         failures.push(format!("{name}: {why}"));
     }
     let hull = hull_note.unwrap_or_else(|| "convex hull".into());
@@ -488,9 +689,12 @@ fn read_obj(path: &Path) -> Result<RawMesh> {
     let mut mesh = RawMesh {
         vertices: vec![],
         indices: vec![],
+        parts: vec![],
     };
+    let several = models.len() > 1;
     for m in models {
         let base = mesh.vertices.len() as u32;
+        let first = mesh.indices.len();
         let p = &m.mesh.positions;
         mesh.vertices
             .extend(p.chunks_exact(3).map(|c| Point3::new(c[0], c[1], c[2])));
@@ -500,6 +704,9 @@ fn read_obj(path: &Path) -> Result<RawMesh> {
                 .chunks_exact(3)
                 .map(|t| [t[0] + base, t[1] + base, t[2] + base]),
         );
+        if several && mesh.indices.len() > first {
+            mesh.parts.push(first..mesh.indices.len());
+        }
     }
     Ok(mesh)
 }
@@ -524,58 +731,91 @@ fn read_stl(path: &Path) -> Result<RawMesh> {
         .iter()
         .map(|f| [f.vertices[0] as u32, f.vertices[1] as u32, f.vertices[2] as u32])
         .collect();
-    Ok(RawMesh { vertices, indices })
+    Ok(RawMesh {
+        vertices,
+        indices,
+        parts: vec![],
+    })
 }
 
-/// A folder of user objects, loaded and checked up front.
+/// A folder of user objects. Every file is read and checked when the folder is loaded, so a bad
+/// one is reported before any simulation starts; the costly part, decomposing non-convex
+/// meshes, waits until a pile draws the object, and then runs for all the objects a draw needs
+/// at once, on every core. A pile of 10 from a folder of 100 decomposes at most 10 files.
 pub struct MeshDirSource {
-    /// One template per file, in file-name order.
-    pub templates: Vec<ObjectModel>,
+    /// The object files in drawing order: URDFs by name, then bare meshes by name.
+    files: Vec<ObjectFile>,
+    spec: ObjectsSpec,
+    loaded: Mutex<Loaded>,
     /// Mesh files read from disk (each once).
     pub mesh_files_read: usize,
     /// SHA-256 of every URDF and mesh file read, by path.
     pub inputs: std::collections::BTreeMap<String, String>,
-    /// One line per mesh whose collision shape needed a fallback.
-    pub notes: Vec<String>,
+}
+
+struct ObjectFile {
+    path: PathBuf,
+    urdf: bool,
+    /// The meshes it uses, in the order it uses them.
+    meshes: Vec<MeshUse>,
+}
+
+struct Loaded {
+    cache: MeshCache,
+    /// Each file's object, once drawn.
+    templates: Vec<Option<ObjectModel>>,
 }
 
 impl MeshDirSource {
-    /// Scans `dir` for `.urdf`, `.obj` and `.stl` files. Bare meshes that a URDF of the folder
-    /// references are that URDF's parts, not objects of their own.
-    pub fn load(dir: &Path, spec: &ObjectsSpec) -> Result<MeshDirSource> {
+    /// Scans `dir` for `.urdf`, `.obj` and `.stl` files and checks them all. Bare meshes that a
+    /// URDF of the folder references are that URDF's parts, not objects of their own. VHACD's
+    /// decompositions are read from and kept in `store`.
+    pub fn load(dir: &Path, spec: &ObjectsSpec, store: &MeshStore) -> Result<MeshDirSource> {
         let entries = std::fs::read_dir(dir).map_err(|e| Error::MeshDir {
             dir: dir.to_path_buf(),
             message: format!("cannot read the mesh folder: {e}"),
         })?;
-        let mut files: Vec<PathBuf> = entries
+        let mut paths: Vec<PathBuf> = entries
             .filter_map(|e| e.ok().map(|e| e.path()))
             .filter(|p| p.is_file())
             .collect();
-        files.sort();
+        paths.sort();
         let ext = |p: &Path| {
             p.extension()
                 .and_then(|e| e.to_str())
                 .map(str::to_ascii_lowercase)
                 .unwrap_or_default()
         };
-        let urdfs: Vec<&PathBuf> = files.iter().filter(|p| ext(p) == "urdf").collect();
+        let urdfs: Vec<&PathBuf> = paths.iter().filter(|p| ext(p) == "urdf").collect();
         let mut cache = MeshCache {
             vhacd: VhacdSpec::of(spec),
+            store: store.clone(),
+            defer: true,
             ..MeshCache::default()
         };
-        let mut templates = Vec::new();
+        let mut files = Vec::new();
         for path in &urdfs {
-            templates.push(load_urdf(path, spec, &mut cache)?);
+            load_urdf(path, spec, &mut cache)?;
+            files.push(ObjectFile {
+                path: path.to_path_buf(),
+                urdf: true,
+                meshes: std::mem::take(&mut cache.deferred),
+            });
         }
         let referenced: Vec<PathBuf> = cache.raw.keys().cloned().collect();
-        for path in files.iter().filter(|p| matches!(ext(p).as_str(), "obj" | "stl")) {
+        for path in paths.iter().filter(|p| matches!(ext(p).as_str(), "obj" | "stl")) {
             let canon = std::fs::canonicalize(path).map_err(|e| Error::io(path, e))?;
             if referenced.contains(&canon) {
                 continue;
             }
-            templates.push(load_bare_mesh(path, spec, &mut cache)?);
+            load_bare_mesh(path, spec, &mut cache)?;
+            files.push(ObjectFile {
+                path: path.clone(),
+                urdf: false,
+                meshes: std::mem::take(&mut cache.deferred),
+            });
         }
-        if templates.is_empty() {
+        if files.is_empty() {
             return Err(Error::MeshDir {
                 dir: dir.to_path_buf(),
                 message: "holds no .urdf, .obj or .stl file".into(),
@@ -591,12 +831,64 @@ impl MeshDirSource {
                 .unwrap_or(path);
             inputs.insert(key.display().to_string(), crate::provenance::sha256_file(path)?);
         }
+        cache.defer = false;
         Ok(MeshDirSource {
-            templates,
             mesh_files_read: cache.files_read,
             inputs,
-            notes: cache.notes,
+            spec: spec.clone(),
+            loaded: Mutex::new(Loaded {
+                cache,
+                templates: files.iter().map(|_| None).collect(),
+            }),
+            files,
         })
+    }
+
+    /// How many objects the folder holds.
+    pub fn len(&self) -> usize {
+        self.files.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.files.is_empty()
+    }
+
+    fn lock(&self) -> Result<std::sync::MutexGuard<'_, Loaded>> {
+        self.loaded
+            .lock()
+            .map_err(|_| Error::Internal("a thread panicked while loading a mesh folder".into()))
+    }
+
+    /// The objects of files `ks` (indices into the folder's drawing order), decomposing those
+    /// not decomposed yet, all together.
+    pub fn templates(&self, ks: &[usize]) -> Result<Vec<ObjectModel>> {
+        let mut loaded = self.lock()?;
+        let missing: std::collections::BTreeSet<usize> =
+            ks.iter().copied().filter(|&k| loaded.templates[k].is_none()).collect();
+        let uses: Vec<MeshUse> = missing.iter().flat_map(|&k| self.files[k].meshes.clone()).collect();
+        loaded.cache.fill(&uses)?;
+        for &k in &missing {
+            let file = &self.files[k];
+            // Every mesh is in the cache now: this only assembles the object.
+            let model = if file.urdf {
+                load_urdf(&file.path, &self.spec, &mut loaded.cache)?
+            } else {
+                load_bare_mesh(&file.path, &self.spec, &mut loaded.cache)?
+            };
+            loaded.templates[k] = Some(model);
+        }
+        ks.iter()
+            .map(|&k| {
+                loaded.templates[k]
+                    .clone()
+                    .ok_or_else(|| Error::Internal(format!("{} was not loaded", self.files[k].path.display())))
+            })
+            .collect()
+    }
+
+    /// Every object of the folder, decomposed.
+    pub fn all(&self) -> Result<Vec<ObjectModel>> {
+        self.templates(&(0..self.files.len()).collect::<Vec<_>>())
     }
 }
 
@@ -609,18 +901,38 @@ impl ObjectSource for MeshDirSource {
         self.inputs.clone()
     }
 
+    /// The fallbacks of the objects decomposed so far, in the folder's order (so the same
+    /// objects give the same lines whatever order they were drawn in).
     fn notes(&self) -> Vec<String> {
-        self.notes.clone()
+        let Ok(loaded) = self.lock() else { return Vec::new() };
+        let mut seen = std::collections::HashSet::new();
+        let mut notes = Vec::new();
+        for (file, template) in self.files.iter().zip(&loaded.templates) {
+            if template.is_none() {
+                continue;
+            }
+            for u in &file.meshes {
+                if !seen.insert(u.key.clone()) {
+                    continue;
+                }
+                if let Some(f) = loaded.cache.shapes.get(&u.key).and_then(|i| i.fallback.as_ref()) {
+                    notes.push(format!("{}: {f}", u.path.display()));
+                }
+            }
+        }
+        notes
+    }
+
+    fn load_all(&self) -> Result<()> {
+        self.all().map(|_| ())
     }
 
     /// Draws each object uniformly from the folder's files; instances share shapes and meshes.
     fn objects(&self, count: u32, seed: u64) -> Result<Vec<ObjectModel>> {
-        Ok((0..count)
-            .map(|i| {
-                let k = rng_for(seed, Stream::Mix, i as u64).random_range(0..self.templates.len());
-                self.templates[k].clone()
-            })
-            .collect())
+        let ks: Vec<usize> = (0..count)
+            .map(|i| rng_for(seed, Stream::Mix, i as u64).random_range(0..self.files.len()))
+            .collect();
+        self.templates(&ks)
     }
 }
 
@@ -667,7 +979,13 @@ fn load_bare_mesh(path: &Path, spec: &ObjectsSpec, cache: &mut MeshCache) -> Res
 /// `mesh_scale`, checked for size, decomposed. Never panics: a mesh ends as an object (perhaps
 /// with a [`ObjectModel::collision_fallback`]) or a typed error.
 pub fn mesh_object(path: &Path, raw: &RawMesh, spec: &ObjectsSpec) -> Result<ObjectModel> {
-    let (visual, d) = scaled_decomposition(path, raw, Vector3::repeat(spec.mesh_scale), VhacdSpec::of(spec))?;
+    let (visual, d) = scaled_decomposition(
+        path,
+        raw,
+        Vector3::repeat(spec.mesh_scale),
+        VhacdSpec::of(spec),
+        Some(&MeshStore::disabled()),
+    )?;
     bare_object(path, Imported::of(visual, d), spec)
 }
 
@@ -974,11 +1292,12 @@ mod tests {
         std::fs::write(d.path().join("m.obj"), box_obj([0.05, 0.04, 0.03], [0.0; 3])).unwrap();
         std::fs::write(d.path().join("a.urdf"), urdf("m.obj", 1.0, "")).unwrap();
         std::fs::write(d.path().join("b.urdf"), urdf("./m.obj", 1.0, "")).unwrap();
-        let src = MeshDirSource::load(d.path(), &ObjectsSpec::default()).unwrap();
+        let src = MeshDirSource::load(d.path(), &ObjectsSpec::default(), &MeshStore::disabled()).unwrap();
+        let templates = src.all().unwrap();
         assert_eq!(src.mesh_files_read, 1);
-        assert_eq!(src.templates.len(), 2, "the referenced OBJ is not an object of its own");
+        assert_eq!(templates.len(), 2, "the referenced OBJ is not an object of its own");
         // Same file and scale: the very same collision shape.
-        let (a, b) = (&src.templates[0].parts[0].shape, &src.templates[1].parts[0].shape);
+        let (a, b) = (&templates[0].parts[0].shape, &templates[1].parts[0].shape);
         assert!(std::ptr::eq(
             a.as_ref() as *const _ as *const u8,
             b.as_ref() as *const _ as *const u8
@@ -991,8 +1310,9 @@ mod tests {
         std::fs::write(d.path().join("m.obj"), box_obj([0.05, 0.04, 0.03], [0.0; 3])).unwrap();
         let friction = "<contact><lateral_friction value=\"0.9\"/></contact>";
         std::fs::write(d.path().join("a.urdf"), urdf("package://objects/m.obj", 2.0, friction)).unwrap();
-        let src = MeshDirSource::load(d.path(), &ObjectsSpec::default()).unwrap();
-        let m = &src.templates[0];
+        let src = MeshDirSource::load(d.path(), &ObjectsSpec::default(), &MeshStore::disabled()).unwrap();
+        let templates = src.all().unwrap();
+        let m = &templates[0];
         assert_eq!(m.name, "a");
         assert_eq!(m.category, Category::Mesh);
         assert!((m.mass() - 0.3).abs() < 1e-6);
@@ -1022,14 +1342,15 @@ mod tests {
                 })
                 .collect::<String>();
         std::fs::write(d.path().join("dumbbell.obj"), two).unwrap();
-        let src = MeshDirSource::load(d.path(), &ObjectsSpec::default()).unwrap();
+        let src = MeshDirSource::load(d.path(), &ObjectsSpec::default(), &MeshStore::disabled()).unwrap();
+        let templates = src.all().unwrap();
         let pieces = |name: &str| {
-            let m = src.templates.iter().find(|m| m.name == name).unwrap();
+            let m = templates.iter().find(|m| m.name == name).unwrap();
             super::super::shapes::convex_pieces(&m.parts[0].shape).len()
         };
         assert_eq!(pieces("box"), 1);
         assert!(pieces("dumbbell") >= 2);
-        let m = src.templates.iter().find(|m| m.name == "dumbbell").unwrap();
+        let m = templates.iter().find(|m| m.name == "dumbbell").unwrap();
         let v = m.volume();
         assert!((v - 2.0 * 0.03f32.powi(3)).abs() / v < 0.3, "decomposition volume {v}");
     }
@@ -1041,8 +1362,9 @@ mod tests {
             <collision><geometry><cylinder radius="0.03" length="0.12"/></geometry></collision>
             </link></robot>"#;
         std::fs::write(d.path().join("can.urdf"), text).unwrap();
-        let src = MeshDirSource::load(d.path(), &ObjectsSpec::default()).unwrap();
-        let m = &src.templates[0];
+        let src = MeshDirSource::load(d.path(), &ObjectsSpec::default(), &MeshStore::disabled()).unwrap();
+        let templates = src.all().unwrap();
+        let m = &templates[0];
         let aabb = m.parts[0].shape.compute_aabb(&Isometry3::identity());
         assert!(
             (aabb.extents().z - 0.12).abs() < 1e-4,
@@ -1087,7 +1409,15 @@ mod tests {
             calls.set(calls.get() + 1);
             panic!("called `Result::unwrap()` on an `Err` value: InternalError(\"Internal error: exiting an unfinished work.\")")
         };
-        let d = decompose_with(Path::new("odd.obj"), &v, &i, VhacdSpec::default(), &failing).unwrap();
+        let d = decompose_with(
+            Path::new("odd.obj"),
+            &v,
+            &i,
+            VhacdSpec::default(),
+            &MeshStore::disabled(),
+            Some(&failing),
+        )
+        .unwrap();
         assert_eq!(calls.get(), 3, "three parameter sets are tried");
         let note = d.fallback.expect("the fallback is recorded");
         assert!(
@@ -1111,24 +1441,112 @@ mod tests {
             }
             SharedShape::convex_decomposition_with_params(v, i, p)
         };
-        let d = decompose_with(Path::new("odd.obj"), &v, &i, VhacdSpec::default(), &flaky).unwrap();
+        let d = decompose_with(
+            Path::new("odd.obj"),
+            &v,
+            &i,
+            VhacdSpec::default(),
+            &MeshStore::disabled(),
+            Some(&flaky),
+        )
+        .unwrap();
         assert_eq!(
             d.fallback.as_deref(),
             Some("VHACD at resolution 48 (after VHACD at resolution 64: panicked: exiting an unfinished work)")
         );
         assert!(super::super::shapes::convex_pieces(&d.shape).len() >= 2);
         // Parry's own VHACD decomposes it at the usual parameters, with no note.
-        assert!(decompose(Path::new("l.obj"), &v, &i, VhacdSpec::default())
-            .unwrap()
-            .fallback
-            .is_none());
+        assert!(
+            decompose(Path::new("l.obj"), &v, &i, VhacdSpec::default(), &MeshStore::disabled())
+                .unwrap()
+                .fallback
+                .is_none()
+        );
+    }
+
+    /// The OBJ text of `boxes` (size, centre), each its own `o` object when `objects`, else all
+    /// in one.
+    fn boxes_obj(boxes: &[([f32; 3], [f32; 3])], objects: bool) -> String {
+        let mut out = String::new();
+        for (k, (size, centre)) in boxes.iter().enumerate() {
+            if objects {
+                out += &format!("o part_{k}\n");
+            }
+            for line in box_obj(*size, *centre).lines() {
+                out += &match line.strip_prefix("f ") {
+                    Some(rest) => {
+                        let idx: Vec<usize> = rest.split(' ').map(|i| i.parse::<usize>().unwrap() + 8 * k).collect();
+                        format!("f {} {} {}\n", idx[0], idx[1], idx[2])
+                    }
+                    None => format!("{line}\n"),
+                };
+            }
+        }
+        out
+    }
+
+    fn stored(dir: &Path) -> usize {
+        std::fs::read_dir(dir.join("decompositions")).map_or(0, |d| d.count())
+    }
+
+    #[test]
+    fn an_obj_of_convex_objects_is_its_own_decomposition_and_skips_vhacd() {
+        let d = tempfile::tempdir().unwrap();
+        let apart = [([0.03; 3], [-0.04, 0.0, 0.0]), ([0.03; 3], [0.04, 0.0, 0.0])];
+        let path = d.path().join("parts.obj");
+        std::fs::write(&path, boxes_obj(&apart, true)).unwrap();
+        let raw = read_mesh(&path).unwrap();
+        assert_eq!(raw.parts, vec![0..12, 12..24]);
+        let store = MeshStore::at(d.path().join("store"));
+        let (_, dec) =
+            scaled_decomposition(&path, &raw, Vector3::repeat(1.0), VhacdSpec::default(), Some(&store)).unwrap();
+        let pieces = super::super::shapes::convex_pieces(&dec.shape);
+        assert_eq!(pieces.len(), 2, "one hull per object of the file");
+        assert!(dec.fallback.is_none());
+        assert_eq!(stored(&d.path().join("store")), 0, "VHACD never ran");
+        let v = dec.shape.mass_properties(1.0).mass();
+        assert!((v - 2.0 * 0.03f32.powi(3)).abs() < 1e-7, "the parts' own volume, {v}");
+        // The same boxes as one object: its hull is mostly air, so VHACD decomposes it.
+        let whole = d.path().join("whole.obj");
+        std::fs::write(&whole, boxes_obj(&apart, false)).unwrap();
+        let raw = read_mesh(&whole).unwrap();
+        assert!(raw.parts.is_empty());
+        scaled_decomposition(&whole, &raw, Vector3::repeat(1.0), VhacdSpec::default(), Some(&store)).unwrap();
+        assert_eq!(stored(&d.path().join("store")), 1);
+    }
+
+    #[test]
+    fn an_obj_with_one_non_convex_object_is_decomposed_whole() {
+        let d = tempfile::tempdir().unwrap();
+        // The second object is itself two boxes apart: not convex, so the file is not a
+        // decomposition, and VHACD gets the whole mesh.
+        let text = boxes_obj(&[([0.03; 3], [-0.06, 0.0, 0.0])], true)
+            + &boxes_obj(&[([0.02; 3], [0.0, 0.0, 0.0]), ([0.02; 3], [0.05, 0.0, 0.0])], false)
+                .lines()
+                .map(|l| match l.strip_prefix("f ") {
+                    Some(rest) => {
+                        let idx: Vec<usize> = rest.split(' ').map(|i| i.parse::<usize>().unwrap() + 8).collect();
+                        format!("f {} {} {}\n", idx[0], idx[1], idx[2])
+                    }
+                    None => format!("{l}\n"),
+                })
+                .fold("o dumbbell\n".to_string(), |a, l| a + &l);
+        let path = d.path().join("mixed.obj");
+        std::fs::write(&path, text).unwrap();
+        let raw = read_mesh(&path).unwrap();
+        assert_eq!(raw.parts.len(), 2);
+        let store = MeshStore::at(d.path().join("store"));
+        let (_, dec) =
+            scaled_decomposition(&path, &raw, Vector3::repeat(1.0), VhacdSpec::default(), Some(&store)).unwrap();
+        assert_eq!(stored(&d.path().join("store")), 1, "VHACD ran on the whole mesh");
+        assert!(super::super::shapes::convex_pieces(&dec.shape).len() >= 3);
     }
 
     #[test]
     fn millimetre_meshes_are_caught() {
         let d = tempfile::tempdir().unwrap();
         std::fs::write(d.path().join("mm.obj"), box_obj([50.0, 40.0, 30.0], [0.0; 3])).unwrap();
-        let err = MeshDirSource::load(d.path(), &ObjectsSpec::default())
+        let err = MeshDirSource::load(d.path(), &ObjectsSpec::default(), &MeshStore::disabled())
             .err()
             .unwrap()
             .to_string();

@@ -12,6 +12,7 @@ pub mod import;
 mod ragdoll;
 pub mod shapes;
 mod snack;
+pub mod store;
 mod toy;
 
 pub use shapes::VisualMesh;
@@ -274,9 +275,15 @@ pub trait ObjectSource: Send + Sync {
     fn inputs(&self) -> std::collections::BTreeMap<String, String> {
         Default::default()
     }
-    /// One line per object file whose collision shape needed a fallback (`FILE: what was used`).
+    /// One line per object file whose collision shape needed a fallback (`FILE: what was used`),
+    /// among the objects made so far (a source may make its objects when they are drawn).
     fn notes(&self) -> Vec<String> {
         Vec::new()
+    }
+    /// Makes every object the source can give now, so [`ObjectSource::notes`] covers them all
+    /// (`pmsgp check`).
+    fn load_all(&self) -> Result<()> {
+        Ok(())
     }
 }
 
@@ -308,14 +315,15 @@ impl ObjectSource for ProceduralSource {
 /// Names of the object sources, as they appear in result files.
 pub const SOURCES: [&str; 2] = ["procedural", "mesh-dir"];
 
-/// The object source a scene asks for. A mesh folder is scanned (and its meshes loaded) here,
-/// so bad files are reported before any simulation starts.
-pub fn source_for(scene: &Scene) -> Result<Box<dyn ObjectSource>> {
+/// The object source a scene asks for. A mesh folder is scanned (and its meshes checked) here,
+/// so bad files are reported before any simulation starts; `store` keeps its meshes'
+/// decompositions between runs ([`store::MeshStore`]).
+pub fn source_for(scene: &Scene, store: &store::MeshStore) -> Result<Box<dyn ObjectSource>> {
     Ok(match &scene.source {
         SourceSpec::Procedural(weights) => Box::new(ProceduralSource {
             weights: weights.clone(),
         }),
-        SourceSpec::MeshDir(dir) => Box::new(import::MeshDirSource::load(dir, &scene.spec.objects)?),
+        SourceSpec::MeshDir(dir) => Box::new(import::MeshDirSource::load(dir, &scene.spec.objects, store)?),
     })
 }
 

@@ -5,6 +5,7 @@
 
 use super::run::{check_requests, plan_experiment, ExperimentOptions};
 use crate::catalog::source_for;
+use crate::catalog::store::MeshStore;
 use crate::error::{Error, Result};
 use crate::experiment::Experiment;
 use crate::scene::Scene;
@@ -30,12 +31,13 @@ pub enum Checked {
 }
 
 /// Checks one file; an experiment is told from a scene by its top-level `policies`.
-pub fn check(path: &Path) -> Result<Checked> {
+pub fn check(path: &Path, store: &MeshStore) -> Result<Checked> {
     let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
     let is_experiment = toml::from_str::<toml::Table>(&text).is_ok_and(|t| t.contains_key("policies"));
     if !is_experiment {
         let scene = Scene::load(path)?;
-        let source = source_for(&scene)?;
+        let source = source_for(&scene, store)?;
+        source.load_all()?;
         scene.resolved_toml()?;
         return Ok(Checked::Scene {
             file: path.to_path_buf(),
@@ -45,7 +47,14 @@ pub fn check(path: &Path) -> Result<Checked> {
         });
     }
     let exp = Experiment::load(path)?;
-    let plan = plan_experiment(&exp, Path::new("."), &ExperimentOptions::default())?;
+    let plan = plan_experiment(
+        &exp,
+        Path::new("."),
+        &ExperimentOptions {
+            cache: store.clone(),
+            ..ExperimentOptions::default()
+        },
+    )?;
     let requests: Vec<_> = plan.runs.iter().map(|r| r.request.clone()).collect();
     check_requests(&requests)?;
     Ok(Checked::Experiment {

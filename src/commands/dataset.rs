@@ -9,6 +9,7 @@
 //! whether or not it was resumed.
 
 use super::render::{choose, RendererChoice};
+use crate::catalog::store::MeshStore;
 use crate::catalog::{source_for, ObjectSource};
 use crate::dataset::{make, scene_for, write, DatasetSpec, Image, ImagePlan, ManifestRow};
 use crate::error::{Error, Result};
@@ -36,6 +37,8 @@ pub struct DatasetRequest {
     pub renderer: RendererChoice,
     pub resume: bool,
     pub out: PathBuf,
+    /// Where imported meshes' decompositions are kept (not part of the dataset's request).
+    pub cache: MeshStore,
 }
 
 /// `dataset.json`: everything that decides the images. A resumed run must match it.
@@ -93,7 +96,7 @@ pub fn run(req: &DatasetRequest, progress: &(dyn Fn(Progress) + Sync)) -> Result
     drop(probe);
     let plans = ImagePlan::all(req.seed, scenes.len(), req.images, req.mesh_images, &req.spec);
     // Before anything is written: a mesh folder that cannot be read fails here.
-    let sources = Sources::load(&scenes, &plans, req.mesh_dir.as_ref())?;
+    let sources = Sources::load(&scenes, &plans, req.mesh_dir.as_ref(), &req.cache)?;
     let manifest = req.out.join("manifest.csv");
     let done = if req.resume {
         resumed(&req.out, &json)?
@@ -195,15 +198,15 @@ fn check(req: &DatasetRequest) -> Result<Vec<Scene>> {
 }
 
 /// The object sources the images draw from, each loaded once per distinct origin and mesh
-/// settings. Loading a mesh folder decomposes every mesh in it; when each image loaded its own,
-/// that was about 75 core-seconds of an imported image.
+/// settings. A mesh folder's source decomposes each mesh once, when an image first draws it;
+/// when each image loaded its own folder, that was about 75 core-seconds of an imported image.
 struct Sources {
     /// By (scene index, imported).
     by_image: BTreeMap<(usize, bool), Arc<dyn ObjectSource>>,
 }
 
 impl Sources {
-    fn load(scenes: &[Scene], plans: &[ImagePlan], mesh_dir: Option<&PathBuf>) -> Result<Sources> {
+    fn load(scenes: &[Scene], plans: &[ImagePlan], mesh_dir: Option<&PathBuf>, store: &MeshStore) -> Result<Sources> {
         let mut by_origin: BTreeMap<String, Arc<dyn ObjectSource>> = BTreeMap::new();
         let mut by_image = BTreeMap::new();
         for plan in plans {
@@ -224,7 +227,7 @@ impl Sources {
             let source = match by_origin.get(&origin) {
                 Some(s) => Arc::clone(s),
                 None => {
-                    let s: Arc<dyn ObjectSource> = Arc::from(source_for(&scene)?);
+                    let s: Arc<dyn ObjectSource> = Arc::from(source_for(&scene, store)?);
                     by_origin.insert(origin, Arc::clone(&s));
                     s
                 }

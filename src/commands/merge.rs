@@ -33,6 +33,8 @@ pub struct MergeRequest {
     pub out: PathBuf,
     /// The command line as typed, for the report's header.
     pub command: String,
+    /// Where imported meshes' decompositions are kept.
+    pub cache: crate::catalog::store::MeshStore,
 }
 
 /// What the merged request wrote, as its own command would report it.
@@ -84,6 +86,7 @@ pub fn run(req: &MergeRequest) -> Result<MergeOutcome> {
                 out: req.out.clone(),
                 command: req.command.clone(),
                 accuracy_dataset,
+                cache: req.cache.clone(),
             };
             let planned = reproduce::plan(&r)?;
             let checked = from_shards(&planned.requests, &shards, &planned.files(), req)?;
@@ -111,6 +114,7 @@ pub fn run(req: &MergeRequest) -> Result<MergeOutcome> {
                 resume: false,
                 resume_any_build: false,
                 out: req.out.clone(),
+                cache: req.cache.clone(),
             };
             let plan = sweep::plan(&r)?;
             let checked = from_shards(&plan.requests, &shards, &InputFiles::new(), req)?;
@@ -131,6 +135,7 @@ pub fn run(req: &MergeRequest) -> Result<MergeOutcome> {
                 renderer,
                 resume: false,
                 resume_any_build: false,
+                cache: req.cache.clone(),
             };
             let plan = plan_experiment(&exp, &req.out, &opts)?;
             let requests: Vec<RunRequest> = plan.runs.iter().map(|r| r.request.clone()).collect();

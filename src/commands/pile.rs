@@ -1,6 +1,7 @@
 //! `pmsgp pile`: settle one pile and write `pile.json` beside the resolved scene.
 
 use crate::catalog::source_for;
+use crate::catalog::store::MeshStore;
 use crate::error::Result;
 use crate::output::{ensure_dir, write_atomic};
 use crate::pile::{build_with, PileReport};
@@ -17,6 +18,8 @@ pub struct PileRequest {
     pub objects: Option<u32>,
     pub mesh_dir: Option<PathBuf>,
     pub out: PathBuf,
+    /// Where imported meshes' decompositions are kept (not part of what decides results).
+    pub cache: MeshStore,
 }
 
 /// What was done, for the printed summary.
@@ -53,7 +56,7 @@ pub fn run(req: &PileRequest) -> Result<PileOutcome> {
     let scene = resolve(req)?;
     let resolved = scene.resolved_toml()?;
     let start = Instant::now();
-    let source = source_for(&scene)?;
+    let source = source_for(&scene, &req.cache)?;
     let pile = build_with(&scene, source.as_ref())?;
     let wall_s = start.elapsed().as_secs_f32();
     let report = PileReport::new(&pile, &scene.name, scene.spec.seed, source.name());

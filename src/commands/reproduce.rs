@@ -49,6 +49,8 @@ pub struct ReproduceRequest {
     /// Scores the detector models on this dataset instead of the one an experiment's
     /// `[accuracy]` names (same split); experiments without `[accuracy]` are not scored.
     pub accuracy_dataset: Option<PathBuf>,
+    /// Where imported meshes' decompositions are kept.
+    pub cache: crate::catalog::store::MeshStore,
 }
 
 impl ReproduceRequest {
@@ -219,6 +221,7 @@ pub fn plan(req: &ReproduceRequest) -> Result<Planned> {
         renderer: req.renderer,
         resume: req.resume,
         resume_any_build: req.resume_any_build,
+        cache: req.cache.clone(),
     };
     let mut loaded = Vec::new();
     for &t in &tables {

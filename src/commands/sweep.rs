@@ -35,6 +35,8 @@ pub struct SweepRequest {
     /// With `resume`: carry on runs made by another build (recorded).
     pub resume_any_build: bool,
     pub out: PathBuf,
+    /// Where imported meshes' decompositions are kept.
+    pub cache: crate::catalog::store::MeshStore,
 }
 
 /// One point of the sweep.
@@ -157,6 +159,7 @@ pub fn plan(req: &SweepRequest) -> Result<SweepPlan> {
                     objects: Some(n),
                     mesh_dir: None,
                     out: req.out.join(policy).join(format!("objects-{n}")),
+                    cache: req.cache.clone(),
                 },
                 policy: policy.clone(),
                 policy_config: req.policy_config.clone(),

@@ -147,7 +147,7 @@ fn a_lone_image_is_made_end_to_end() {
         candidates: 6,
         ..DatasetSpec::default()
     };
-    let source = crate::catalog::source_for(&scene).unwrap();
+    let source = crate::catalog::source_for(&scene, &crate::catalog::store::MeshStore::disabled()).unwrap();
     let image = make(&scene, source.as_ref(), &plan, &spec, &mut CpuRenderer::new()).unwrap();
     assert_eq!(image.objects, 1);
     assert_eq!(image.labelled.len(), 1, "the lone object is seen and labelled");

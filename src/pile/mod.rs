@@ -459,9 +459,11 @@ fn model_aabb(model: &ObjectModel, pose: &Isometry3<f32>) -> Aabb {
         .unwrap_or_else(|| Aabb::new(Point3::origin(), Point3::origin()))
 }
 
-/// Loads the scene's objects from its source and builds the pile.
+/// Loads the scene's objects from its source and builds the pile (imported meshes are
+/// decomposed afresh: [`crate::catalog::source_for`] with a store keeps them between runs).
 pub fn build_from_scene(scene: &Scene) -> Result<(Pile, &'static str)> {
-    let source: Box<dyn ObjectSource> = crate::catalog::source_for(scene)?;
+    let source: Box<dyn ObjectSource> =
+        crate::catalog::source_for(scene, &crate::catalog::store::MeshStore::disabled())?;
     Ok((build_with(scene, source.as_ref())?, source.name()))
 }
 

@@ -12,10 +12,17 @@ pub fn scene(name: &str) -> PathBuf {
     repo().join("scenes").join(format!("{name}.toml"))
 }
 
-/// Runs `pmsgp` with `args` and extra environment variables.
+/// Runs `pmsgp` with `args` and extra environment variables. Its store of mesh decompositions
+/// is one folder under the build's test scratch space (not the repository's .cache/), shared by
+/// the tests, which also exercises warm stores; `env` may override it.
 pub fn pmsgp(args: &[&str], env: &[(&str, &str)]) -> Output {
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_pmsgp"));
     cmd.args(args);
+    cmd.env_remove("PMSGP_NO_CACHE");
+    cmd.env(
+        "PMSGP_CACHE_DIR",
+        Path::new(env!("CARGO_TARGET_TMPDIR")).join("mesh-store"),
+    );
     for (k, v) in env {
         cmd.env(k, v);
     }

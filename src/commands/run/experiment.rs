@@ -11,7 +11,7 @@ use super::{check_runs, check_shard, unsharded, Progress, RunOutcome, RunRequest
 use super::{Shard, ShardOf, ShardOutcome, ShardedRequest};
 
 /// How an experiment is run: overrides of its trials and seed, a quick run, the renderer.
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Default)]
 pub struct ExperimentOptions {
     /// Overrides the experiment's trials (a quick run's default: [`QUICK_TRIALS`]).
     pub trials: Option<u32>,
@@ -22,6 +22,8 @@ pub struct ExperimentOptions {
     pub resume: bool,
     /// With `resume`: carry on runs made by another build (recorded).
     pub resume_any_build: bool,
+    /// Where imported meshes' decompositions are kept.
+    pub cache: crate::catalog::store::MeshStore,
 }
 
 /// A quick run's trials per row.
@@ -117,6 +119,7 @@ pub fn plan_experiment(
                         },
                         mesh_dir: None,
                         out: out.join(&scene.name).join(&e.id),
+                        cache: opts.cache.clone(),
                     },
                     policy: e.policy.clone(),
                     policy_config: e.config.clone(),

@@ -54,7 +54,7 @@ impl<'a> RunPlan<'a> {
         }
         let policy = build_policy(&req.policy, &req.policy_config)?;
         let scene = resolve(&req.pile)?;
-        let source = source_for(&scene)?;
+        let source = source_for(&scene, &req.pile.cache)?;
         let resolved = scene.resolved_toml()?;
         let (gripper, protocol) = (scene.spec.gripper.clone(), ProtocolSpec::default());
         let mut models = BTreeMap::new();
