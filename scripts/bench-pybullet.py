@@ -107,6 +107,7 @@ def main() -> int:
     a.out.mkdir(parents=True, exist_ok=True)
     folder = copy_objects(a.objects, a.out / "objects")
     times: dict[str, list[float]] = {"pybullet": [], "pybullet_load": [], "cold": [], "warm": [], "no_store": []}
+    steps: list[int] = []
     warm_store = a.out / "store"
     shutil.rmtree(warm_store, ignore_errors=True)
     pmsgp_pile(a.pmsgp, folder, a.objects, a.out / "pile", ["--cache-dir", str(warm_store)])
@@ -114,6 +115,7 @@ def main() -> int:
         pb = pybullet_pile(folder, a.objects, seed=r)
         times["pybullet"].append(pb["total_s"])
         times["pybullet_load"].append(pb["load_s"])
+        steps.append(int(pb["steps"]))
         with tempfile.TemporaryDirectory() as cold:
             times["cold"].append(pmsgp_pile(a.pmsgp, folder, a.objects, a.out / "pile", ["--cache-dir", cold]))
         times["warm"].append(pmsgp_pile(a.pmsgp, folder, a.objects, a.out / "pile", ["--cache-dir", str(warm_store)]))
@@ -127,9 +129,10 @@ def main() -> int:
         ("pmsgp pile, no store (--no-cache)", med["no_store"]),
     ]
     table = "| what | median wall s |\n| --- | ---: |\n" + "".join(f"| {w} | {t:.2f} |\n" for w, t in rows)
-    table += f"\nwarm / PyBullet: {med['warm'] / med['pybullet']:.2f}; cold / PyBullet: {med['cold'] / med['pybullet']:.2f} ({a.repeats} repeats, {a.objects} objects)\n"
+    table += f"\nPyBullet stepped {statistics.median(steps):.0f} times at 240 Hz (at most 2400) to settle.\n"
+    table += f"warm / PyBullet: {med['warm'] / med['pybullet']:.2f}; cold / PyBullet: {med['cold'] / med['pybullet']:.2f} ({a.repeats} repeats, {a.objects} objects)\n"
     print(table)
-    (a.out / "bench.json").write_text(json.dumps({"median_s": med, "runs_s": times, "table": table}, indent=2))
+    (a.out / "bench.json").write_text(json.dumps({"median_s": med, "runs_s": times, "pybullet_steps": steps, "table": table}, indent=2))
     return 0
 
 
