@@ -120,8 +120,6 @@ pub struct MeshCache {
     deferred: Vec<MeshUse>,
     /// Number of mesh files read from disk.
     pub files_read: usize,
-    /// One `FILE: what was used instead` line per mesh and scale that needed a fallback.
-    pub notes: Vec<String>,
 }
 
 impl MeshCache {
@@ -138,7 +136,7 @@ impl MeshCache {
     }
 
     /// Collision shape and visual mesh of a file at a scale, computed once; a fallback it
-    /// needed is noted in [`MeshCache::notes`].
+    /// needed is in [`Imported::fallback`] (a folder's notes are made from those).
     pub fn scaled(&mut self, path: &Path, scale: Vector3<f32>) -> Result<Imported> {
         let (raw, canonical) = self.raw_keyed(path)?;
         let key = (canonical, scale.map(f32::to_bits).into());
@@ -156,15 +154,8 @@ impl MeshCache {
         }
         let (visual, d) = scaled_decomposition(path, &raw, scale, self.vhacd, Some(&self.store))?;
         let v = Imported::of(visual, d);
-        self.add(key, path, v.clone());
+        self.shapes.insert(key, v.clone());
         Ok(v)
-    }
-
-    fn add(&mut self, key: MeshKey, path: &Path, v: Imported) {
-        if let Some(f) = &v.fallback {
-            self.notes.push(format!("{}: {f}", path.display()));
-        }
-        self.shapes.insert(key, v);
     }
 
     /// Decomposes the meshes of `uses` not decomposed yet, on every core (each mesh is
@@ -219,7 +210,7 @@ impl MeshCache {
         for (u, r) in todo.iter().zip(done) {
             let (visual, d) =
                 r.ok_or_else(|| Error::Internal(format!("decomposing {} panicked", u.path.display())))??;
-            self.add(u.key.clone(), &u.path, Imported::of(visual, d));
+            self.shapes.insert(u.key.clone(), Imported::of(visual, d));
         }
         Ok(())
     }

@@ -18,10 +18,13 @@
 //!
 //! ```
 //! use pmsgp::catalog::store::MeshStore;
-//! let dir = tempfile::tempdir().unwrap();
+//! # fn main() -> std::io::Result<()> {
+//! let dir = tempfile::tempdir()?;
 //! let store = MeshStore::at(dir.path());
 //! assert!(store.dir().is_some());
 //! assert!(MeshStore::disabled().dir().is_none());
+//! # Ok(())
+//! # }
 //! ```
 
 use nalgebra::{Isometry3, Point3, Quaternion, Translation3, UnitQuaternion};
