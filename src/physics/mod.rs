@@ -2,4 +2,4 @@
 
 mod world;
 
-pub use world::{BodyInfo, PhysicsFault, PhysicsWorld, Touch, MAX_SPEED, STATIC_ID};
+pub use world::{BodyInfo, Held, PhysicsFault, PhysicsWorld, Touch, MAX_SPEED, STATIC_ID};

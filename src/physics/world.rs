@@ -68,6 +68,13 @@ pub struct BodyInfo {
     pub radius: f32,
 }
 
+/// A body held still by [`PhysicsWorld::hold_still`], and whether it was asleep then.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Held {
+    pub handle: RigidBodyHandle,
+    slept: bool,
+}
+
 /// The simulation state.
 pub struct PhysicsWorld {
     pub gravity: Vector3<f32>,
@@ -302,6 +309,47 @@ impl PhysicsWorld {
                 .insert(infos[j.parent].handle, infos[j.child].handle, joint, true);
         }
         infos
+    }
+
+    /// Holds dynamic bodies still: they become fixed bodies, which the solver does not move
+    /// and through which rapier does not spread wakefulness, so a disturbance of the bodies
+    /// left dynamic stops at them. The cost of a step is then that of the dynamic bodies
+    /// alone. [`PhysicsWorld::release`] makes them dynamic again, asleep if they slept.
+    pub fn hold_still(&mut self, handles: impl IntoIterator<Item = RigidBodyHandle>) -> Vec<Held> {
+        let mut held = Vec::new();
+        for handle in handles {
+            let Some(rb) = self.bodies.get_mut(handle) else {
+                continue;
+            };
+            if !rb.is_dynamic() || !rb.is_enabled() {
+                continue;
+            }
+            held.push(Held {
+                handle,
+                slept: rb.is_sleeping(),
+            });
+            rb.set_body_type(RigidBodyType::Fixed, false);
+        }
+        held
+    }
+
+    /// Makes bodies held by [`PhysicsWorld::hold_still`] dynamic again, at rest: asleep if
+    /// they slept when held, else awake. Bodies removed meanwhile are skipped.
+    pub fn release(&mut self, held: &[Held]) {
+        for h in held {
+            let Some(rb) = self.bodies.get_mut(h.handle) else {
+                continue;
+            };
+            if !rb.is_fixed() {
+                continue;
+            }
+            rb.set_body_type(RigidBodyType::Dynamic, false);
+            if h.slept {
+                rb.sleep();
+            } else {
+                rb.wake_up(true);
+            }
+        }
     }
 
     /// Removes bodies with their colliders and joints.

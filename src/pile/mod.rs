@@ -19,7 +19,7 @@ pub use report::{PileObjectReport, PileReport};
 
 use crate::catalog::{ObjectModel, ObjectSource};
 use crate::error::{Error, Result};
-use crate::physics::{BodyInfo, PhysicsWorld};
+use crate::physics::{BodyInfo, Held, PhysicsWorld};
 use crate::rng::{rng_for, Stream};
 use crate::scene::{DropSpec, PhysicsSpec, Scene};
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
@@ -50,6 +50,9 @@ pub struct Pile {
     pub seed: u64,
     /// How many builds blew up before this one.
     pub rebuilds: u32,
+    /// Bodies held still while a grasp simulates only its neighbourhood
+    /// ([`Pile::hold_still_beyond`]); empty otherwise.
+    pub held: Vec<Held>,
 }
 
 /// Length of a settle window: a quarter second of simulated time.
@@ -186,6 +189,7 @@ pub fn build(scene: &Scene, objects: Vec<ObjectModel>) -> Pile {
         off_table: off,
         seed,
         rebuilds: 0,
+        held: vec![],
     }
 }
 
@@ -211,6 +215,8 @@ impl Pile {
     /// Goes back to a snapshot of this pile (objects taken away since come back).
     pub fn restore(&mut self, snapshot: PileSnapshot) {
         self.world = snapshot.world;
+        // Snapshots are taken before a grasp holds anything still.
+        self.held.clear();
         for (id, bodies) in snapshot.bodies {
             if let Some(o) = self.objects.iter_mut().find(|o| o.id == id) {
                 o.bodies = bodies;
@@ -279,8 +285,50 @@ impl Pile {
         self.objects[k].bodies = self.world.spawn(model, id, pose);
     }
 
+    /// Holds still every object whose box lies, horizontally, farther than `margin` from both
+    /// the disc of radius `reach` about `centre` (world x, y: where the open jaws can go) and
+    /// the box of the grasp's `target`, so that the steps until [`Pile::release_held`] simulate
+    /// only the objects near the gripper and near what it lifts (`physics.grasp_neighbourhood`).
+    /// The target counts because a long object's far end drags its own neighbours: held still,
+    /// they would pin it. Objects partly inside are simulated whole.
+    pub fn hold_still_beyond(&mut self, centre: [f32; 2], reach: f32, target: Option<u32>, margin: f32) {
+        let target_box = target
+            .and_then(|t| self.objects.iter().find(|o| o.id == t && self.is_present(o)))
+            .map(|o| world_aabb(&self.world, o));
+        let far: Vec<_> = self
+            .objects
+            .iter()
+            .filter(|o| self.is_present(o))
+            .filter(|o| {
+                let a = world_aabb(&self.world, o);
+                let from_jaws = {
+                    let dx = (a.mins.x - centre[0]).max(centre[0] - a.maxs.x).max(0.0);
+                    let dy = (a.mins.y - centre[1]).max(centre[1] - a.maxs.y).max(0.0);
+                    dx.hypot(dy) - reach
+                };
+                let from_target = target_box.map_or(f32::INFINITY, |b| {
+                    let dx = (a.mins.x - b.maxs.x).max(b.mins.x - a.maxs.x).max(0.0);
+                    let dy = (a.mins.y - b.maxs.y).max(b.mins.y - a.maxs.y).max(0.0);
+                    dx.hypot(dy)
+                });
+                from_jaws.min(from_target) > margin
+            })
+            .flat_map(|o| o.bodies.iter().map(|b| b.handle))
+            .collect();
+        let held = self.world.hold_still(far);
+        self.held.extend(held);
+    }
+
+    /// Releases what [`Pile::hold_still_beyond`] held: dynamic again, at rest as it was.
+    pub fn release_held(&mut self) {
+        let held = std::mem::take(&mut self.held);
+        self.world.release(&held);
+    }
+
     /// Steps until the pile is settled again (the criterion of phase 2), at most `max_steps`;
-    /// returns whether it settled and the steps taken.
+    /// returns whether it settled and the steps taken. Then what a grasp held still
+    /// ([`Pile::hold_still_beyond`]) is released, and a pile that settled is put to sleep when
+    /// `physics.sleep_after_settle` says so.
     pub fn resettle(&mut self, physics: &PhysicsSpec, max_steps: u32) -> (bool, u32) {
         let bodies: Vec<BodyInfo> = self
             .objects
@@ -297,7 +345,25 @@ impl Pile {
             max_steps,
             &mut steps,
         );
+        self.release_held();
+        if settled && physics.sleep_after_settle {
+            self.sleep();
+        }
         (settled, steps)
+    }
+
+    /// Puts every object in the world to sleep (a settled pile's state: see phase 2). Only the
+    /// whole pile can sleep: rapier wakes a sleeping body that touches an awake one.
+    pub fn sleep(&mut self) {
+        for o in &self.objects {
+            for b in &o.bodies {
+                if let Some(rb) = self.world.bodies.get_mut(b.handle) {
+                    if rb.is_dynamic() {
+                        rb.sleep();
+                    }
+                }
+            }
+        }
     }
 }
 
@@ -504,3 +570,6 @@ pub fn build_with(scene: &Scene, source: &dyn ObjectSource) -> Result<Pile> {
         ),
     })
 }
+
+#[cfg(test)]
+mod tests;

@@ -320,6 +320,7 @@ fn validate(path: &Path, s: &SceneSpec) -> Result<()> {
         );
     }
     nonneg("physics.gravity", p.gravity)?;
+    nonneg("physics.grasp_neighbourhood", p.grasp_neighbourhood)?;
 
     let g = &s.gripper;
     for (key, v) in [

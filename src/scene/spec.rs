@@ -161,6 +161,19 @@ pub struct PhysicsSpec {
     pub max_settle_steps: u32,
     /// Gravity, m/s^2 downwards. Default 9.81.
     pub gravity: f32,
+    /// How far, metres, beyond the jaws' reach and the grasped object a grasp simulates the
+    /// pile. Objects whose box lies farther than this (horizontally) from every point the open
+    /// jaws can reach and from the box of the object under the grasp are held still (fixed
+    /// bodies) through the grasp and the settle after it, then released at rest. 0 (default)
+    /// simulates the whole pile. A speed lever with a measured cost in fidelity
+    /// (ARCHITECTURE.md, "What a grasp simulates"): an object held still cannot be
+    /// pushed by one the gripper pushes.
+    pub grasp_neighbourhood: f32,
+    /// Put the pile to sleep when the settle after an attempt passes the settle test, as a
+    /// freshly built pile is, so the next grasp does not pay for a pile trembling at
+    /// solver-noise speeds. Default false (ARCHITECTURE.md, "What a grasp
+    /// simulates").
+    pub sleep_after_settle: bool,
 }
 
 /// The gripper and its motion: a UFACTORY xArm Gripper on an xArm, driven top-down. Every
@@ -345,6 +358,8 @@ impl Default for PhysicsSpec {
             settle_speed: 0.01,
             max_settle_steps: 2400,
             gravity: 9.81,
+            grasp_neighbourhood: 0.0,
+            sleep_after_settle: false,
         }
     }
 }

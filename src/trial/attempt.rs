@@ -121,6 +121,14 @@ pub fn attempt(
     let t = Instant::now();
 
     let workspace = Workspace::of(&scene.spec);
+    let margin = scene.spec.physics.grasp_neighbourhood;
+    if margin > 0.0 {
+        // Held until the settle after this attempt (the protocol's resettle releases them).
+        // The target is ground truth: the simulation uses it, the policy never sees it.
+        let [hx, hy] = gripper.palm_half_extents();
+        let [x, y, _] = command.position;
+        pile.hold_still_beyond([x, y], hx.hypot(hy), target, margin);
+    }
     let done = execute_traced(&mut pile.world, &command, target, &workspace, gripper, side_view);
     Ok(AttemptRecord {
         grasp: Some(g),

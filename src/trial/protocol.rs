@@ -13,7 +13,9 @@
 //!    bare table) count against the trial; after as many of them in a row the operator removes
 //!    the topmost object, so a policy that sees nothing cannot loop until the cap.
 //! 5. **Settle**, then **put back** objects pushed off the table or out of the camera's home
-//!    view into the pile area, and settle again.
+//!    view into the pile area, and settle again. With `physics.grasp_neighbourhood` the
+//!    grasp and the first settle simulate only the objects near the gripper; the rest are
+//!    released, at rest, before the put-back.
 //!
 //! When the physics blows up during phases 2-5 ([`crate::physics::PhysicsFault`]), the attempt
 //! is recorded as a `physics_error` failure against its target, the pile goes back to its state
@@ -315,6 +317,8 @@ fn judge(
 /// Phase 5: settle, put strays back into the pile area, settle again; returns what was put back.
 fn tidy(pile: &mut Pile, scene: &Scene, settle_steps: u32, index: u32) -> Vec<u32> {
     let spec = &scene.spec;
+    // Also releases what the grasp held still (`physics.grasp_neighbourhood`) once the
+    // neighbourhood has settled, before strays are put back anywhere on the pile.
     pile.resettle(&spec.physics, settle_steps);
     let put_back = strays(pile, scene);
     if !put_back.is_empty() {

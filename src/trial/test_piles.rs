@@ -67,5 +67,6 @@ pub fn pile_of_boxes(scene: &Scene, boxes: &[BoxAt]) -> Pile {
         off_table: vec![],
         seed: 0,
         rebuilds: 0,
+        held: vec![],
     }
 }

@@ -281,3 +281,46 @@ fn a_pile_that_blows_up_again_from_its_restored_state_ends_the_trial_flagged() {
     let m = Metrics::of(&[t]);
     assert_eq!((m.physics_error_trials, m.successes), (1, 0));
 }
+
+#[test]
+fn a_grasp_on_its_neighbourhood_holds_the_rest_still_until_the_settle_after_it() {
+    let mut scene = default_scene();
+    scene.spec.physics.grasp_neighbourhood = 0.05;
+    scene.spec.physics.sleep_after_settle = true;
+    let mut pile = pile_of_boxes(&scene, &[BoxAt::small(-0.1, 0.0, 0.3), BoxAt::small(0.15, 0.1, 1.2)]);
+    let mut renderer = CpuRenderer::new();
+    renderer
+        .prepare(&SceneGeometry::of_pile(&pile, &scene.spec.table))
+        .unwrap();
+    let mut oracle = policy_by_name("oracle").unwrap();
+    let cal = CalibrationError::sample(&scene.spec.sensor, 0, 0);
+    let gripper = GripperSpec::default();
+    let rec = attempt(
+        &scene,
+        &mut pile,
+        &mut renderer,
+        oracle.as_mut(),
+        &cal,
+        &gripper,
+        0,
+        false,
+    )
+    .unwrap();
+    assert!(rec.outcome.is_success(), "{:?}", rec.outcome);
+    // The boxes are 27 cm apart: the one not grasped was held still.
+    assert_eq!(pile.held.len(), 1);
+    pile.remove(&rec.lifted);
+    tidy(&mut pile, &scene, 240, 0);
+    assert!(
+        pile.held.is_empty(),
+        "the settle after the attempt releases what was held"
+    );
+    let left = pile.present_ids();
+    assert_eq!(left.len(), 1);
+    let o = pile.objects.iter().find(|o| o.id == left[0]).unwrap();
+    let rb = &pile.world.bodies[o.bodies[0].handle];
+    assert!(
+        rb.is_dynamic() && rb.is_sleeping(),
+        "released at rest, and the pile put to sleep"
+    );
+}
