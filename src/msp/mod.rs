@@ -77,7 +77,23 @@ impl Frame {
 }
 
 fn inside(mask: &Mask, p: (f32, f32)) -> bool {
-    mask.get(p.0.floor() as i64, p.1.floor() as i64)
+    mask.get(floor_i64(p.0), floor_i64(p.1))
+}
+
+/// `v.floor() as i64`, bit for bit (NaN gives 0, infinities saturate), without the call to
+/// libm's `floorf` that `f32::floor` compiles to on x86-64 without SSE4.1: GAC's crossings
+/// march samples the mask hundreds of thousands of times a plan, and that call was a sixth of
+/// the march (`perf`, 2026-12-17).
+#[inline]
+pub(crate) fn floor_i64(v: f32) -> i64 {
+    let t = v as i64;
+    // Truncation rounds towards zero; below zero a fraction was cut upwards. Exact: below 2^24
+    // both conversions are exact, and above it every f32 is an integer.
+    if (t as f32) > v {
+        t.saturating_sub(1)
+    } else {
+        t
+    }
 }
 
 /// Where the line at offset `b` across the grasp leaves the mask going each way along u, as
@@ -169,7 +185,7 @@ pub fn mask_test(g: &ImageGrasp, mask: &Mask) -> bool {
 
 /// Depth at an image point of a `width`-wide depth image; 0 outside.
 pub(crate) fn depth_at(depth: &[f32], width: u32, p: (f32, f32)) -> f32 {
-    let (x, y) = (p.0.floor() as i64, p.1.floor() as i64);
+    let (x, y) = (floor_i64(p.0), floor_i64(p.1));
     let h = depth.len() as i64 / width.max(1) as i64;
     if x < 0 || y < 0 || x >= width as i64 || y >= h {
         return 0.0;

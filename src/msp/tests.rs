@@ -126,3 +126,39 @@ fn ogr_recentres_on_the_object_and_fits_the_width_to_it() {
     let far = grasp(5.0, 5.0, 4.0, 4.0, 0.0);
     assert_eq!(ogr(&far, &m, 4.0), far);
 }
+
+#[test]
+fn floor_i64_is_floor_as_i64_bit_for_bit() {
+    let mut values = vec![
+        0.0f32,
+        -0.0,
+        0.5,
+        -0.5,
+        1.0,
+        -1.0,
+        -1.5,
+        223.999_98,
+        -223.999_98,
+        16_777_215.0,
+        16_777_217.0,
+        -16_777_217.0,
+        1e19,
+        -1e19,
+        f32::MAX,
+        f32::MIN,
+        f32::MIN_POSITIVE,
+        -f32::MIN_POSITIVE,
+        f32::EPSILON,
+        -f32::EPSILON,
+        f32::INFINITY,
+        f32::NEG_INFINITY,
+        f32::NAN,
+    ];
+    // Every f32 bit pattern in a stride through the whole range, and dense around the mask's
+    // pixel range.
+    values.extend((0..u32::MAX).step_by(9973).map(f32::from_bits));
+    values.extend((-4_000_000..4_000_000).map(|k| k as f32 / 4096.0));
+    for v in values {
+        assert_eq!(super::floor_i64(v), v.floor() as i64, "{v:e} ({:#x})", v.to_bits());
+    }
+}
