@@ -1,8 +1,8 @@
 //! `physics.grasp_neighbourhood` and `physics.sleep_after_settle` (issue 16's physics levers)
-//! keep grasp outcomes at the neighbourhood ARCHITECTURE.md recommends (20 cm). On a fixed
-//! set of grasps in settled 50-object piles, each executed from the same state with the whole
-//! pile simulated and with only the gripper's neighbourhood (the pile asleep, objects farther
-//! than 20 cm from the jaws' reach held still), every grasp whose whole-pile outcome is
+//! keep grasp outcomes at a 20 cm neighbourhood. On a fixed set of grasps in settled 50-object
+//! piles, each executed from the same state with the whole pile simulated and with only the
+//! gripper's neighbourhood (objects farther than 20 cm from the jaws' reach and from the
+//! grasped object held still; the pile put to sleep after), every grasp whose whole-pile outcome is
 //! *determined* keeps its success or failure, and the settle after it leaves nothing held.
 //!
 //! "Determined" is measured, not assumed: a grasp in clutter can be on a knife edge, where
