@@ -96,16 +96,85 @@ pub(crate) fn floor_i64(v: f32) -> i64 {
     }
 }
 
+/// For every pixel, its Chebyshev distance in pixels to the nearest pixel not in the mask
+/// (pixels beyond the image count as not in it): 0 outside, at least 1 inside. Around a point
+/// in a pixel of clearance k, every point nearer than k - 1 along both axes is in the mask, so
+/// the crossings march can step over those samples without looking at them.
+struct Clearance {
+    width: usize,
+    height: usize,
+    k: Vec<u16>,
+}
+
+impl Clearance {
+    fn of(mask: &Mask) -> Clearance {
+        let (w, h) = (mask.width as usize, mask.height as usize);
+        // Two chamfer passes with unit weights to all eight neighbours give the exact
+        // Chebyshev distance; a one-pixel frame of zeros stands for the outside of the image.
+        let (pw, ph) = (w + 2, h + 2);
+        let mut k = vec![0u16; pw * ph];
+        for y in 0..h {
+            for x in 0..w {
+                if mask.data[y * w + x] {
+                    k[(y + 1) * pw + x + 1] = u16::MAX;
+                }
+            }
+        }
+        for y in 1..ph - 1 {
+            for x in 1..pw - 1 {
+                let i = y * pw + x;
+                let m = k[i - 1].min(k[i - pw - 1]).min(k[i - pw]).min(k[i - pw + 1]);
+                k[i] = k[i].min(m.saturating_add(1));
+            }
+        }
+        for y in (1..ph - 1).rev() {
+            for x in (1..pw - 1).rev() {
+                let i = y * pw + x;
+                let m = k[i + 1].min(k[i + pw + 1]).min(k[i + pw]).min(k[i + pw - 1]);
+                k[i] = k[i].min(m.saturating_add(1));
+            }
+        }
+        Clearance { width: w, height: h, k }
+    }
+
+    fn at(&self, p: (f32, f32)) -> u16 {
+        let (x, y) = (floor_i64(p.0), floor_i64(p.1));
+        if x < 0 || y < 0 || x >= self.width as i64 || y >= self.height as i64 {
+            return 0;
+        }
+        self.k[(y as usize + 1) * (self.width + 2) + x as usize + 1]
+    }
+}
+
 /// Where the line at offset `b` across the grasp leaves the mask going each way along u, as
-/// the last points inside (`None` when the line's start is not inside).
-fn crossings(mask: &Mask, f: &Frame, b: f32, reach: f32) -> Option<((f32, f32), (f32, f32))> {
+/// the last points inside (`None` when the line's start is not inside): a march in 0.5 px steps
+/// from the centre, stopping before the first sample outside. `clearance` (the mask's) only
+/// lets it step over samples that are inside; the result is that of looking at every sample
+/// (`tests::the_crossings_march_skips_only_samples_inside`).
+fn crossings(mask: &Mask, clearance: &Clearance, f: &Frame, b: f32, reach: f32) -> Option<((f32, f32), (f32, f32))> {
     if !inside(mask, f.point(0.0, b)) {
         return None;
     }
+    // A step moves a sample at most this far along either image axis.
+    let step = 0.5 * f.u.0.abs().max(f.u.1.abs());
     let walk = |dir: f32| {
-        let mut a = 0.0;
-        while a + 0.5 <= reach && inside(mask, f.point(dir * (a + 0.5), b)) {
-            a += 0.5;
+        let mut a = 0.0f32;
+        loop {
+            // The sample at `a` is inside. The next `skip` samples lie within k - 1 of it
+            // along both axes (1e-3 px of slack for rounding), so they are inside too. `a` stays
+            // a multiple of 0.5 below 2^22: every sum here is exact.
+            let k = clearance.at(f.point(dir * a, b));
+            if k > 1 && step > 0.0 {
+                // Both counts are >= 0, where `as u32` is floor (and saturates at 0).
+                let skip = ((f32::from(k - 1) - 1e-3) / step) as u32;
+                let room = ((reach - a) * 2.0) as u32;
+                a += 0.5 * skip.min(room) as f32;
+            }
+            if a + 0.5 <= reach && inside(mask, f.point(dir * (a + 0.5), b)) {
+                a += 0.5;
+            } else {
+                break;
+            }
         }
         f.point(dir * a, b)
     };
@@ -124,6 +193,16 @@ fn angle_deg(a: (f32, f32), b: (f32, f32)) -> f32 {
 /// GAC: `g` turned to meet the mask's edges most squarely (see the module documentation).
 /// Unchanged when no turn has all four crossings.
 pub fn gac(g: &ImageGrasp, mask: &Mask, spec: &MspSpec) -> ImageGrasp {
+    gac_on(g, mask, &Clearance::of(mask), spec)
+}
+
+/// [`gac`] on every candidate, the mask's clearance map made once.
+pub fn gac_all(candidates: &[ImageGrasp], mask: &Mask, spec: &MspSpec) -> Vec<ImageGrasp> {
+    let clearance = Clearance::of(mask);
+    candidates.iter().map(|g| gac_on(g, mask, &clearance, spec)).collect()
+}
+
+fn gac_on(g: &ImageGrasp, mask: &Mask, clearance: &Clearance, spec: &MspSpec) -> ImageGrasp {
     let reach = (mask.width + mask.height) as f32;
     let steps = (360.0 / spec.gac_step_deg).round() as u32;
     let half_h = g.h / 2.0;
@@ -132,9 +211,10 @@ pub fn gac(g: &ImageGrasp, mask: &Mask, spec: &MspSpec) -> ImageGrasp {
     for s in 0..steps {
         let turn = s as f32 * spec.gac_step_deg;
         let f = Frame::of(g, g.theta + turn.to_radians());
-        let (Some((tl, tr)), Some((bl, br))) =
-            (crossings(mask, &f, -half_h, reach), crossings(mask, &f, half_h, reach))
-        else {
+        let (Some((tl, tr)), Some((bl, br))) = (
+            crossings(mask, clearance, &f, -half_h, reach),
+            crossings(mask, clearance, &f, half_h, reach),
+        ) else {
             continue;
         };
         let side = f.u;

@@ -162,3 +162,82 @@ fn floor_i64_is_floor_as_i64_bit_for_bit() {
         assert_eq!(super::floor_i64(v), v.floor() as i64, "{v:e} ({:#x})", v.to_bits());
     }
 }
+
+/// GAC's march as first written: every 0.5 px sample looked at.
+fn crossings_sample_by_sample(mask: &Mask, f: &Frame, b: f32, reach: f32) -> Option<((f32, f32), (f32, f32))> {
+    if !inside(mask, f.point(0.0, b)) {
+        return None;
+    }
+    let walk = |dir: f32| {
+        let mut a = 0.0;
+        while a + 0.5 <= reach && inside(mask, f.point(dir * (a + 0.5), b)) {
+            a += 0.5;
+        }
+        f.point(dir * a, b)
+    };
+    Some((walk(-1.0), walk(1.0)))
+}
+
+#[test]
+fn the_crossings_march_skips_only_samples_inside() {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+    let (w, h) = (224u32, 224u32);
+    let mut lines = 0;
+    for m in 0..24 {
+        // Unions of turned rectangles and discs, with holes, some touching the image border.
+        let shapes: Vec<(f32, f32, f32, f32, f32, bool)> = (0..rng.random_range(1..6))
+            .map(|k| {
+                (
+                    rng.random_range(-20.0..244.0),
+                    rng.random_range(-20.0..244.0),
+                    rng.random_range(2.0..90.0),
+                    rng.random_range(2.0..60.0),
+                    rng.random_range(0.0..std::f32::consts::PI),
+                    k > 0 && rng.random_bool(0.3),
+                )
+            })
+            .collect();
+        let mask = Mask::from_fn(w, h, |x, y| {
+            let (px, py) = (x as f32 + 0.5, y as f32 + 0.5);
+            let mut inside = false;
+            for &(cx, cy, a, b, t, hole) in &shapes {
+                let (s, c) = t.sin_cos();
+                let (dx, dy) = (px - cx, py - cy);
+                let (u, v) = (c * dx + s * dy, -s * dx + c * dy);
+                let hit = if m % 2 == 0 {
+                    u.abs() < a && v.abs() < b
+                } else {
+                    (u / a).powi(2) + (v / b).powi(2) < 1.0
+                };
+                if hit {
+                    inside = !hole;
+                }
+            }
+            inside
+        });
+        let clearance = Clearance::of(&mask);
+        let reach = (w + h) as f32;
+        for _ in 0..400 {
+            let g = ImageGrasp {
+                x: rng.random_range(0.0..224.0),
+                y: rng.random_range(0.0..224.0),
+                w: 40.0,
+                h: rng.random_range(2.0..40.0),
+                theta: rng.random_range(-4.0..4.0),
+                quality: 1.0,
+            };
+            let f = Frame::of(&g, g.theta);
+            for b in [-g.h / 2.0, 0.0, g.h / 2.0] {
+                let want = crossings_sample_by_sample(&mask, &f, b, reach);
+                lines += usize::from(want.is_some());
+                assert_eq!(
+                    crossings(&mask, &clearance, &f, b, reach),
+                    want,
+                    "mask {m}, grasp {g:?}, b {b}"
+                );
+            }
+        }
+    }
+    assert!(lines > 3000, "only {lines} lines started inside a mask");
+}

@@ -20,7 +20,7 @@ use crate::camera::Region;
 use crate::detect::{candidates, DetectorInput, GraspDetector};
 use crate::error::Result;
 use crate::grasp::ImageGrasp;
-use crate::msp::{depth_test, gac, mask_test, ogr, select, MspSpec};
+use crate::msp::{depth_test, gac_all, mask_test, ogr, select, MspSpec};
 use crate::segment::cps::{prompts, refine, CpsSpec};
 use crate::segment::{Mask, SegmentInput, Segmenter};
 
@@ -184,7 +184,7 @@ impl PmsgpPolicy {
             return Ok(best);
         }
         let turned: Vec<ImageGrasp> = if self.stages.gac {
-            found.iter().map(|g| gac(g, &refined, &self.msp)).collect()
+            gac_all(&found, &refined, &self.msp)
         } else {
             found
         };
@@ -264,11 +264,12 @@ impl PmsgpPolicy {
                 None => self.detector.detect(&view_k.input(n, fx))?,
             };
             let a = view_k.a;
-            let back: Vec<ImageGrasp> = candidates(&maps, &spec)
-                .iter()
-                .map(|g| unrotate(g, n, a))
-                .map(|g| if self.stages.gac { gac(&g, mask, &self.msp) } else { g })
-                .collect();
+            let back: Vec<ImageGrasp> = candidates(&maps, &spec).iter().map(|g| unrotate(g, n, a)).collect();
+            let back = if self.stages.gac {
+                gac_all(&back, mask, &self.msp)
+            } else {
+                back
+            };
             if let Some(g) = select(&back, mask, &view.depth, &self.msp) {
                 return Ok(Some(g));
             }
