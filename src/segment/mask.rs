@@ -30,11 +30,13 @@ impl Mask {
         Mask { width, height, data }
     }
 
+    /// Whether pixel (x, y) is in the mask; false off the image, however far.
     pub fn get(&self, x: i64, y: i64) -> bool {
+        // Compared as i64: `x as u32` would wrap a coordinate of 2^32 or more back onto the image.
         x >= 0
             && y >= 0
-            && (x as u32) < self.width
-            && (y as u32) < self.height
+            && x < i64::from(self.width)
+            && y < i64::from(self.height)
             && self.data[(y as u32 * self.width + x as u32) as usize]
     }
 
@@ -192,6 +194,15 @@ mod tests {
         let mut holes = depth.clone();
         holes[0] = 0.0;
         assert_eq!(grow_depth(&holes, 10, (0, 0), 0.008).count(), 0);
+    }
+
+    #[test]
+    fn pixels_far_off_the_image_are_not_in_it() {
+        let m = Mask::from_fn(4, 4, |_, _| true);
+        assert!(m.get(3, 3));
+        for (x, y) in [(4, 0), (0, 4), (-1, 0), (1 << 32, 0), (0, (1 << 32) + 1), (i64::MAX, 0)] {
+            assert!(!m.get(x, y), "({x}, {y})");
+        }
     }
 
     #[test]
