@@ -313,8 +313,8 @@ impl PhysicsWorld {
 
     /// Holds dynamic bodies still: they become fixed bodies, which the solver does not move
     /// and through which rapier does not spread wakefulness, so a disturbance of the bodies
-    /// left dynamic stops at them. The cost of a step is then that of the dynamic bodies
-    /// alone. [`PhysicsWorld::release`] makes them dynamic again, asleep if they slept.
+    /// left dynamic stops at them (their contacts with held bodies are still solved).
+    /// [`PhysicsWorld::release`] makes them dynamic again, asleep if they slept.
     pub fn hold_still(&mut self, handles: impl IntoIterator<Item = RigidBodyHandle>) -> Vec<Held> {
         let mut held = Vec::new();
         for handle in handles {
