@@ -117,14 +117,13 @@ fn neighbourhood(c: &mut Criterion) {
     let (cmd, id) = topmost_grasp(&pile);
     let ws = Workspace::of(&scene.spec);
     let spec = scene.spec.gripper.clone();
-    let [hx, hy] = spec.palm_half_extents();
     let settle_steps = (2.0 * scene.spec.physics.step_hz).ceil() as u32;
     // Puts the pile back and runs the grasp; the grasp's time.
     let grasp = |pile: &mut Pile, reach: f32| -> (Duration, Vec<u32>) {
         pile.restore(settled.clone());
         let t = Instant::now();
         if reach > 0.0 {
-            pile.hold_still_beyond([cmd.position[0], cmd.position[1]], hx.hypot(hy), Some(id), reach);
+            pile.hold_still_beyond([cmd.position[0], cmd.position[1]], spec.reach(), Some(id), reach);
         }
         let done = execute(&mut pile.world, &cmd, Some(id), &ws, &spec);
         (t.elapsed(), done.lifted)

@@ -86,7 +86,6 @@ fn a_grasp_on_its_neighbourhood_keeps_every_determined_outcome_of_the_whole_pile
         let settled = pile.snapshot();
         let ws = Workspace::of(&scene.spec);
         let g = &scene.spec.gripper;
-        let [hx, hy] = g.palm_half_extents();
         for (cmd, id) in grasps(&pile, 4) {
             let whole = |pile: &mut Pile, dx: f32, dy: f32| {
                 pile.restore(settled.clone());
@@ -99,7 +98,7 @@ fn a_grasp_on_its_neighbourhood_keeps_every_determined_outcome_of_the_whole_pile
             let shifted = [whole(&mut pile, 5e-4, 0.0), whole(&mut pile, 0.0, 5e-4)];
             pile.restore(settled.clone());
             let [x, y, _] = cmd.position;
-            pile.hold_still_beyond([x, y], hx.hypot(hy), Some(id), local.spec.physics.grasp_neighbourhood);
+            pile.hold_still_beyond([x, y], g.reach(), Some(id), local.spec.physics.grasp_neighbourhood);
             assert!(!pile.held.is_empty(), "{scene_name}: nothing is far from object {id}");
             let done = execute(&mut pile.world, &cmd, Some(id), &ws, g);
             pile.remove(&done.lifted);

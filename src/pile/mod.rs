@@ -160,17 +160,6 @@ pub fn build(scene: &Scene, objects: Vec<ObjectModel>) -> Pile {
         );
     }
 
-    // A pile that passed the settle test is at rest: put it to sleep now rather than simulate
-    // the seconds rapier's own timer would take, so that the first grasp does not pay for
-    // a whole pile trembling at solver-noise speeds.
-    if settled {
-        for b in &all_bodies {
-            if let Some(rb) = world.bodies.get_mut(b.handle) {
-                rb.sleep();
-            }
-        }
-    }
-
     // Phase 4: count what left the table.
     let (tx, ty) = (t.size[0] / 2.0, t.size[1] / 2.0);
     let (on, off): (Vec<PileObject>, Vec<PileObject>) = pile_objects.into_iter().partition(|o| {
@@ -180,7 +169,7 @@ pub fn build(scene: &Scene, objects: Vec<ObjectModel>) -> Pile {
     for o in &off {
         world.remove_bodies(&o.bodies);
     }
-    Pile {
+    let mut pile = Pile {
         world,
         objects: on,
         settled,
@@ -190,7 +179,14 @@ pub fn build(scene: &Scene, objects: Vec<ObjectModel>) -> Pile {
         seed,
         rebuilds: 0,
         held: vec![],
+    };
+    // A pile that passed the settle test is at rest: put it to sleep now rather than simulate
+    // the seconds rapier's own timer would take, so that the first grasp does not pay for
+    // a whole pile trembling at solver-noise speeds.
+    if settled {
+        pile.sleep();
     }
+    pile
 }
 
 /// A pile's state to go back to: its world and which bodies each object has (putting an object

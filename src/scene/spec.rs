@@ -278,6 +278,13 @@ impl GripperSpec {
             self.pad_width / 2.0 + 0.004,
         ]
     }
+
+    /// Radius of the disc the open jaws can reach about the grasp centre, metres: the palm
+    /// footprint's half-diagonal, whatever the yaw.
+    pub fn reach(&self) -> f32 {
+        let [hx, hy] = self.palm_half_extents();
+        hx.hypot(hy)
+    }
 }
 
 impl Default for TableSpec {

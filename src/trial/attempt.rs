@@ -125,9 +125,8 @@ pub fn attempt(
     if margin > 0.0 {
         // Held until the settle after this attempt (the protocol's resettle releases them).
         // The target is ground truth: the simulation uses it, the policy never sees it.
-        let [hx, hy] = gripper.palm_half_extents();
         let [x, y, _] = command.position;
-        pile.hold_still_beyond([x, y], hx.hypot(hy), target, margin);
+        pile.hold_still_beyond([x, y], gripper.reach(), target, margin);
     }
     let done = execute_traced(&mut pile.world, &command, target, &workspace, gripper, side_view);
     Ok(AttemptRecord {
