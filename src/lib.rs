@@ -17,6 +17,7 @@
 
 pub mod camera;
 pub mod catalog;
+pub mod category;
 pub mod commands;
 pub mod dataset;
 pub mod detect;

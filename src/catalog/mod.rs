@@ -15,6 +15,7 @@ mod snack;
 pub mod store;
 mod toy;
 
+pub use crate::category::Category;
 pub use shapes::VisualMesh;
 
 use crate::error::Result;
@@ -26,49 +27,6 @@ use rand::seq::SliceRandom;
 use rand::Rng as _;
 use serde::Serialize;
 use std::sync::Arc;
-
-/// Object categories. The first four are the paper's, easiest to hardest; `Mesh` is a user's
-/// imported object.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Category {
-    Ragdolls,
-    Snacks,
-    Toys,
-    Household,
-    Mesh,
-}
-
-impl Category {
-    /// The procedural categories, in the paper's order of difficulty.
-    pub const ALL: [Category; 4] = [
-        Category::Ragdolls,
-        Category::Snacks,
-        Category::Toys,
-        Category::Household,
-    ];
-
-    /// The name used in scene files and results.
-    pub fn name(self) -> &'static str {
-        match self {
-            Category::Ragdolls => "ragdolls",
-            Category::Snacks => "snacks",
-            Category::Toys => "toys",
-            Category::Household => "household",
-            Category::Mesh => "mesh",
-        }
-    }
-
-    /// A procedural category by its scene-file name.
-    pub fn from_name(name: &str) -> Option<Category> {
-        Self::ALL.into_iter().find(|c| c.name() == name)
-    }
-
-    /// Names of the procedural categories, for error messages.
-    pub fn names() -> Vec<&'static str> {
-        Self::ALL.iter().map(|c| c.name()).collect()
-    }
-}
 
 /// Surface texture parameters, stored with the object and drawn by the renderer.
 #[derive(Debug, Clone, PartialEq, Serialize)]

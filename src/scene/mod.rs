@@ -7,7 +7,7 @@ mod spec;
 
 pub use spec::{CameraSpec, DropSpec, GripperSpec, ObjectsSpec, PhysicsSpec, SceneSpec, SensorSpec, TableSpec};
 
-use crate::catalog::Category;
+use crate::category::Category;
 use crate::error::{Error, Result};
 use std::path::{Path, PathBuf};
 
