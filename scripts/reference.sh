@@ -4,12 +4,15 @@
 # with a README saying which command, commit and machine produced it. The run folders stay in
 # RUN_DIR (default out/reference-run), out of git.
 set -euo pipefail
+# The whole script is one block, read before it runs: the reproduction takes hours, and bash
+# reading a script as it goes would run whatever an edit meanwhile put at its offset.
+{
 cd "$(dirname "$0")/.."
 run_dir=${RUN_DIR:-out/reference-run}
-# RESUME=1 carries on an interrupted reproduction in RUN_DIR. Only do so with the code that
-# made its trials: a run folder records its scene and policy configuration, not the commit.
-# The binary is kept in RUN_DIR and a resumed run uses it, so a reproduction that spans
-# sessions is made by one build even when the checkout has moved on meanwhile.
+# RESUME=1 carries on an interrupted reproduction in RUN_DIR. A run folder records the build
+# that made its trials and --resume refuses another; the binary is kept in RUN_DIR and a
+# resumed run uses it, so a reproduction that spans sessions is made by one build even when
+# the checkout has moved on meanwhile.
 resume=()
 bin="$run_dir/pmsgp"
 scripts/setup.sh
@@ -50,3 +53,5 @@ README beside it says what the report shows and how it compares with the last on
 - wall time of this invocation: $((end - start)) s (tables.md says how many trials it ran and how many it resumed)
 MD
 echo "-> $dest"
+exit
+}

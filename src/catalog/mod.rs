@@ -135,8 +135,8 @@ impl ObjectModel {
 
     /// The narrowest grasp this object offers a top-down parallel-jaw gripper, in metres: over
     /// its convex pieces, the smallest second-smallest extent (the object rests on its smallest
-    /// extent, and the jaws close across the next one). Graspable by the paper's 86 mm gripper
-    /// when this is under 0.086 less the finger clearance.
+    /// extent, and the jaws close across the next one). Graspable by the default 84 mm gripper
+    /// when this is under 0.084 less the finger clearance.
     pub fn min_grasp_width(&self) -> f32 {
         self.parts
             .iter()
@@ -150,7 +150,7 @@ impl ObjectModel {
     }
 }
 
-/// Widest grasp a generated object may need: the 86 mm stroke less 6 mm of clearance.
+/// Widest grasp a generated object may need: the default 84 mm stroke less 4 mm of clearance.
 pub const MAX_GRASP_WIDTH: f32 = 0.080;
 
 /// A single-part object: the common case.
