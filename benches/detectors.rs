@@ -14,7 +14,9 @@
 use criterion::{criterion_group, criterion_main, Criterion};
 use pmsgp::detect::{detector_by_name, DetectorInput};
 use pmsgp::onnx::ModelFiles;
+use pmsgp::scene::GripperSpec;
 use std::path::PathBuf;
+use std::sync::LazyLock;
 
 const NETWORKS: [&str; 5] = ["ggcnn", "ggcnn2", "grconvnet", "se-resunet", "fcgnet"];
 
@@ -29,12 +31,16 @@ fn crop(k: u32) -> (Vec<f32>, Vec<[u8; 3]>) {
     (depth, rgb)
 }
 
+/// The jaws the crops are detected for: the scene default's.
+static GRIPPER: LazyLock<GripperSpec> = LazyLock::new(GripperSpec::default);
+
 fn input((depth, rgb): &(Vec<f32>, Vec<[u8; 3]>)) -> DetectorInput<'_> {
     DetectorInput {
         size: 224,
         rgb,
         depth,
         fx: 600.0,
+        gripper: &GRIPPER,
         focus: None,
     }
 }

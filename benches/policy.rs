@@ -24,7 +24,7 @@ use pmsgp::pile::build_from_scene;
 use pmsgp::policy::{build_policy, policy_by_name, Observation, Policy, PolicyConfig};
 use pmsgp::render::Renderer;
 use pmsgp::render::SceneGeometry;
-use pmsgp::scene::Scene;
+use pmsgp::scene::{GripperSpec, Scene};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
@@ -173,11 +173,13 @@ fn inference(c: &mut Criterion) {
     let rgb: Vec<[u8; 3]> = (0..n * n)
         .map(|k| [(k % 251) as u8, (k % 13) as u8 * 19, 128])
         .collect();
+    let gripper = GripperSpec::default();
     let input = DetectorInput {
         size: n,
         rgb: &rgb,
         depth: &depth,
         fx: 600.0,
+        gripper: &gripper,
         focus: None,
     };
     let mut group = c.benchmark_group("onnx");

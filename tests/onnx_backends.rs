@@ -5,6 +5,7 @@ mod common;
 use common::*;
 use pmsgp::detect::{candidates, detector_by_name, DetectorInput};
 use pmsgp::onnx::ModelFiles;
+use pmsgp::scene::GripperSpec;
 use pmsgp::segment::{segmenter_by_name, SegmentInput};
 
 fn sam_files() -> ModelFiles {
@@ -76,11 +77,13 @@ fn grconvnet_onnx_decodes_quality_angle_and_width_from_the_model_outputs() {
     let rgb: Vec<[u8; 3]> = (0..n * n)
         .map(|k| if on_box(k % n, k / n) { [20; 3] } else { [255; 3] })
         .collect();
+    let gripper = GripperSpec::default();
     let input = DetectorInput {
         size: n,
         rgb: &rgb,
         depth: &depth,
         fx: 600.0,
+        gripper: &gripper,
         focus: None,
     };
     let maps = det.detect(&input).unwrap();
@@ -122,12 +125,14 @@ fn a_batch_of_crops_gives_each_crop_the_maps_it_gets_alone() {
         )
     };
     let (a, b) = (crop(20), crop(150));
+    static GRIPPER: std::sync::LazyLock<GripperSpec> = std::sync::LazyLock::new(GripperSpec::default);
     fn input((depth, rgb): &(Vec<f32>, Vec<[u8; 3]>)) -> DetectorInput<'_> {
         DetectorInput {
             size: 224,
             rgb,
             depth,
             fx: 600.0,
+            gripper: &GRIPPER,
             focus: None,
         }
     }

@@ -162,11 +162,14 @@ fn predict(detector: &mut GrConvNetOnnx, s: &Sample) -> Result<(Option<ImageGras
         let (rgb, depth) = crate::policy::baselines::resize_square(&s.rgb, &s.depth, s.size, s.size, SIZE);
         (rgb, depth, SIZE as f32 / s.size as f32)
     };
+    // A network's maps do not depend on the gripper; the input names the default one.
+    let gripper = crate::scene::GripperSpec::default();
     let input = DetectorInput {
         size: SIZE,
         rgb: &rgb,
         depth: &depth,
         fx: s.row.fx * k,
+        gripper: &gripper,
         focus: None,
     };
     let maps = detector.detect(&input)?;

@@ -19,6 +19,7 @@
 
 use super::{DetectorInput, GraspDetector, GraspMaps, PeakSpec};
 use crate::error::Result;
+use crate::scene::GripperSpec;
 use rayon::prelude::*;
 use serde::Serialize;
 
@@ -30,9 +31,6 @@ pub struct Antipodal {
     pub edge_drop: f32,
     /// How far below the centre the surface under a finger must lie, metres. Default 0.02.
     pub clearance: f32,
-    /// The gripper's stroke and finger thickness, metres (the xArm gripper's).
-    pub stroke: f32,
-    pub finger_thickness: f32,
     /// Friction coefficient of the cone an edge normal must lie in. Default 0.5.
     pub friction: f32,
     /// Opening beyond the object's width, metres, half each side. Default 0.02.
@@ -45,8 +43,6 @@ impl Default for Antipodal {
             angle_bins: 12,
             edge_drop: 0.01,
             clearance: 0.02,
-            stroke: 0.086,
-            finger_thickness: 0.01,
             friction: 0.5,
             opening_margin: 0.02,
         }
@@ -200,10 +196,26 @@ impl Ray {
     }
 }
 
+/// What the marches need of the gripper: its stroke and finger thickness, metres.
+#[derive(Debug, Clone, Copy)]
+struct Jaws {
+    stroke: f32,
+    finger_thickness: f32,
+}
+
+impl Jaws {
+    fn of(gripper: &GripperSpec) -> Jaws {
+        Jaws {
+            stroke: gripper.stroke,
+            finger_thickness: gripper.finger_thickness,
+        }
+    }
+}
+
 impl Antipodal {
     /// Quality and width (pixels) of the grasp at padded index `at0` (focal length `fx`)
-    /// closing along `ray`.
-    fn grasp_at(&self, crop: &Padded, fx: f32, at0: usize, ray: &Ray) -> (f32, f32) {
+    /// closing along `ray`, for `jaws`.
+    fn grasp_at(&self, jaws: Jaws, crop: &Padded, fx: f32, at0: usize, ray: &Ray) -> (f32, f32) {
         let cone = 1.0 / (1.0 + self.friction * self.friction).sqrt();
         // Pixel at step t (1-based; 0 is the centre) on `side`; None past the ray's length.
         let index = |t: usize, side: usize| -> Option<usize> {
@@ -220,8 +232,8 @@ impl Antipodal {
             return (0.0, 0.0);
         }
         let px_per_m = fx / d0;
-        let max_half = self.stroke / 2.0 * px_per_m;
-        let finger = (self.finger_thickness * px_per_m).max(1.0);
+        let max_half = jaws.stroke / 2.0 * px_per_m;
+        let finger = (jaws.finger_thickness * px_per_m).max(1.0);
         let mut edges = [0.0f32; 2];
         let mut clear = 0.0;
         for (i, sign) in [1.0f32, -1.0].into_iter().enumerate() {
@@ -327,7 +339,8 @@ impl Antipodal {
         if farthest == 0.0 {
             return None;
         }
-        let max_steps = ((self.stroke / 2.0 + self.finger_thickness) * input.fx / nearest).ceil() as usize + 2;
+        let jaws = Jaws::of(input.gripper);
+        let max_steps = ((jaws.stroke / 2.0 + jaws.finger_thickness) * input.fx / nearest).ceil() as usize + 2;
         // The border is at least as wide as the largest window.
         let crop = Padded::new(input.depth, input.size as usize, (max_steps + 1).max(17));
         Some((farthest, max_steps, crop))
@@ -367,6 +380,7 @@ impl Antipodal {
         // Rows in parallel: every pixel is independent, so the maps are the same on any number
         // of threads.
         let this = *self;
+        let jaws = Jaws::of(input.gripper);
         let rows: Vec<Vec<(f32, f32, f32)>> = (0..n)
             .into_par_iter()
             .map(|y| {
@@ -381,7 +395,7 @@ impl Antipodal {
                             return best;
                         }
                         for ray in &rays {
-                            let (q, w) = this.grasp_at(&crop, input.fx, crop.index(x, y), ray);
+                            let (q, w) = this.grasp_at(jaws, &crop, input.fx, crop.index(x, y), ray);
                             let a = ray.angle;
                             // Ties keep the narrower grasp.
                             if q > best.0 + 1e-6 || (q > 0.0 && (q - best.0).abs() <= 1e-6 && w < best.2) {
@@ -409,6 +423,7 @@ impl Antipodal {
 /// samplers that propose their own grasps (`dexnet4-style`): the same test as the maps'.
 pub struct Scorer {
     spec: Antipodal,
+    jaws: Jaws,
     crop: Padded,
     size: usize,
     max_steps: usize,
@@ -425,6 +440,7 @@ impl Scorer {
         let (_, max_steps, crop) = spec.prepare(input)?;
         Some(Scorer {
             spec,
+            jaws: Jaws::of(input.gripper),
             crop,
             size: n,
             max_steps,
@@ -438,8 +454,13 @@ impl Scorer {
             return (0.0, 0.0);
         }
         let ray = Ray::new(theta, self.max_steps, self.crop.width);
-        self.spec
-            .grasp_at(&self.crop, self.fx, self.crop.index(ix as usize, iy as usize), &ray)
+        self.spec.grasp_at(
+            self.jaws,
+            &self.crop,
+            self.fx,
+            self.crop.index(ix as usize, iy as usize),
+            &ray,
+        )
     }
 }
 
@@ -480,12 +501,13 @@ mod tests {
             .collect()
     }
 
-    fn input(depth: &[f32], n: u32) -> DetectorInput<'_> {
+    fn input<'a>(depth: &'a [f32], n: u32, gripper: &'a GripperSpec) -> DetectorInput<'a> {
         DetectorInput {
             size: n,
             rgb: &[],
             depth,
             fx: 645.0,
+            gripper,
             focus: None,
         }
     }
@@ -517,7 +539,8 @@ mod tests {
                 }
             })
             .collect();
-        let input = input(&depth, n as u32);
+        let gripper = GripperSpec::default();
+        let input = input(&depth, n as u32, &gripper);
         let a = Antipodal::default();
         let skipped = a.maps(&input, true).unwrap();
         let stepped = a.maps(&input, false).unwrap();
@@ -527,9 +550,11 @@ mod tests {
 
     #[test]
     fn a_bar_longer_than_the_stroke_is_grasped_across_at_its_centre() {
-        // 200 x 30 px at 0.32 m: 9.9 x 1.5 cm, only the short side fits the 8.6 cm stroke.
+        // 200 x 30 px at 0.32 m: 9.9 x 1.5 cm, only the short side fits the 8.4 cm stroke.
         let depth = boxed(224, 12..212, 97..127);
-        let maps = Antipodal::default().detect(&input(&depth, 224)).unwrap();
+        let maps = Antipodal::default()
+            .detect(&input(&depth, 224, &GripperSpec::default()))
+            .unwrap();
         let c = candidates(&maps, &Antipodal::default().peak_spec());
         let best = c.first().expect("a grasp on the bar");
         assert!((best.y - 112.0).abs() <= 1.5, "{best:?}");
@@ -547,7 +572,9 @@ mod tests {
     #[test]
     fn a_box_is_grasped_at_its_centre_and_across_its_short_side() {
         let depth = boxed(64, 12..52, 22..42);
-        let maps = Antipodal::default().detect(&input(&depth, 64)).unwrap();
+        let maps = Antipodal::default()
+            .detect(&input(&depth, 64, &GripperSpec::default()))
+            .unwrap();
         let best = candidates(&maps, &Antipodal::default().peak_spec())[0];
         assert!((best.x - 32.0).abs() <= 1.5 && (best.y - 32.0).abs() <= 1.5, "{best:?}");
         // Within one 15-degree bin of closing along y (the 40 px side would be along x).
@@ -559,7 +586,11 @@ mod tests {
         let depth = boxed(64, 12..52, 22..42);
         let on = |threads: usize| {
             let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-            pool.install(|| Antipodal::default().detect(&input(&depth, 64)).unwrap())
+            pool.install(|| {
+                Antipodal::default()
+                    .detect(&input(&depth, 64, &GripperSpec::default()))
+                    .unwrap()
+            })
         };
         assert_eq!(on(1), on(2));
     }
@@ -567,9 +598,26 @@ mod tests {
     #[test]
     fn a_flat_table_offers_no_grasp() {
         let depth = vec![0.35; 64 * 64];
-        let maps = Antipodal::default().detect(&input(&depth, 64)).unwrap();
+        let maps = Antipodal::default()
+            .detect(&input(&depth, 64, &GripperSpec::default()))
+            .unwrap();
         assert!(maps.quality.iter().all(|&q| q == 0.0));
         assert!(candidates(&maps, &Antipodal::default().peak_spec()).is_empty());
+    }
+
+    #[test]
+    fn the_grasps_offered_are_those_the_inputs_gripper_opens_to() {
+        // A 6 x 6 cm box at 0.32 m (121 px a side): within the default 84 mm stroke, not within
+        // a 50 mm one, which would jam on it however it closed.
+        let n = 224;
+        let depth = boxed(n, 52..173, 52..173);
+        let small = GripperSpec {
+            stroke: 0.050,
+            ..GripperSpec::default()
+        };
+        let on = |g: &GripperSpec| Antipodal::default().detect(&input(&depth, n as u32, g)).unwrap();
+        assert!(on(&GripperSpec::default()).quality.iter().any(|&q| q > 0.0));
+        assert!(on(&small).quality.iter().all(|&q| q == 0.0));
     }
 
     #[test]
@@ -581,7 +629,7 @@ mod tests {
             angle_bins: 8,
             ..Antipodal::default()
         }
-        .detect(&input(&depth, n as u32))
+        .detect(&input(&depth, n as u32, &GripperSpec::default()))
         .unwrap();
         assert!(maps.quality.iter().all(|&q| q == 0.0));
     }

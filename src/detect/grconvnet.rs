@@ -210,6 +210,7 @@ mod tests {
             rgb: &rgb,
             depth: &depth,
             fx: 600.0,
+            gripper: &crate::scene::GripperSpec::default(),
             focus: None,
         };
         let t = input_tensor(&input);

@@ -15,6 +15,7 @@ pub mod grconvnet;
 
 use crate::error::{Error, Result};
 use crate::grasp::ImageGrasp;
+use crate::scene::GripperSpec;
 use image::{ImageBuffer, Luma};
 use serde::Serialize;
 
@@ -28,6 +29,9 @@ pub struct DetectorInput<'a> {
     pub depth: &'a [f32],
     /// Focal length in pixels, so model-free detectors can size the gripper in pixels.
     pub fx: f32,
+    /// The gripper the grasps are for (the robot's own hardware, as the policy knows it): a
+    /// model-free detector offers only grasps its jaws open to; a network ignores it.
+    pub gripper: &'a GripperSpec,
     /// Where the caller will look for grasp centres (row-major), if it knows: a detector may
     /// leave quality 0 elsewhere. The model-free detector, whose cost is per pixel, skips
     /// the rest; a network computes every pixel anyway and ignores it.

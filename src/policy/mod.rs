@@ -104,7 +104,7 @@ impl<'a> Observation<'a> {
     }
 
     /// The gripper the plan is for (the robot's own hardware, not ground truth).
-    pub fn gripper(&self) -> &GripperSpec {
+    pub fn gripper(&self) -> &'a GripperSpec {
         self.gripper
     }
 

@@ -19,6 +19,7 @@ use super::{Observation, Policy, View};
 use crate::camera::Region;
 use crate::detect::{candidates, DetectorInput, GraspDetector};
 use crate::error::Result;
+use crate::execution::GripperSpec;
 use crate::grasp::ImageGrasp;
 use crate::msp::{depth_test, gac_all, mask_test, ogr, select, MspSpec};
 use crate::segment::cps::{prompts, refine, CpsSpec};
@@ -119,19 +120,32 @@ impl PmsgpPolicy {
         }
     }
 
-    fn detector_input<'a>(&self, view: &'a View, rgb: &'a [[u8; 3]], focus: Option<&'a [bool]>) -> DetectorInput<'a> {
+    fn detector_input<'a>(
+        &self,
+        view: &'a View,
+        rgb: &'a [[u8; 3]],
+        focus: Option<&'a [bool]>,
+        gripper: &'a GripperSpec,
+    ) -> DetectorInput<'a> {
         DetectorInput {
             size: view.region.width,
             rgb,
             depth: &view.depth,
             fx: view.camera.intrinsics.fx,
+            gripper,
             focus,
         }
     }
 
-    /// Plans on the block `view` with the prompt `centre` (block pixels); the grasp is in
-    /// block pixels.
-    fn plan_block(&mut self, view: &View, ids: Option<&[u32]>, centre: (u32, u32)) -> Result<Option<ImageGrasp>> {
+    /// Plans on the block `view` with the prompt `centre` (block pixels) for `gripper`; the
+    /// grasp is in block pixels.
+    fn plan_block(
+        &mut self,
+        view: &View,
+        ids: Option<&[u32]>,
+        centre: (u32, u32),
+        gripper: &GripperSpec,
+    ) -> Result<Option<ImageGrasp>> {
         let (w, h) = (view.region.width, view.region.height);
         let input = SegmentInput {
             width: w,
@@ -173,7 +187,7 @@ impl PmsgpPolicy {
         let focus = focus_of(&refined);
         let maps = self
             .detector
-            .detect(&self.detector_input(view, &painted, Some(&focus.data)))?;
+            .detect(&self.detector_input(view, &painted, Some(&focus.data), gripper))?;
         let found = candidates(&maps, &self.detector.peak_spec());
         if !self.stages.msp {
             let best = found.first().copied();
@@ -203,7 +217,7 @@ impl PmsgpPolicy {
         }
         let best = match select(&turned, &refined, &view.depth, &self.msp) {
             Some(g) => Some(g),
-            None => self.rotated_views(view, &painted, &refined, &focus)?,
+            None => self.rotated_views(view, &painted, &refined, &focus, gripper)?,
         };
         let Some(best) = best else { return Ok(None) };
         let best = if self.stages.ogr {
@@ -229,6 +243,7 @@ impl PmsgpPolicy {
         painted: &[[u8; 3]],
         mask: &Mask,
         focus: &Mask,
+        gripper: &GripperSpec,
     ) -> Result<Option<ImageGrasp>> {
         let n = view.region.width;
         let spec = crate::detect::PeakSpec {
@@ -253,7 +268,7 @@ impl PmsgpPolicy {
         // A network runs the views as one batch; a per-pixel detector stops at the first view
         // with a grasp. Either way the views are tried in the same order, so the grasp is the same.
         let mut batch = if self.detector.batches() {
-            let inputs: Vec<DetectorInput> = turned.iter().map(|t| t.input(n, fx)).collect();
+            let inputs: Vec<DetectorInput> = turned.iter().map(|t| t.input(n, fx, gripper)).collect();
             Some(self.detector.detect_batch(&inputs)?.into_iter())
         } else {
             None
@@ -261,7 +276,7 @@ impl PmsgpPolicy {
         for view_k in &turned {
             let maps = match batch.as_mut().and_then(Iterator::next) {
                 Some(maps) => maps,
-                None => self.detector.detect(&view_k.input(n, fx))?,
+                None => self.detector.detect(&view_k.input(n, fx, gripper))?,
             };
             let a = view_k.a;
             let back: Vec<ImageGrasp> = candidates(&maps, &spec).iter().map(|g| unrotate(g, n, a)).collect();
@@ -294,12 +309,13 @@ struct Turned {
 }
 
 impl Turned {
-    fn input(&self, n: u32, fx: f32) -> DetectorInput<'_> {
+    fn input<'a>(&'a self, n: u32, fx: f32, gripper: &'a GripperSpec) -> DetectorInput<'a> {
         DetectorInput {
             size: n,
             rgb: &self.rgb,
             depth: &self.depth,
             fx,
+            gripper,
             focus: Some(&self.focus),
         }
     }
@@ -371,6 +387,7 @@ impl Policy for PmsgpPolicy {
 
     fn plan(&mut self, obs: &mut Observation) -> Result<Option<ImageGrasp>> {
         self.trace = None;
+        let gripper = obs.gripper();
         let (view, centre) = if self.stages.tva {
             let Some(view) = align(obs, &self.tva)? else {
                 return Ok(None);
@@ -382,7 +399,7 @@ impl Policy for PmsgpPolicy {
             // home view's centre crop over the pile (the baselines' crop), and the block is
             // the home image's 224 around it, rendered from where the camera is.
             let crop = HomeCrop::take(obs, &CropSpec::default())?;
-            let maps = self.detector.detect(&crop.input())?;
+            let maps = self.detector.detect(&crop.input(gripper))?;
             let Some(k) = maps
                 .quality
                 .iter()
@@ -423,7 +440,7 @@ impl Policy for PmsgpPolicy {
         } else {
             None
         };
-        let g = self.plan_block(&view, ids.as_deref(), centre)?;
+        let g = self.plan_block(&view, ids.as_deref(), centre, gripper)?;
         Ok(g.map(|g| ImageGrasp {
             x: g.x + view.region.x as f32,
             y: g.y + view.region.y as f32,

@@ -171,12 +171,13 @@ impl Policy for Dexnet4Style {
 
     fn plan(&mut self, obs: &mut Observation) -> Result<Option<ImageGrasp>> {
         let mut rng = obs.policy_rng();
+        let gripper = obs.gripper();
         let crop = HomeCrop::take(obs, &self.crop)?;
         let spec = Antipodal {
             friction: self.sampler.friction,
             ..Antipodal::default()
         };
-        let Some(scorer) = Scorer::new(spec, &crop.input()) else {
+        let Some(scorer) = Scorer::new(spec, &crop.input(gripper)) else {
             return Ok(None);
         };
         let n = crop.size as usize;
@@ -184,7 +185,7 @@ impl Policy for Dexnet4Style {
             &crop.depth,
             n,
             crop.fx,
-            spec.stroke,
+            gripper.stroke,
             &self.sampler,
             self.cem.seeds,
             &mut rng,

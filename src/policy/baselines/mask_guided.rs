@@ -140,6 +140,7 @@ impl Policy for MaskGuided {
     }
 
     fn plan(&mut self, obs: &mut Observation) -> Result<Option<ImageGrasp>> {
+        let gripper = obs.gripper();
         let crop = HomeCrop::take(obs, &self.crop)?;
         // Instance ids only for an oracle segmenter, resized to the crop (nearest).
         let ids: Option<Vec<u32>> = if self.is_oracle() {
@@ -167,7 +168,7 @@ impl Policy for MaskGuided {
         let table = crop.view.camera.world_from_camera.translation.z;
         let (labels, count) = segment_all(self.segmenter.as_mut(), &input, table, &self.spec)?;
         let below = occluded(&labels, count, &crop.depth, crop.size, &self.spec);
-        let maps = self.detector.detect(&crop.input())?;
+        let maps = self.detector.detect(&crop.input(gripper))?;
         let n = crop.size as usize;
         let best = candidates(&maps, &self.detector.peak_spec()).into_iter().find(|g| {
             let k = (g.y as usize).min(n - 1) * n + (g.x as usize).min(n - 1);

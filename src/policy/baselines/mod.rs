@@ -85,12 +85,14 @@ impl HomeCrop {
         }
     }
 
-    pub fn input(&self) -> DetectorInput<'_> {
+    /// The crop as a detector's input, for `gripper`.
+    pub fn input<'a>(&'a self, gripper: &'a GripperSpec) -> DetectorInput<'a> {
         DetectorInput {
             size: self.size,
             rgb: &self.rgb,
             depth: &self.depth,
             fx: self.fx,
+            gripper,
             focus: None,
         }
     }

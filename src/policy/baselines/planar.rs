@@ -130,13 +130,13 @@ impl Policy for GraspnetPlanar {
     }
 
     fn plan(&mut self, obs: &mut Observation) -> Result<Option<ImageGrasp>> {
-        let gripper = obs.gripper().clone();
+        let gripper = obs.gripper();
         let crop = HomeCrop::take(obs, &self.crop)?;
-        let maps = self.detector.detect(&crop.input())?;
+        let maps = self.detector.detect(&crop.input(gripper))?;
         let kept = nms(&dense(&maps, &self.spec), &self.spec);
         Ok(kept
             .iter()
-            .find(|g| fingers_clear(&crop, g, &gripper, self.spec.clearance))
+            .find(|g| fingers_clear(&crop, g, gripper, self.spec.clearance))
             .map(|g| crop.to_image(g)))
     }
 }

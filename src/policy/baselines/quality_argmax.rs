@@ -6,6 +6,7 @@
 use super::{CropSpec, HomeCrop};
 use crate::detect::{candidates, GraspDetector};
 use crate::error::Result;
+use crate::execution::GripperSpec;
 use crate::grasp::ImageGrasp;
 use crate::policy::{Observation, Policy};
 
@@ -24,8 +25,12 @@ impl QualityArgmax {
 }
 
 /// The best candidate of `detector` on `crop`, in crop pixels.
-pub fn best_candidate(detector: &mut dyn GraspDetector, crop: &HomeCrop) -> Result<Option<ImageGrasp>> {
-    let maps = detector.detect(&crop.input())?;
+pub fn best_candidate(
+    detector: &mut dyn GraspDetector,
+    crop: &HomeCrop,
+    gripper: &GripperSpec,
+) -> Result<Option<ImageGrasp>> {
+    let maps = detector.detect(&crop.input(gripper))?;
     Ok(candidates(&maps, &detector.peak_spec()).first().copied())
 }
 
@@ -43,7 +48,8 @@ impl Policy for QualityArgmax {
     }
 
     fn plan(&mut self, obs: &mut Observation) -> Result<Option<ImageGrasp>> {
+        let gripper = obs.gripper();
         let crop = HomeCrop::take(obs, &self.crop)?;
-        Ok(best_candidate(self.detector.as_mut(), &crop)?.map(|g| crop.to_image(&g)))
+        Ok(best_candidate(self.detector.as_mut(), &crop, gripper)?.map(|g| crop.to_image(&g)))
     }
 }

@@ -28,8 +28,9 @@ impl Policy for RandomAntipodal {
 
     fn plan(&mut self, obs: &mut Observation) -> Result<Option<ImageGrasp>> {
         let mut rng = obs.policy_rng();
+        let gripper = obs.gripper();
         let crop = HomeCrop::take(obs, &self.crop)?;
-        let maps = self.detector.detect(&crop.input())?;
+        let maps = self.detector.detect(&crop.input(gripper))?;
         let valid: Vec<usize> = (0..maps.quality.len()).filter(|&k| maps.quality[k] > 0.0).collect();
         if valid.is_empty() {
             return Ok(None);
