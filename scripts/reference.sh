@@ -15,10 +15,10 @@ run_dir=${RUN_DIR:-out/reference-run}
 # the checkout has moved on meanwhile.
 #
 # RERUN="table-2/*/dexnet4-style table-1/*/pmsgp-antipodal" (run folders under RUN_DIR, globs
-# allowed) is for a change that can alter those rows only: their trials and run.json are
-# deleted and made again by this checkout's build, every other trial is kept
-# (--resume-any-build, which records the earlier build in each summary.json), and `commit`
-# then names both builds. Say in the README why the kept rows cannot have changed.
+# allowed) is for a change that can alter those rows only: their trials are deleted and made
+# again by this checkout's build, every other trial is kept (--resume-any-build, which records
+# the earlier build in each summary.json), and `commit` then names both builds. Say in the
+# README why the kept rows cannot have changed.
 resume=()
 bin="$run_dir/pmsgp"
 scripts/setup.sh
@@ -40,7 +40,7 @@ if [ -n "${RERUN:-}" ]; then
     git diff --quiet HEAD -- src Cargo.toml Cargo.lock experiments scenes || now="$now (with uncommitted changes)"
     for pattern in $RERUN; do
         for d in "$run_dir"/$pattern; do
-            rm -f "$d"/trials/trial-*.json "$d"/trials/run.json
+            rm -f "$d"/trials/trial-*.json
         done
     done
     resume=(--resume --resume-any-build)
