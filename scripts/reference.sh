@@ -13,40 +13,10 @@ run_dir=${RUN_DIR:-out/reference-run}
 # that made its trials and --resume refuses another; the binary is kept in RUN_DIR and a
 # resumed run uses it, so a reproduction that spans sessions is made by one build even when
 # the checkout has moved on meanwhile.
-#
-# RERUN="table-2/*/dexnet4-style table-1/*/pmsgp-antipodal" (run folders under RUN_DIR, globs
-# allowed) is for a change that can alter those rows only: their trials are deleted and made
-# again by this checkout's build, every other trial is kept (--resume-any-build, which records
-# the earlier build in each summary.json), and `commit` then names both builds. Say in the
-# README why the kept rows cannot have changed.
 resume=()
 bin="$run_dir/pmsgp"
 scripts/setup.sh
-if [ -n "${RERUN:-}" ]; then
-    if [ ! -x "$bin" ]; then
-        echo "RERUN: no reproduction to carry on in $run_dir" >&2
-        exit 2
-    fi
-    # Every pattern is checked before the build or any deletion.
-    for pattern in $RERUN; do
-        if ! compgen -G "$run_dir/$pattern/trials" > /dev/null; then
-            echo "RERUN: no run folder matches $run_dir/$pattern" >&2
-            exit 2
-        fi
-    done
-    cargo build --release --locked --quiet
-    cp target/release/pmsgp "$bin"
-    now=$(git rev-parse --short HEAD)
-    git diff --quiet HEAD -- src Cargo.toml Cargo.lock experiments scenes || now="$now (with uncommitted changes)"
-    for pattern in $RERUN; do
-        for d in "$run_dir"/$pattern; do
-            rm -f "$d"/trials/trial-*.json
-        done
-    done
-    resume=(--resume --resume-any-build)
-    commit="$(cat "$run_dir/commit"); $RERUN made again by $now"
-    echo "$commit" > "$run_dir/commit"
-elif [ "${RESUME:-0}" = 1 ] && [ -x "$bin" ]; then
+if [ "${RESUME:-0}" = 1 ] && [ -x "$bin" ]; then
     resume=(--resume)
     commit=$(cat "$run_dir/commit")
 else
