@@ -196,26 +196,10 @@ impl Ray {
     }
 }
 
-/// What the marches need of the gripper: its stroke and finger thickness, metres.
-#[derive(Debug, Clone, Copy)]
-struct Jaws {
-    stroke: f32,
-    finger_thickness: f32,
-}
-
-impl Jaws {
-    fn of(gripper: &GripperSpec) -> Jaws {
-        Jaws {
-            stroke: gripper.stroke,
-            finger_thickness: gripper.finger_thickness,
-        }
-    }
-}
-
 impl Antipodal {
     /// Quality and width (pixels) of the grasp at padded index `at0` (focal length `fx`)
-    /// closing along `ray`, for `jaws`.
-    fn grasp_at(&self, jaws: Jaws, crop: &Padded, fx: f32, at0: usize, ray: &Ray) -> (f32, f32) {
+    /// closing along `ray`, for `jaws`' stroke and fingers.
+    fn grasp_at(&self, jaws: &GripperSpec, crop: &Padded, fx: f32, at0: usize, ray: &Ray) -> (f32, f32) {
         let cone = 1.0 / (1.0 + self.friction * self.friction).sqrt();
         // Pixel at step t (1-based; 0 is the centre) on `side`; None past the ray's length.
         let index = |t: usize, side: usize| -> Option<usize> {
@@ -339,7 +323,7 @@ impl Antipodal {
         if farthest == 0.0 {
             return None;
         }
-        let jaws = Jaws::of(input.gripper);
+        let jaws = input.gripper;
         let max_steps = ((jaws.stroke / 2.0 + jaws.finger_thickness) * input.fx / nearest).ceil() as usize + 2;
         // The border is at least as wide as the largest window.
         let crop = Padded::new(input.depth, input.size as usize, (max_steps + 1).max(17));
@@ -380,7 +364,7 @@ impl Antipodal {
         // Rows in parallel: every pixel is independent, so the maps are the same on any number
         // of threads.
         let this = *self;
-        let jaws = Jaws::of(input.gripper);
+        let jaws = input.gripper;
         let rows: Vec<Vec<(f32, f32, f32)>> = (0..n)
             .into_par_iter()
             .map(|y| {
@@ -423,7 +407,7 @@ impl Antipodal {
 /// samplers that propose their own grasps (`dexnet4-style`): the same test as the maps'.
 pub struct Scorer {
     spec: Antipodal,
-    jaws: Jaws,
+    jaws: GripperSpec,
     crop: Padded,
     size: usize,
     max_steps: usize,
@@ -440,7 +424,7 @@ impl Scorer {
         let (_, max_steps, crop) = spec.prepare(input)?;
         Some(Scorer {
             spec,
-            jaws: Jaws::of(input.gripper),
+            jaws: input.gripper.clone(),
             crop,
             size: n,
             max_steps,
@@ -455,7 +439,7 @@ impl Scorer {
         }
         let ray = Ray::new(theta, self.max_steps, self.crop.width);
         self.spec.grasp_at(
-            self.jaws,
+            &self.jaws,
             &self.crop,
             self.fx,
             self.crop.index(ix as usize, iy as usize),
@@ -501,13 +485,16 @@ mod tests {
             .collect()
     }
 
-    fn input<'a>(depth: &'a [f32], n: u32, gripper: &'a GripperSpec) -> DetectorInput<'a> {
+    /// The default gripper, for inputs that outlive a statement.
+    static GRIPPER: std::sync::LazyLock<GripperSpec> = std::sync::LazyLock::new(GripperSpec::default);
+
+    fn input(depth: &[f32], n: u32) -> DetectorInput<'_> {
         DetectorInput {
             size: n,
             rgb: &[],
             depth,
             fx: 645.0,
-            gripper,
+            gripper: &GRIPPER,
             focus: None,
         }
     }
@@ -539,8 +526,7 @@ mod tests {
                 }
             })
             .collect();
-        let gripper = GripperSpec::default();
-        let input = input(&depth, n as u32, &gripper);
+        let input = input(&depth, n as u32);
         let a = Antipodal::default();
         let skipped = a.maps(&input, true).unwrap();
         let stepped = a.maps(&input, false).unwrap();
@@ -552,9 +538,7 @@ mod tests {
     fn a_bar_longer_than_the_stroke_is_grasped_across_at_its_centre() {
         // 200 x 30 px at 0.32 m: 9.9 x 1.5 cm, only the short side fits the 8.4 cm stroke.
         let depth = boxed(224, 12..212, 97..127);
-        let maps = Antipodal::default()
-            .detect(&input(&depth, 224, &GripperSpec::default()))
-            .unwrap();
+        let maps = Antipodal::default().detect(&input(&depth, 224)).unwrap();
         let c = candidates(&maps, &Antipodal::default().peak_spec());
         let best = c.first().expect("a grasp on the bar");
         assert!((best.y - 112.0).abs() <= 1.5, "{best:?}");
@@ -572,9 +556,7 @@ mod tests {
     #[test]
     fn a_box_is_grasped_at_its_centre_and_across_its_short_side() {
         let depth = boxed(64, 12..52, 22..42);
-        let maps = Antipodal::default()
-            .detect(&input(&depth, 64, &GripperSpec::default()))
-            .unwrap();
+        let maps = Antipodal::default().detect(&input(&depth, 64)).unwrap();
         let best = candidates(&maps, &Antipodal::default().peak_spec())[0];
         assert!((best.x - 32.0).abs() <= 1.5 && (best.y - 32.0).abs() <= 1.5, "{best:?}");
         // Within one 15-degree bin of closing along y (the 40 px side would be along x).
@@ -586,11 +568,7 @@ mod tests {
         let depth = boxed(64, 12..52, 22..42);
         let on = |threads: usize| {
             let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-            pool.install(|| {
-                Antipodal::default()
-                    .detect(&input(&depth, 64, &GripperSpec::default()))
-                    .unwrap()
-            })
+            pool.install(|| Antipodal::default().detect(&input(&depth, 64)).unwrap())
         };
         assert_eq!(on(1), on(2));
     }
@@ -598,9 +576,7 @@ mod tests {
     #[test]
     fn a_flat_table_offers_no_grasp() {
         let depth = vec![0.35; 64 * 64];
-        let maps = Antipodal::default()
-            .detect(&input(&depth, 64, &GripperSpec::default()))
-            .unwrap();
+        let maps = Antipodal::default().detect(&input(&depth, 64)).unwrap();
         assert!(maps.quality.iter().all(|&q| q == 0.0));
         assert!(candidates(&maps, &Antipodal::default().peak_spec()).is_empty());
     }
@@ -615,7 +591,13 @@ mod tests {
             stroke: 0.050,
             ..GripperSpec::default()
         };
-        let on = |g: &GripperSpec| Antipodal::default().detect(&input(&depth, n as u32, g)).unwrap();
+        let on = |gripper: &GripperSpec| {
+            let input = DetectorInput {
+                gripper,
+                ..input(&depth, n as u32)
+            };
+            Antipodal::default().detect(&input).unwrap()
+        };
         assert!(on(&GripperSpec::default()).quality.iter().any(|&q| q > 0.0));
         assert!(on(&small).quality.iter().all(|&q| q == 0.0));
     }
@@ -629,7 +611,7 @@ mod tests {
             angle_bins: 8,
             ..Antipodal::default()
         }
-        .detect(&input(&depth, n as u32, &GripperSpec::default()))
+        .detect(&input(&depth, n as u32))
         .unwrap();
         assert!(maps.quality.iter().all(|&q| q == 0.0));
     }
