@@ -1,5 +1,7 @@
 //! One view of a settled 100-object pile (extreme-clutter-household) on each renderer: the
-//! full 1280x720 frame and the 224x224 centre region that local view alignment re-renders.
+//! full 1280x720 frame (TVA's global search), the 224x224 centre region that local view
+//! alignment re-renders, and the one pixel under a grasp centre that an attempt's bookkeeping
+//! renders for the true instance.
 //! The GPU half is skipped, saying why, where no adapter exists.
 
 use criterion::{criterion_group, criterion_main, Criterion};
@@ -29,6 +31,7 @@ fn render(c: &mut Criterion) {
         for (label, region) in [
             ("full_1280x720", Region::full(&cam.intrinsics)),
             ("region_224", Region::centred(&cam.intrinsics, 224)),
+            ("pixel", Region::centred(&cam.intrinsics, 1)),
         ] {
             group.bench_function(format!("{}_{label}", r.name()), |b| {
                 b.iter(|| r.render(&cam, &poses, region).expect("render"))

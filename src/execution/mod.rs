@@ -174,6 +174,8 @@ fn build(world: &mut PhysicsWorld, palm_at: Isometry3<f32>, opening: f32, spec: 
             RigidBodyBuilder::dynamic()
                 .pose(palm_at * local)
                 .ccd_enabled(true)
+                // A fault on a finger names the gripper, not the world.
+                .user_data(u32::MAX as u128)
                 .build(),
         );
         let collider = ColliderBuilder::cuboid(

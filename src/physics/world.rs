@@ -205,7 +205,14 @@ impl PhysicsWorld {
                 let what = if !finite {
                     "its pose or velocity is not finite".to_string()
                 } else if fastest > MAX_SPEED {
-                    format!("a point of it moves at {fastest:.0} m/s, over the {MAX_SPEED} m/s no real pile reaches")
+                    // How it was moving and what it pressed on, so a fault can be traced
+                    // from its row alone.
+                    format!(
+                        "a point of it moves at {fastest:.1} m/s, over the {MAX_SPEED} m/s no real pile \
+                         reaches ({v:.1} m/s along, {w:.0} rad/s about its centre, {:.0} g; {})",
+                        rb.mass() * 1000.0,
+                        self.what_touches(rb)
+                    )
                 } else {
                     return None;
                 };
@@ -215,6 +222,42 @@ impl PhysicsWorld {
                     what,
                 })
             })
+    }
+
+    /// What a body's colliders touch now, in words: "touching the gripper, the table or a wall, objects
+    /// 3, 17" or "touching nothing".
+    fn what_touches(&self, rb: &RigidBody) -> String {
+        let own = rb
+            .colliders()
+            .first()
+            .and_then(|h| self.colliders.get(*h))
+            .map(|c| c.user_data as u32);
+        let mut ids: Vec<u32> = rb.colliders().iter().flat_map(|&h| self.touching(h)).collect();
+        ids.sort_unstable();
+        ids.dedup();
+        // Another body of the same object (a ragdoll's limb) is not news.
+        ids.retain(|&id| Some(id) != own);
+        if ids.is_empty() {
+            return "touching nothing".to_string();
+        }
+        let mut parts = Vec::new();
+        if ids.contains(&u32::MAX) {
+            parts.push("the gripper".to_string());
+        }
+        if ids.contains(&STATIC_ID) {
+            parts.push("the table or a wall".to_string());
+        }
+        let objects: Vec<String> = ids
+            .iter()
+            .filter(|&&id| id != u32::MAX && id != STATIC_ID)
+            .map(u32::to_string)
+            .collect();
+        match objects.len() {
+            0 => {}
+            1 => parts.push(format!("object {}", objects[0])),
+            _ => parts.push(format!("objects {}", objects.join(" "))),
+        }
+        format!("touching {}", parts.join(", "))
     }
 
     /// The fastest speed of the corners of a body's colliders' boxes from its rotation alone:
