@@ -319,6 +319,22 @@ fn a_bad_shard_is_refused_naming_the_flag_and_value_before_anything_is_written()
             refused(&pmsgp(&args, &[]), &out, &["--shard", &format!("`{bad}`")]);
         }
     }
+    // A run of one scene and policy is not sharded: refused, not run whole under a shard's name.
+    let o = pmsgp(
+        &[
+            "run",
+            "--scene",
+            mid.to_str().unwrap(),
+            "--policy",
+            "random-antipodal",
+            "--shard",
+            "0/2",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        &[],
+    );
+    refused(&o, &out, &["--shard", "--experiment"]);
     // The array task outside an array says so, and runs nothing.
     let o = std::process::Command::new("bash")
         .arg(repo().join("scripts/slurm/reproduce.sbatch"))

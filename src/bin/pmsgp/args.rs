@@ -264,10 +264,12 @@ pub(crate) struct RunArgs {
     /// M_f and M_r outlined and the CPS prompts; the candidates, MGA's survivors and g*.
     #[arg(long, value_name = "DIR")]
     pub(crate) debug_dir: Option<PathBuf>,
-    /// Run only shard K of N (K from 0) of the request's (run, trial) units into --out, with
-    /// a manifest (shard.json) for `pmsgp merge`; the units are dealt out by pile size, so
-    /// the shards take about as long.
-    #[arg(long, value_name = "K/N", requires = "experiment")]
+    /// With --experiment: run only shard K of N (K from 0) of the request's (run, trial)
+    /// units into --out, with a manifest (shard.json) for `pmsgp merge`; the units are dealt
+    /// out by pile size, so the shards take about as long.
+    // "With --experiment" is checked in `run_command`: clap's `requires = "experiment"` let
+    // `--scene` runs through whole.
+    #[arg(long, value_name = "K/N")]
     pub(crate) shard: Option<String>,
 }
 

@@ -133,8 +133,23 @@ pub(crate) fn run_command(
         return Ok(());
     }
     let (Some(scene), Some(policy)) = (scene, policy) else {
-        anyhow::bail!("give --scene and --policy, or --experiment");
+        return Err(pmsgp::Error::Argument {
+            flag: "--scene/--policy".into(),
+            message: "give --scene and --policy, or --experiment".into(),
+        }
+        .into());
     };
+    if shard.is_some() {
+        // A run of one scene and policy is not cut into shards: an experiment file of that
+        // scene and policy is, and merges into the same run folder.
+        return Err(pmsgp::Error::Argument {
+            flag: "--shard".into(),
+            message: "shards a request of many runs: give --experiment (an experiment file with this scene and \
+                      policy), or shard reproduce or sweep"
+                .into(),
+        }
+        .into());
+    }
     let req = RunRequest {
         pile: overrides.request(scene, store),
         policy,
