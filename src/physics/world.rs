@@ -202,14 +202,30 @@ impl PhysicsWorld {
                 } else {
                     v
                 };
+                // An object knocked off the table falls freely (there is no floor) until the
+                // settle after the grasp takes it out of the world, and after 2 s of a long
+                // grasp it passes 20 m/s: that is gravity, not the solver. Below the table top
+                // (z = 0) a body may add what a fall from there explains, sqrt(2 g depth); on
+                // and above the table nothing changes.
+                let fallen = (-p.translation.z).max(0.0);
+                let limit = MAX_SPEED + (2.0 * self.gravity.norm() * fallen).sqrt();
                 let what = if !finite {
                     "its pose or velocity is not finite".to_string()
-                } else if fastest > MAX_SPEED {
+                } else if fastest > limit {
+                    let over = if fallen > 0.0 {
+                        format!(
+                            "{MAX_SPEED} m/s no real pile reaches and the {:.1} m/s of a fall of {fallen:.2} m \
+                             from the table top",
+                            limit - MAX_SPEED
+                        )
+                    } else {
+                        format!("{MAX_SPEED} m/s no real pile reaches")
+                    };
                     // How it was moving and what it pressed on, so a fault can be traced
                     // from its row alone.
                     format!(
-                        "a point of it moves at {fastest:.1} m/s, over the {MAX_SPEED} m/s no real pile \
-                         reaches ({v:.1} m/s along, {w:.0} rad/s about its centre, {:.0} g; {})",
+                        "a point of it moves at {fastest:.1} m/s, over the {over} ({v:.1} m/s along, {w:.0} \
+                         rad/s about its centre, {:.0} g; {})",
                         rb.mass() * 1000.0,
                         self.what_touches(rb)
                     )
@@ -519,5 +535,50 @@ impl PhysicsWorld {
 
     pub fn pose(&self, body: &BodyInfo) -> Isometry3<f32> {
         *self.bodies[body.handle].position()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A 100 g ball of 2 cm radius, object 1, at `z` moving at `v`.
+    fn ball(w: &mut PhysicsWorld, z: f32, v: Vector3<f32>) -> RigidBodyHandle {
+        let body = w.bodies.insert(
+            RigidBodyBuilder::dynamic()
+                .translation(Vector3::new(0.0, 0.0, z))
+                .linvel(v)
+                .user_data(1)
+                .build(),
+        );
+        let collider = ColliderBuilder::ball(0.02).mass(0.1).user_data(1).build();
+        w.colliders.insert_with_parent(collider, body, &mut w.bodies);
+        body
+    }
+
+    #[test]
+    fn an_object_falling_off_the_table_is_no_fault_however_long_it_falls() {
+        let mut w = PhysicsWorld::new(&PhysicsSpec::default());
+        let b = ball(&mut w, -0.01, Vector3::zeros());
+        // 4 s: past the 2 s after which a free fall passes 20 m/s.
+        for _ in 0..(4.0 * PhysicsSpec::default().step_hz) as u32 {
+            w.step();
+        }
+        assert_eq!(w.fault(), None);
+        assert!(w.bodies[b].linvel().norm() > 35.0, "it fell for 4 s");
+    }
+
+    #[test]
+    fn a_body_faster_than_a_pile_or_a_fall_explains_is_a_fault_on_or_below_the_table() {
+        for (z, speed) in [(0.1, 25.0), (-1.0, 30.0)] {
+            let mut w = PhysicsWorld::new(&PhysicsSpec::default());
+            ball(&mut w, z, Vector3::new(speed, 0.0, 0.0));
+            w.step();
+            let f = w.fault().unwrap_or_else(|| panic!("no fault at z {z}, {speed} m/s"));
+            assert_eq!((f.object, f.step), (1, 1));
+            assert!(f.what.contains("touching nothing"), "{}", f.what);
+            // Below the table the line says what a fall explains (4.4 m/s for 1 m).
+            assert_eq!(f.what.contains("a fall of 1.00 m"), z < 0.0, "{}", f.what);
+        }
     }
 }
