@@ -271,7 +271,7 @@ impl PhysicsWorld {
         match objects.len() {
             0 => {}
             1 => parts.push(format!("object {}", objects[0])),
-            _ => parts.push(format!("objects {}", objects.join(" "))),
+            _ => parts.push(format!("objects {}", objects.join(", "))),
         }
         format!("touching {}", parts.join(", "))
     }
