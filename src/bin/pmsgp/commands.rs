@@ -140,8 +140,8 @@ pub(crate) fn run_command(
         .into());
     };
     if shard.is_some() {
-        // A run of one scene and policy is not cut into shards: an experiment file of that
-        // scene and policy is, and merges into the same run folder.
+        // A run of one scene and policy is not cut into shards; an experiment file of that
+        // scene and policy can be.
         return Err(pmsgp::Error::Argument {
             flag: "--shard".into(),
             message: "shards a request of many runs: give --experiment (an experiment file with this scene and \
