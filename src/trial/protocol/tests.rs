@@ -270,6 +270,27 @@ fn an_attempt_the_physics_blows_up_in_is_a_physics_error_and_the_pile_goes_back(
 }
 
 #[test]
+fn an_object_falling_off_the_table_during_a_grasp_does_not_void_it() {
+    // Box 2 starts beyond the table's edge (the table is 1.2 m long): it falls throughout the
+    // first grasp, which lasts seconds, and passes 20 m/s on the way down. That is a fall,
+    // not a blow-up: the grasp keeps its outcome and the box is put back on the table.
+    let scene = default_scene();
+    let pile = pile_of_boxes(&scene, &[BoxAt::small(0.0, 0.0, 0.3), BoxAt::small(0.7, 0.0, 0.0)]);
+    let mut oracle = policy_by_name("oracle").unwrap();
+    let t = clear(pile, oracle.as_mut(), &ProtocolSpec::default());
+    let first = &t.rows[0];
+    assert_eq!(first.record.physics_error, None, "{:?}", first.record);
+    assert!(first.record.outcome.is_success(), "{:?}", first.record.outcome);
+    assert!(
+        first.put_back.contains(&2),
+        "the fallen box is put back: {:?}",
+        first.put_back
+    );
+    assert!(t.rows.iter().all(|r| r.record.physics_error.is_none()));
+    assert_eq!(t.end, TrialEnd::Cleared);
+}
+
+#[test]
 fn a_pile_that_blows_up_again_from_its_restored_state_ends_the_trial_flagged() {
     // A 1 mg box resting on the table: its contact alone blows up at the next step, and again
     // from the state before the attempt.
