@@ -202,16 +202,22 @@ impl PhysicsWorld {
                 } else {
                     v
                 };
-                // An object knocked off the table falls freely (there is no floor) until the
-                // settle after the grasp takes it out of the world, and after 2 s of a long
-                // grasp it passes 20 m/s: that is gravity, not the solver. Below the table top
-                // (z = 0) a body may add what a fall from there explains, sqrt(2 g depth); on
-                // and above the table nothing changes.
-                let fallen = (-p.translation.z).max(0.0);
-                let limit = MAX_SPEED + (2.0 * self.gravity.norm() * fallen).sqrt();
                 let what = if !finite {
                     "its pose or velocity is not finite".to_string()
-                } else if fastest > limit {
+                } else if fastest <= MAX_SPEED {
+                    return None;
+                } else {
+                    // An object knocked off the table falls freely (there is no floor) until
+                    // the settle after the grasp takes it out of the world, and after 2 s of a
+                    // long grasp it passes 20 m/s: that is gravity, not the solver. Below the
+                    // table top (z = 0) a body may add what a fall from there explains,
+                    // sqrt(2 g depth); on and above the table nothing changes. Worked out only
+                    // past 20 m/s, off the per-step path of every body.
+                    let fallen = (-p.translation.z).max(0.0);
+                    let limit = MAX_SPEED + (2.0 * self.gravity.norm() * fallen).sqrt();
+                    if fastest <= limit {
+                        return None;
+                    }
                     let over = if fallen > 0.0 {
                         format!(
                             "{MAX_SPEED} m/s no real pile reaches and the {:.1} m/s of a fall of {fallen:.2} m \
@@ -229,8 +235,6 @@ impl PhysicsWorld {
                         rb.mass() * 1000.0,
                         self.what_touches(rb)
                     )
-                } else {
-                    return None;
                 };
                 Some(PhysicsFault {
                     object: rb.user_data as u32,
@@ -243,16 +247,12 @@ impl PhysicsWorld {
     /// What a body's colliders touch now, in words: "touching the gripper, the table or a wall, objects
     /// 3, 17" or "touching nothing".
     fn what_touches(&self, rb: &RigidBody) -> String {
-        let own = rb
-            .colliders()
-            .first()
-            .and_then(|h| self.colliders.get(*h))
-            .map(|c| c.user_data as u32);
         let mut ids: Vec<u32> = rb.colliders().iter().flat_map(|&h| self.touching(h)).collect();
         ids.sort_unstable();
         ids.dedup();
-        // Another body of the same object (a ragdoll's limb) is not news.
-        ids.retain(|&id| Some(id) != own);
+        // Another body of the same object (a ragdoll's limb, the gripper's other finger) is
+        // not news.
+        ids.retain(|&id| id != rb.user_data as u32);
         if ids.is_empty() {
             return "touching nothing".to_string();
         }

@@ -45,7 +45,9 @@ pub struct DropSpec {
     /// Centre [x, y] of the drop region in metres. Default [0, 0].
     pub center: [f32; 2],
     /// Size [x, y] of the drop region in metres. Default [0.56, 0.36]: inside the camera's home
-    /// view (about 0.79 x 0.45 m at 0.40 m) with margin, so the settled pile is seen whole.
+    /// view (about 0.79 x 0.45 m at 0.40 m) with margin. Settled piles still spread past the
+    /// view (seed 0: 6 of 49 household objects, 15 of 49 ragdolls, 23 of 98 at 100 household
+    /// objects), and the protocol puts what lies outside it back onto the pile.
     pub size: [f32; 2],
     /// Height in metres at which an object is released above whatever lies beneath it (the
     /// table or the pile so far). Default 0.05.
