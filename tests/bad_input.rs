@@ -130,3 +130,19 @@ fn urdf_naming_a_missing_mesh() {
         &["lost.urdf", "gone.obj"],
     );
 }
+
+#[test]
+fn gripper_actuator_and_pad_keys_out_of_range_name_the_key() {
+    for (text, key) in [
+        ("[gripper]\nmimic_stiffness = -5.0\n", "gripper.mimic_stiffness"),
+        ("[gripper]\nmimic_ratio = 0.0\n", "gripper.mimic_ratio"),
+        ("[gripper]\npad_patch_points = 0\n", "gripper.pad_patch_points"),
+        ("[gripper]\npad_patch_points = 9\n", "gripper.pad_patch_points"),
+        ("[gripper]\npad_patch_radius = -0.001\n", "gripper.pad_patch_radius"),
+        ("[gripper]\nclose_speed = 0.0\n", "gripper.close_speed"),
+    ] {
+        let d = tempfile::tempdir().unwrap();
+        let s = scene_file(d.path(), text);
+        expect_rejected(&["--scene", &s], &d.path().join("out"), &["s.toml", key]);
+    }
+}

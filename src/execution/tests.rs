@@ -1,6 +1,7 @@
 use super::*;
 use crate::catalog::{rigid, Appearance, Category, ObjectModel, Texture};
 use crate::scene::PhysicsSpec;
+use nalgebra::UnitQuaternion;
 use parry3d::shape::SharedShape;
 
 fn table_world() -> PhysicsWorld {
@@ -257,4 +258,77 @@ fn the_side_view_shows_fingers_target_and_table() {
     assert!(count([40, 170, 60]) > 1000, "the target is drawn green");
     assert!(count([90, 90, 90]) > 1000, "the gripper grey");
     assert!(count([150, 110, 70]) > 1000, "the table brown");
+}
+
+/// A dumbbell lying along world y: a 2 cm ball at the origin (id 1) and a 2.5 cm ball 8 cm
+/// along y, 80 g in all; its centre of mass is 5 cm from the small ball's centre.
+fn dumbbell_on_table() -> PhysicsWorld {
+    let mut w = table_world();
+    let shape = SharedShape::compound(vec![
+        (Isometry3::identity(), SharedShape::ball(0.02)),
+        (Isometry3::translation(0.0, 0.08, 0.005), SharedShape::ball(0.025)),
+    ]);
+    let model = rigid(
+        Category::Mesh,
+        "dumbbell".into(),
+        shape,
+        0.08,
+        0.5,
+        Appearance {
+            color: [0, 200, 0],
+            texture: Texture::Plain,
+        },
+    );
+    w.spawn(&model, 1, Isometry3::translation(0.0, 0.0, 0.02));
+    settle(&mut w);
+    w
+}
+
+/// How far the dumbbell's axis (small ball to big ball) leans from where it was, degrees.
+fn dumbbell_turn(w: &PhysicsWorld, before: &Isometry3<f32>) -> f32 {
+    let (_, rb) = w.bodies.iter().find(|(_, rb)| rb.user_data == 1).unwrap();
+    let axis = |p: &Isometry3<f32>| p.rotation * Vector3::y();
+    axis(rb.position()).angle(&axis(before)).to_degrees()
+}
+
+#[test]
+fn the_pad_patch_keeps_an_object_gripped_off_its_centre_of_mass_from_pivoting() {
+    // Gripped at the small ball's equator, closing along x: each pad touches it at one point,
+    // and the weight's torque about the closing axis is 0.04 N m.
+    let turn = |points: u32| {
+        let mut w = dumbbell_on_table();
+        let (_, rb) = w.bodies.iter().find(|(_, rb)| rb.user_data == 1).unwrap();
+        let before = *rb.position();
+        let spec = GripperSpec {
+            pad_patch_points: points,
+            ..GripperSpec::default()
+        };
+        let e = execute_with(&mut w, command(0.0, 0.0, 0.04, 0.04, 0.0), Some(1), &spec);
+        (e.outcome, dumbbell_turn(&w, &before))
+    };
+    let (patched, patched_turn) = turn(4);
+    assert!(patched.is_success(), "{patched:?}");
+    assert!(patched_turn < 12.0, "turned {patched_turn} degrees with the patch");
+    // One point per pad resists no twist: the big ball swings down.
+    let (_, bare_turn) = turn(1);
+    assert!(bare_turn > 30.0, "turned only {bare_turn} degrees without the patch");
+}
+
+#[test]
+fn the_jaws_squeeze_a_thin_object_with_the_full_force_and_stay_centred() {
+    // A 12 mm thick card standing on its edge, 1 cm off the grasp centre along the closing
+    // axis: a spring to the closed position gave it a fraction of the force.
+    let mut w = box_on_table([0.006, 0.03, 0.03], 0.05, 0.5, [0.01, 0.0]);
+    let spec = GripperSpec::default();
+    let e = execute_with(&mut w, command(0.0, 0.0, 0.06, 0.032, 0.0), Some(1), &spec);
+    assert!(e.outcome.is_success(), "{:?}", e.outcome);
+    assert!(
+        e.trace.grip_force > 0.9 * spec.force,
+        "squeezed with {} N of {}",
+        e.trace.grip_force,
+        spec.force
+    );
+    // Both jaws move together about the palm's axis, so the card ends up on it.
+    let (_, rb) = w.bodies.iter().find(|(_, rb)| rb.user_data == 1).unwrap();
+    assert!(rb.translation().x.abs() < 0.002, "card at x = {}", rb.translation().x);
 }

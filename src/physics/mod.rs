@@ -1,5 +1,8 @@
 //! The rigid-body world shared by piles, grasp execution and the renderer's pose queries.
 
+mod pads;
 mod world;
 
-pub use world::{BodyInfo, Held, PhysicsFault, PhysicsWorld, Touch, MAX_SPEED, STATIC_ID};
+pub use pads::{PadPatch, PAD_FLAG};
+
+pub use world::{BodyInfo, GraspStep, Held, PhysicsFault, PhysicsWorld, Touch, MAX_SPEED, STATIC_ID};

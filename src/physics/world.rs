@@ -5,6 +5,7 @@
 //! depends only on what was inserted and in which order, never on the machine's thread count.
 //! Parallelism in the harness is across independent worlds (trials), not inside one.
 
+use super::pads::{shares, PadHooks, PadPatch};
 use crate::catalog::ObjectModel;
 use crate::scene::PhysicsSpec;
 use nalgebra::{Isometry3, Vector3};
@@ -56,6 +57,18 @@ pub struct Touch {
     pub points: Vec<Point<f32>>,
     /// Mean combined friction coefficient of those points.
     pub friction: f32,
+}
+
+/// The parameters of one grasp step that differ from the world's own (see
+/// [`PhysicsWorld::grasp_step`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GraspStep {
+    /// Natural frequency of the soft contacts, Hz.
+    pub contact_hz: f32,
+    /// Solver iterations (substeps).
+    pub solver_iterations: u32,
+    /// The pads' contact patch.
+    pub pads: PadPatch,
 }
 
 /// What the harness remembers about each dynamic body.
@@ -150,13 +163,33 @@ impl PhysicsWorld {
     /// [`PhysicsFault`]). A world with a fault does not step again: stepping non-finite state
     /// only spreads it, and can make the engine panic.
     pub fn step(&mut self) {
+        let params = self.params;
+        self.step_inner(&params, &());
+    }
+
+    /// One step of a grasp: the world's own step with the grasp's contact stiffness, solver
+    /// iterations and pad patch, passed per call as rapier's `step` takes its parameters, so
+    /// nothing of the world's own is overwritten and restored around a grasp.
+    pub fn grasp_step(&mut self, grasp: &GraspStep) {
+        let params = IntegrationParameters {
+            num_solver_iterations: grasp.solver_iterations.max(1) as usize,
+            contact_softness: SpringCoefficients {
+                natural_frequency: grasp.contact_hz,
+                ..self.params.contact_softness
+            },
+            ..self.params
+        };
+        self.step_inner(&params, &PadHooks(grasp.pads));
+    }
+
+    fn step_inner(&mut self, params: &IntegrationParameters, hooks: &dyn PhysicsHooks) {
         if self.fault.is_some() {
             return;
         }
         let stepped = crate::guard::catch(|| {
             self.pipeline.step(
                 &self.gravity,
-                &self.params,
+                params,
                 &mut self.islands,
                 &mut self.broad_phase,
                 &mut self.narrow_phase,
@@ -165,7 +198,7 @@ impl PhysicsWorld {
                 &mut self.impulse_joints,
                 &mut self.multibody_joints,
                 &mut self.ccd,
-                &(),
+                hooks,
                 &(),
             )
         });
@@ -476,11 +509,19 @@ impl PhysicsWorld {
                 }
             };
             let t = &mut out[k];
-            t.force += pair.total_impulse_magnitude() / self.params.dt;
             // A manifold's normal points from collider1 to collider2: collider1 is pushed back
-            // along it.
+            // along it. A pad's patch writes one ring point's impulse back for all of them.
             let sign = if pair.collider1 == collider { -1.0 } else { 1.0 };
-            t.push += pair.total_impulse() * (sign / self.params.dt);
+            for m in &pair.manifolds {
+                let impulse: f32 = m
+                    .points
+                    .iter()
+                    .enumerate()
+                    .map(|(i, p)| p.data.impulse * shares(m, i))
+                    .sum();
+                t.force += impulse / self.params.dt;
+                t.push += m.data.normal * (impulse * sign / self.params.dt);
+            }
             for m in &pair.manifolds {
                 for c in &m.data.solver_contacts {
                     let n = t.points.len() as f32;

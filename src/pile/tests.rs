@@ -83,6 +83,7 @@ fn a_released_object_still_rests_on_the_table() {
 #[test]
 fn a_settled_pile_sleeps_after_resettling_only_when_asked() {
     let mut scene = default_scene();
+    scene.spec.physics.sleep_after_settle = false;
     let mut pile = pile_of_boxes(&scene, &[BoxAt::small(0.0, 0.0, 0.0), BoxAt::small(0.1, 0.1, 0.5)]);
     let asleep = |pile: &super::Pile| {
         pile.objects

@@ -335,6 +335,9 @@ fn validate(path: &Path, s: &SceneSpec) -> Result<()> {
         ("gripper.acceleration", g.acceleration),
         ("gripper.stop_force", g.stop_force),
         ("gripper.contact_hz", g.contact_hz),
+        ("gripper.close_speed", g.close_speed),
+        ("gripper.mimic_ratio", g.mimic_ratio),
+        ("gripper.mimic_stiffness", g.mimic_stiffness),
     ] {
         pos(key, v)?;
     }
@@ -345,6 +348,7 @@ fn validate(path: &Path, s: &SceneSpec) -> Result<()> {
         ("gripper.min_tip_height", g.min_tip_height),
         ("gripper.hold_s", g.hold_s),
         ("gripper.back_off", g.back_off),
+        ("gripper.pad_patch_radius", g.pad_patch_radius),
     ] {
         nonneg(key, v)?;
     }
@@ -358,6 +362,10 @@ fn validate(path: &Path, s: &SceneSpec) -> Result<()> {
         ("gripper.lift", g.lift, 1.0),
         ("gripper.hold_s", g.hold_s, 60.0),
         ("gripper.contact_hz", g.contact_hz, 1000.0),
+        ("gripper.close_speed", g.close_speed, 2.0),
+        ("gripper.mimic_ratio", g.mimic_ratio, 10.0),
+        ("gripper.mimic_stiffness", g.mimic_stiffness, 1.0e8),
+        ("gripper.pad_patch_radius", g.pad_patch_radius, 0.02),
     ] {
         if v > max {
             return err(key, format!("{v} is out of range: give at most {max}"));
@@ -367,6 +375,15 @@ fn validate(path: &Path, s: &SceneSpec) -> Result<()> {
         return err(
             "gripper.solver_iterations",
             format!("{} is out of range: give 1 to 100", g.solver_iterations),
+        );
+    }
+    if g.pad_patch_points == 0 || g.pad_patch_points > 4 {
+        return err(
+            "gripper.pad_patch_points",
+            format!(
+                "{} is out of range: give 1 to 4 (rapier solves a pad's friction per group of 4 points)",
+                g.pad_patch_points
+            ),
         );
     }
     if g.speed < 0.001 {

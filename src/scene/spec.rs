@@ -173,8 +173,8 @@ pub struct PhysicsSpec {
     pub grasp_neighbourhood: f32,
     /// Put the pile to sleep when the settle after an attempt passes the settle test, as a
     /// freshly built pile is, so the next grasp does not pay for a pile trembling at
-    /// solver-noise speeds. Default false (ARCHITECTURE.md, "What a grasp
-    /// simulates").
+    /// solver-noise speeds. Default true since issue 27: it saves 10-25 % of execution and
+    /// leaves outcomes at the perturbation floor (ARCHITECTURE.md, "What a grasp simulates").
     pub sleep_after_settle: bool,
 }
 
@@ -244,6 +244,31 @@ pub struct GripperSpec {
     /// within 7 cm of lift at 8, and was held at 12, 16 and 24 (measured); grasp simulators
     /// raise iterations the same way (VGN runs PyBullet at 150 solver iterations).
     pub solver_iterations: u32,
+    /// How fast the jaws close, m/s of opening. Default 0.15 (assumed: UFACTORY gives the
+    /// closing speed only as a motor speed in r/min, research/gripper.md; 150 mm/s is the top of
+    /// the Robotiq 2F-85's published 20-150 mm/s, a linkage gripper of the same stroke), so the
+    /// full 84 mm closes in 0.56 s. The jaws close at this speed until the force limit stalls
+    /// them, as a servo with a current limit does, so a thin object is squeezed with the full
+    /// force too.
+    pub close_speed: f32,
+    /// How far the second finger moves for each metre the first moves, mirrored: the fingers
+    /// are one linkage driven by one motor. Default 1.0: xarm_ros's gripper URDF makes every
+    /// finger joint a `mimic` of the drive joint with multiplier 1, and VGN couples the Panda's
+    /// fingers by a gear constraint of ratio -1.
+    pub mimic_ratio: f32,
+    /// Stiffness of that coupling, N/m: how hard the linkage holds the fingers' midpoint where
+    /// the ratio puts it. Default 60000 (numerical: a real linkage is rigid; at 60 kN/m a full
+    /// 30 N pushing one finger only moves the pair 0.5 mm off centre), damped critically.
+    pub mimic_stiffness: f32,
+    /// Radius of the contact patch a pad is flattened into, metres. Default 0.005: Hertz's
+    /// contact radius for a rubber pad (E about 5 MPa, Poisson 0.5) pressed with 30 N on a 35 mm
+    /// radius bottle is 4.9 mm; MuJoCo's default torsional friction coefficient is 0.005 m.
+    /// It is what lets the pads resist an object turning about the closing axis
+    /// (`physics::PadPatch`).
+    pub pad_patch_radius: f32,
+    /// Solver contact points on a pad's patch, 1 to 4 (rapier solves friction per group of 4
+    /// points). Default 4; 1 leaves rapier's one or two points, which resist no twist.
+    pub pad_patch_points: u32,
 }
 
 impl Default for GripperSpec {
@@ -267,6 +292,11 @@ impl Default for GripperSpec {
             back_off: 0.004,
             contact_hz: 120.0,
             solver_iterations: 16,
+            close_speed: 0.15,
+            mimic_ratio: 1.0,
+            mimic_stiffness: 60_000.0,
+            pad_patch_radius: 0.005,
+            pad_patch_points: 4,
         }
     }
 }
@@ -368,7 +398,7 @@ impl Default for PhysicsSpec {
             max_settle_steps: 2400,
             gravity: 9.81,
             grasp_neighbourhood: 0.0,
-            sleep_after_settle: false,
+            sleep_after_settle: true,
         }
     }
 }
