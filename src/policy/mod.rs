@@ -108,6 +108,12 @@ impl<'a> Observation<'a> {
         self.gripper
     }
 
+    /// The sensor and calibration the robot is specified with (how accurate its hand-eye
+    /// calibration is known to be, not this trial's error, which no policy sees).
+    pub fn sensor(&self) -> &'a SensorSpec {
+        self.sensor
+    }
+
     /// The trial's seed (the pile's, the sensor's and the calibration's).
     pub fn seed(&self) -> u64 {
         self.seed

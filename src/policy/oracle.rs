@@ -12,8 +12,10 @@
 //! torso too wide, and its head and legs are 6-9 cm from its centre). Its width is the mask's metric extent along
 //! the closing direction within a pad-wide band, and the grasp centre the middle of that extent.
 //! The height map says where the fingers and the palm (a finger length above the tips) would
-//! stop; the candidate's shortfall is how far above the executor's aim (3.5 cm below the centre
-//! surface, or just above the table) that is. Stopping short pinches the object by its top edge:
+//! stop; the candidate's shortfall is how far above the executor's aim that is. The aim is the
+//! executor's own: 3.5 cm below the surface the grasp centre's depth pixel shows (eq. 1-3), or
+//! just above the table, with the centre put on the object's highest pixel within 3 mm; one
+//! convention for plan and execution (ARCHITECTURE.md, "Descents"). Stopping short pinches the object by its top edge:
 //! most slips in clutter came from descents stopped 15-30 mm short (measured). The first ring
 //! with a candidate short by at most `max_shortfall` gives the narrowest such grasp; failing
 //! every object tried, the grasp with the smallest shortfall.
@@ -48,6 +50,12 @@ pub struct OraclePolicy {
     /// Least gap between an object and each jaw at full stroke, metres: an object up to the
     /// stroke less twice this is grasped with the jaws opened fully.
     pub min_gap: f32,
+    /// Standard deviations of the robot's hand-eye calibration error (`sensor.calibration_translation`,
+    /// per axis) that each jaw is opened beyond the executor's own margin, as far as the stroke
+    /// allows, as the paper's OGR widens by the calibration error e_c: the trial's error shifts
+    /// every grasp of a trial alike, and at 2 mm per axis a trial 6 mm off along the closing axis
+    /// (measured, seed 23) put a pad on the edge of every object that filled the opening.
+    pub calibration_sigmas: f32,
 }
 
 impl Default for OraclePolicy {
@@ -70,21 +78,33 @@ impl Default for OraclePolicy {
             cell: 0.002,
             clearance: 0.003,
             min_gap: 0.002,
+            calibration_sigmas: 3.0,
         }
     }
 }
 
-/// A candidate grasp and how far above the executor's aim its fingers would stop, metres.
+/// A candidate grasp: how far above the executor's aim its fingers would stop, and how much of
+/// the calibration allowance each jaw lacks (an object nearly as wide as the stroke), metres.
 struct Candidate {
     grasp: ImageGrasp,
     shortfall: f32,
+    deficit: f32,
     width: f32,
 }
 
 impl Candidate {
+    /// What ranks it: both are millimetres a pad may land on something.
+    fn risk(&self) -> f32 {
+        self.shortfall + self.deficit
+    }
+
     fn better_than(&self, other: &Candidate) -> bool {
-        self.shortfall < other.shortfall - 1e-4
-            || ((self.shortfall - other.shortfall).abs() <= 1e-4 && self.width < other.width)
+        self.risk() < other.risk() - 1e-4 || ((self.risk() - other.risk()).abs() <= 1e-4 && self.width < other.width)
+    }
+
+    /// Good enough to take without looking further.
+    fn clean(&self, max_shortfall: f32) -> bool {
+        self.shortfall <= max_shortfall && self.deficit <= 0.001
     }
 }
 
@@ -159,9 +179,9 @@ impl HeightMap {
 
 impl OraclePolicy {
     /// The best candidate on object `id` in `view` (see the module documentation).
-    fn best_on(&self, view: &View, ids: &[u32], id: u32, g: &GripperSpec) -> Option<Candidate> {
+    /// `spare` is the calibration allowance per jaw, metres.
+    fn best_on(&self, view: &View, ids: &[u32], id: u32, g: &GripperSpec, spare: f32) -> Option<Candidate> {
         let w = view.width();
-        let h = view.region.height as usize;
         let cam = &view.camera;
         let points: Vec<Option<Point3<f32>>> = (0..ids.len())
             .map(|k| {
@@ -221,19 +241,23 @@ impl OraclePolicy {
                     let Some((uv, depth)) = cam.project_world(&Point3::new(mid.x, mid.y, centre_z)) else {
                         continue;
                     };
-                    let (lx, ly) = (uv.x - view.region.x as f32, uv.y - view.region.y as f32);
-                    if lx < 0.0
-                        || ly < 0.0
-                        || lx as usize >= w
-                        || ly as usize >= h
-                        || ids[ly as usize * w + lx as usize] != id
-                    {
+                    // The executor aims at the surface its own depth pixel shows (eq. 1-3 on
+                    // the grasp centre's pixel), and beside a bottle's neck the pixel under
+                    // `mid` can show the shoulder 5 cm below the neck's top: the centre goes to
+                    // the nearest pixel on the object within the box's 3 mm, so that the
+                    // surface the plan assumes is the one the arm aims from.
+                    let Some((uv, depth)) = highest_pixel(view, ids, id, uv, 0.003 * cam.intrinsics.fx / depth) else {
                         continue;
-                    }
-                    // The executor opens to the width plus its margin, at most the stroke.
-                    let half_open = (width + g.opening_margin).min(g.stroke) / 2.0;
+                    };
+                    let surface_z = cam.deproject_world(&uv, depth).z;
+                    // Commanded wider by the calibration allowance where the stroke allows; the
+                    // executor opens to that plus its margin, at most the stroke.
+                    let commanded = width.max((width + 2.0 * spare).min(g.stroke - g.opening_margin));
+                    let half_open = (commanded + g.opening_margin).min(g.stroke) / 2.0;
                     let c = self.clearance;
-                    let finger = [half_open - c, half_open + g.finger_thickness + c];
+                    // Where a finger lands, and what it sweeps on its way in to the object: the
+                    // jaws are one linkage, so a neighbour in either stops both.
+                    let finger = [width / 2.0 + c, half_open + g.finger_thickness + c];
                     let across = g.pad_width / 2.0 + c;
                     let fingers = map
                         .max_in(mid, u, finger, across)
@@ -242,7 +266,7 @@ impl OraclePolicy {
                     // The executor aims the tips at the insertion depth, never lower than
                     // min_tip_height; they stop on whatever is highest under a finger, or a
                     // finger length below whatever is highest under the palm.
-                    let aim = (centre_z - g.insertion).max(table_z + g.min_tip_height);
+                    let aim = (surface_z - g.insertion).max(table_z + g.min_tip_height);
                     let stop = fingers.max(palm - g.finger_length).max(aim);
                     let dir = to_image * Vector3::new(u.x, u.y, 0.0);
                     let c = Candidate {
@@ -250,12 +274,13 @@ impl OraclePolicy {
                         grasp: ImageGrasp {
                             x: uv.x,
                             y: uv.y,
-                            w: width * cam.intrinsics.fx / depth,
+                            w: commanded * cam.intrinsics.fx / depth,
                             h: g.pad_width * cam.intrinsics.fx / depth,
                             theta: dir.y.atan2(dir.x),
                             quality: 1.0,
                         },
                         shortfall: stop - aim,
+                        deficit: (spare - (commanded - width) / 2.0).max(0.0),
                         width,
                     };
                     if best.as_ref().is_none_or(|b| c.better_than(b)) {
@@ -264,7 +289,7 @@ impl OraclePolicy {
                 }
             }
             match best {
-                Some(b) if b.shortfall <= self.max_shortfall => return Some(b),
+                Some(b) if b.clean(self.max_shortfall) => return Some(b),
                 Some(b) if fallback.as_ref().is_none_or(|f| b.better_than(f)) => fallback = Some(b),
                 _ => {}
             }
@@ -297,11 +322,11 @@ impl Policy for OraclePolicy {
             let Some(c) = self.aligned(obs, id, above)? else {
                 continue;
             };
-            if c.shortfall <= self.max_shortfall {
+            if c.clean(self.max_shortfall) {
                 return Ok(Some(c.grasp));
             }
-            if fallback.is_none_or(|f| c.shortfall < f.2) {
-                fallback = Some((id, above, c.shortfall));
+            if fallback.is_none_or(|f| c.risk() < f.2) {
+                fallback = Some((id, above, c.risk()));
             }
         }
         let Some((id, above, _)) = fallback else {
@@ -321,8 +346,43 @@ impl OraclePolicy {
         obs.render(region)?;
         let ids = obs.ground_truth_ids()?.to_vec();
         let Some(view) = obs.last_view() else { return Ok(None) };
-        Ok(self.best_on(view, &ids, id, obs.gripper()))
+        let spare = self.calibration_sigmas * obs.sensor().calibration_translation;
+        Ok(self.best_on(view, &ids, id, obs.gripper(), spare))
     }
+}
+
+/// The pixel of object `id` nearest the camera within `radius` pixels of `uv` (full-image
+/// pixels), as its centre and depth: the grasp centre the executor reads its depth at.
+fn highest_pixel(view: &View, ids: &[u32], id: u32, uv: Point2<f32>, radius: f32) -> Option<(Point2<f32>, f32)> {
+    let (w, h) = (view.width() as i64, view.region.height as i64);
+    let (lx, ly) = (
+        (uv.x - view.region.x as f32).floor() as i64,
+        (uv.y - view.region.y as f32).floor() as i64,
+    );
+    let r = radius.ceil() as i64;
+    let mut best: Option<(i64, i64, f32)> = None;
+    for y in (ly - r).max(0)..=(ly + r).min(h - 1) {
+        for x in (lx - r).max(0)..=(lx + r).min(w - 1) {
+            let (dx, dy) = ((x - lx) as f32, (y - ly) as f32);
+            let k = (y * w + x) as usize;
+            let d = view.depth[k];
+            if dx * dx + dy * dy > radius * radius || ids[k] != id || d <= 0.0 {
+                continue;
+            }
+            if best.is_none_or(|b| d < b.2) {
+                best = Some((x, y, d));
+            }
+        }
+    }
+    best.map(|(x, y, d)| {
+        (
+            Point2::new(
+                (x + view.region.x as i64) as f32 + 0.5,
+                (y + view.region.y as i64) as f32 + 0.5,
+            ),
+            d,
+        )
+    })
 }
 
 /// The objects of the current (full) view, nearest depth first, each with the world x/y of its
