@@ -419,3 +419,36 @@ fn topmost_first(obs: &Observation) -> Result<Vec<(u32, [f32; 2])>> {
     order.sort_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)));
     Ok(order.into_iter().map(|(id, _, xy)| (id, xy)).collect())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::camera::Camera;
+    use crate::scene::CameraSpec;
+
+    #[test]
+    fn the_grasp_centre_moves_to_the_objects_nearest_pixel_within_the_radius() {
+        // A 20 x 20 block at (100, 50) of the image: object 1 everywhere, its nearest pixel
+        // (a bottle's neck seen from above) 3 px right of the start, a nearer pixel of object 2
+        // beside it and a nearer one of object 1 beyond the radius.
+        let cam = Camera::home(&CameraSpec::default());
+        let region = Region {
+            x: 100,
+            y: 50,
+            width: 20,
+            height: 20,
+        };
+        let mut depth = vec![0.35_f32; 400];
+        let mut ids = vec![1_u32; 400];
+        let at = |x: usize, y: usize| y * 20 + x;
+        depth[at(13, 10)] = 0.30;
+        depth[at(11, 10)] = 0.25;
+        ids[at(11, 10)] = 2;
+        depth[at(19, 10)] = 0.20;
+        let view = View::new(cam, region, vec![[0, 0, 0]; 400], depth);
+        let (uv, d) = highest_pixel(&view, &ids, 1, Point2::new(110.5, 60.5), 4.0).unwrap();
+        assert_eq!((uv, d), (Point2::new(113.5, 60.5), 0.30));
+        // No pixel of the object within the radius: no centre.
+        assert!(highest_pixel(&view, &ids, 3, Point2::new(110.5, 60.5), 4.0).is_none());
+    }
+}

@@ -205,9 +205,11 @@ mod tests {
                 rec.grasp,
                 rec.command
             );
-            // Across the 4 cm side, not the 8 cm one.
+            // Across the 4 cm side, not the 8 cm one, opened by the oracle's calibration
+            // allowance (3 sigma of 2 mm per jaw) on top of it.
+            let spare = 2.0 * 3.0 * scene.spec.sensor.calibration_translation;
             assert!(
-                (rec.command.unwrap().width - 0.04).abs() < 0.01,
+                (rec.command.unwrap().width - (0.04 + spare)).abs() < 0.006,
                 "pose {k}: {:?}",
                 rec.command
             );
