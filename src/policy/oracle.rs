@@ -108,6 +108,54 @@ impl Candidate {
     }
 }
 
+/// A mask's points for one closing direction u, sorted by their coordinate across it (v), with
+/// the least and greatest coordinate along u of each block of [`Band::BLOCK`] of them: the
+/// extent of the mask within any band across u costs a binary search and a few blocks, not a
+/// pass over the mask (113 centres x 36 directions per object).
+struct Band {
+    across: Vec<f32>,
+    along: Vec<f32>,
+    blocks: Vec<(f32, f32)>,
+}
+
+impl Band {
+    const BLOCK: usize = 32;
+
+    fn of(mask: &[Vector2<f32>], u: Vector2<f32>) -> Band {
+        let v = Vector2::new(-u.y, u.x);
+        let mut points: Vec<(f32, f32)> = mask.iter().map(|p| (p.dot(&v), p.dot(&u))).collect();
+        points.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let (across, along): (Vec<f32>, Vec<f32>) = points.into_iter().unzip();
+        let blocks = along
+            .chunks(Self::BLOCK)
+            .map(|c| c.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), &x| (lo.min(x), hi.max(x))))
+            .collect();
+        Band { across, along, blocks }
+    }
+
+    /// Least and greatest coordinate along u of the points within `half` of `centre` across.
+    fn extent(&self, centre: f32, half: f32) -> Option<(f32, f32)> {
+        let start = self.across.partition_point(|&a| a < centre - half);
+        let end = self.across.partition_point(|&a| a <= centre + half);
+        if start >= end {
+            return None;
+        }
+        let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
+        let mut k = start;
+        while k < end {
+            if k % Self::BLOCK == 0 && k + Self::BLOCK <= end {
+                let (a, b) = self.blocks[k / Self::BLOCK];
+                (lo, hi) = (lo.min(a), hi.max(b));
+                k += Self::BLOCK;
+            } else {
+                (lo, hi) = (lo.min(self.along[k]), hi.max(self.along[k]));
+                k += 1;
+            }
+        }
+        Some((lo, hi))
+    }
+}
+
 /// Highest point seen in each cell of a world-aligned grid; `-inf` where nothing was seen.
 struct HeightMap {
     origin: Vector2<f32>,
@@ -210,29 +258,43 @@ impl OraclePolicy {
         let to_image = cam.world_from_camera.rotation.inverse();
         let table_z = 0.0;
         let steps = (180.0 / self.angle_step_deg) as u32;
+        let bands: Vec<Band> = (0..steps)
+            .map(|s| {
+                let yaw = (s as f32 * self.angle_step_deg).to_radians();
+                Band::of(&mask, Vector2::new(yaw.cos(), yaw.sin()))
+            })
+            .collect();
         let mut fallback: Option<Candidate> = None;
         for &(radius, count) in &self.rings {
             let mut best: Option<Candidate> = None;
             for j in 0..count {
                 let phi = std::f32::consts::TAU * j as f32 / count as f32;
                 let through = centroid + Vector2::new(phi.cos(), phi.sin()) * radius;
-                for s in 0..steps {
+                for (s, band) in bands.iter().enumerate() {
                     let yaw = (s as f32 * self.angle_step_deg).to_radians();
                     let u = Vector2::new(yaw.cos(), yaw.sin());
                     let v = Vector2::new(-u.y, u.x);
-                    let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
-                    for p in &mask {
-                        let d = p - through;
-                        if d.dot(&v).abs() <= g.pad_width / 2.0 {
-                            lo = lo.min(d.dot(&u));
-                            hi = hi.max(d.dot(&u));
-                        }
-                    }
+                    // The mask's extent along u within the pad-wide band through `through`.
+                    let Some((lo, hi)) = band.extent(through.dot(&v), g.pad_width / 2.0) else {
+                        continue;
+                    };
                     let width = hi - lo;
                     if !width.is_finite() || width > g.stroke - 2.0 * self.min_gap {
                         continue;
                     }
-                    let mid = through + u * (lo + hi) / 2.0;
+                    // Commanded wider by the calibration allowance where the stroke allows; the
+                    // executor opens to that plus its margin, at most the stroke.
+                    let commanded = width.max((width + 2.0 * spare).min(g.stroke - g.opening_margin));
+                    let deficit = (spare - (commanded - width) / 2.0).max(0.0);
+                    // The shortfall is never negative, so the deficit bounds the risk from
+                    // below: a candidate that cannot beat the best so far is not looked at.
+                    if best
+                        .as_ref()
+                        .is_some_and(|b| deficit > b.risk() + 1e-4 || (deficit >= b.risk() - 1e-4 && width >= b.width))
+                    {
+                        continue;
+                    }
+                    let mid = through + u * ((lo + hi) / 2.0 - through.dot(&u));
                     let centre_z = map.max_in(mid, u, [-0.003, 0.003], 0.003);
                     if !centre_z.is_finite() {
                         continue;
@@ -250,9 +312,6 @@ impl OraclePolicy {
                         continue;
                     };
                     let surface_z = cam.deproject_world(&uv, depth).z;
-                    // Commanded wider by the calibration allowance where the stroke allows; the
-                    // executor opens to that plus its margin, at most the stroke.
-                    let commanded = width.max((width + 2.0 * spare).min(g.stroke - g.opening_margin));
                     let half_open = (commanded + g.opening_margin).min(g.stroke) / 2.0;
                     let c = self.clearance;
                     // Where a finger lands, and what it sweeps on its way in to the object: the
@@ -280,7 +339,7 @@ impl OraclePolicy {
                             quality: 1.0,
                         },
                         shortfall: stop - aim,
-                        deficit: (spare - (commanded - width) / 2.0).max(0.0),
+                        deficit,
                         width,
                     };
                     if best.as_ref().is_none_or(|b| c.better_than(b)) {
@@ -450,5 +509,40 @@ mod tests {
         assert_eq!((uv, d), (Point2::new(113.5, 60.5), 0.30));
         // No pixel of the object within the radius: no centre.
         assert!(highest_pixel(&view, &ids, 3, Point2::new(110.5, 60.5), 4.0).is_none());
+    }
+}
+
+#[cfg(test)]
+mod band_tests {
+    use super::*;
+
+    #[test]
+    fn a_band_gives_the_extent_a_pass_over_the_mask_gives() {
+        // 500 points of a ring-and-bar shape, every direction and band position tried.
+        let mask: Vec<Vector2<f32>> = (0..500)
+            .map(|k| {
+                let a = k as f32 * 0.137;
+                let r = 0.02 + 0.01 * (k % 7) as f32 / 7.0;
+                Vector2::new(r * a.cos() + 0.003 * (k % 3) as f32, 0.6 * r * a.sin())
+            })
+            .collect();
+        for s in 0..36 {
+            let yaw = (s as f32 * 5.0).to_radians();
+            let u = Vector2::new(yaw.cos(), yaw.sin());
+            let v = Vector2::new(-u.y, u.x);
+            let band = Band::of(&mask, u);
+            for c in -40..=40 {
+                let centre = c as f32 * 0.001;
+                let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
+                for p in &mask {
+                    if (p.dot(&v) - centre).abs() <= 0.015 {
+                        lo = lo.min(p.dot(&u));
+                        hi = hi.max(p.dot(&u));
+                    }
+                }
+                let expected = lo.is_finite().then_some((lo, hi));
+                assert_eq!(band.extent(centre, 0.015), expected, "direction {s}, band at {centre}");
+            }
+        }
     }
 }
