@@ -12,7 +12,7 @@
 
 use super::views::Shot;
 use crate::camera::sensor::CalibrationError;
-use crate::execution::{execute, Outcome, Workspace};
+use crate::execution::{lifts, Workspace};
 use crate::grasp::{to_gripper, ImageGrasp, WidthAngleMap};
 use crate::pile::Pile;
 use crate::rng::Rng;
@@ -150,13 +150,13 @@ pub fn label(
             continue;
         };
         let mut world = pile.world.clone();
-        let done = execute(&mut world, &command, Some(object), workspace, gripper);
+        let lifted = lifts(&mut world, &command, object, workspace, gripper);
         labels.tried += 1;
         if world.fault().is_some() {
             labels.faults += 1;
             continue;
         }
-        if matches!(done.outcome, Outcome::Success { .. }) && done.lifted.contains(&object) {
+        if lifted {
             labels.positives.push(g);
         }
     }

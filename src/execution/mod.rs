@@ -191,6 +191,9 @@ pub fn execute(
     execute_traced(world, cmd, target, workspace, spec, false)
 }
 
+/// How far above everything under the jaws' reach the tips start their descent, metres.
+const START_CLEARANCE: f32 = 0.01;
+
 /// What the descent found: where the palm ended up, what it struck on the way.
 pub(crate) struct Descent {
     /// The palm where the fingers will close.
@@ -290,8 +293,16 @@ fn on_pad(w: &PhysicsWorld, g: &Gripper, target: Option<u32>, k: usize) -> Optio
 }
 
 /// Lifts the palm from `from` by the spec's lift and holds it there, watching the target leave
-/// the pads.
-fn lift_and_hold(world: &mut PhysicsWorld, g: &mut Gripper, from: Isometry3<f32>, spec: &GripperSpec, target: Option<u32>, trace: &mut Trace) {
+/// the pads; with `stop_when_lost`, returns true as soon as a held target has left them.
+fn lift_and_hold(
+    world: &mut PhysicsWorld,
+    g: &mut Gripper,
+    from: Isometry3<f32>,
+    spec: &GripperSpec,
+    target: Option<u32>,
+    trace: &mut Trace,
+    stop_when_lost: bool,
+) -> bool {
     let lifted_pose = Isometry3::from_parts(
         Translation3::from(from.translation.vector + Vector3::new(0.0, 0.0, spec.lift)),
         from.rotation,
@@ -308,13 +319,20 @@ fn lift_and_hold(world: &mut PhysicsWorld, g: &mut Gripper, from: Isometry3<f32>
     };
     move_palm(world, g, lifted_pose, spec, |w, g| {
         watch(w, g, trace);
-        true
+        !(stop_when_lost && trace.lost_at.is_some())
     });
+    if stop_when_lost && trace.lost_at.is_some() {
+        return true;
+    }
     g.palm_target = lifted_pose;
     for _ in 0..(spec.hold_s / world.params.dt) as u32 {
         g.step(world);
         watch(world, g, trace);
+        if stop_when_lost && trace.lost_at.is_some() {
+            return true;
+        }
     }
+    false
 }
 
 /// [`execute`], with the side view of the jaws at closing when `side_view` is set.
@@ -325,6 +343,35 @@ pub fn execute_traced(
     workspace: &Workspace,
     spec: &GripperSpec,
     side_view: bool,
+) -> Execution {
+    run(world, cmd, target, workspace, spec, side_view, Until::Done)
+}
+
+/// Whether executing `cmd` lifts `target`, for labelling a grasp in a copy of the world that
+/// is thrown away after: the execution stops as soon as the target cannot come up any more
+/// (it touches neither pad once the jaws have closed, or it left the pads during the lift), so
+/// a failing candidate does not pay for the rest of the lift and the hold. An object carried up
+/// without touching a pad (on top of another lifted one) is counted as not lifted.
+pub fn lifts(world: &mut PhysicsWorld, cmd: &GripperCommand, target: u32, workspace: &Workspace, spec: &GripperSpec) -> bool {
+    let done = run(world, cmd, Some(target), workspace, spec, false, Until::Decided);
+    done.outcome.is_success() && done.lifted.contains(&target)
+}
+
+/// How long an execution runs: to the end, or until its outcome for the target is decided.
+#[derive(Clone, Copy, PartialEq)]
+enum Until {
+    Done,
+    Decided,
+}
+
+fn run(
+    world: &mut PhysicsWorld,
+    cmd: &GripperCommand,
+    target: Option<u32>,
+    workspace: &Workspace,
+    spec: &GripperSpec,
+    side_view: bool,
+    until: Until,
 ) -> Execution {
     let [x, y, z] = cmd.position;
     if !(x.is_finite() && y.is_finite() && z.is_finite() && cmd.width.is_finite() && cmd.yaw.is_finite())
@@ -346,7 +393,14 @@ pub fn execute_traced(
     let opening = (cmd.width + spec.opening_margin).clamp(0.0, spec.stroke);
     let tip = Vector3::new(x, y, (z - spec.insertion).max(spec.min_tip_height));
     let grasp_pose = palm_pose(&tip, cmd.yaw, spec);
-    let above = palm_pose(&(tip + Vector3::new(0.0, 0.0, spec.approach)), cmd.yaw, spec);
+    // The descent starts `approach` above the grasp height, or lower where nothing under the
+    // jaws' reach comes that high: the arm's path through free space above the pile touches
+    // nothing, and simulating it only costs time (a whole 12 cm at 0.1 m/s is 1.2 s of a 4 s
+    // grasp). The simulator reads the world's boxes for it, as a robot's planner would clear
+    // the pile by its known height; the policy never sees them.
+    let free = world.top_within([x, y], spec.reach()) + START_CLEARANCE;
+    let start = spec.approach.min((free - tip.z).max(START_CLEARANCE));
+    let above = palm_pose(&(tip + Vector3::new(0.0, 0.0, start)), cmd.yaw, spec);
     let before: Vec<(u32, f32)> = world.object_heights();
     let mut g = Gripper::build(world, above, opening, spec);
     g.hold_open(world, opening, spec);
@@ -387,8 +441,29 @@ pub fn execute_traced(
         }
     }
     let side_view = first_view.map(|a| side_view::side_by_side(&a, &view(world)));
+    let decided_failure = |world: &mut PhysicsWorld, g: Gripper, trace: Trace| {
+        g.remove(world);
+        Execution {
+            outcome: Outcome::Failure(FailureCause::Slipped),
+            lifted: vec![],
+            held: held.clone(),
+            stopped_short: descent.pose.translation.z - descent.planned_z,
+            trace,
+            mechanism: None,
+            side_view: None,
+        }
+    };
+    if until == Until::Decided
+        && on_pad(world, &g, target, 0).is_none()
+        && on_pad(world, &g, target, 1).is_none()
+    {
+        return decided_failure(world, g, trace);
+    }
 
-    lift_and_hold(world, &mut g, descent.pose, spec, target, &mut trace);
+    let lost = lift_and_hold(world, &mut g, descent.pose, spec, target, &mut trace, until == Until::Decided);
+    if lost {
+        return decided_failure(world, g, trace);
+    }
     let after = world.object_heights();
     g.remove(world);
 

@@ -332,3 +332,34 @@ fn the_jaws_squeeze_a_thin_object_with_the_full_force_and_stay_centred() {
     let (_, rb) = w.bodies.iter().find(|(_, rb)| rb.user_data == 1).unwrap();
     assert!(rb.translation().x.abs() < 0.002, "card at x = {}", rb.translation().x);
 }
+
+#[test]
+fn a_label_stopped_once_decided_agrees_with_the_whole_execution() {
+    // Grasps that lift, slip, miss and land on the object, on a box and a dumbbell.
+    let mut cases: Vec<(fn() -> PhysicsWorld, GripperCommand)> = Vec::new();
+    fn a_box() -> PhysicsWorld {
+        box_on_table([0.04, 0.02, 0.025], 0.15, 0.6, [0.0, 0.0])
+    }
+    for (dx, width, yaw) in [
+        (0.0, 0.04, ACROSS_Y),
+        (0.03, 0.04, ACROSS_Y),
+        (0.0, 0.04, 0.0),
+        (0.06, 0.04, ACROSS_Y),
+        (0.0, 0.02, ACROSS_Y),
+    ] {
+        cases.push((a_box, command(dx, 0.0, 0.05, width, yaw)));
+    }
+    for (dy, yaw) in [(0.0, 0.0), (0.05, 0.0), (0.08, 0.0), (0.0, ACROSS_Y)] {
+        cases.push((dumbbell_on_table, command(0.0, dy, 0.04, 0.045, yaw)));
+    }
+    let spec = GripperSpec::default();
+    let mut outcomes = Vec::new();
+    for (world, cmd) in cases {
+        let whole = execute(&mut world(), &cmd, Some(1), &WS, &spec);
+        let label = lifts(&mut world(), &cmd, 1, &WS, &spec);
+        assert_eq!(label, whole.outcome.is_success(), "{cmd:?}: {:?}", whole.outcome);
+        outcomes.push(whole.outcome.is_success());
+    }
+    // The set holds both kinds, or it tests nothing.
+    assert!(outcomes.contains(&true) && outcomes.contains(&false), "{outcomes:?}");
+}

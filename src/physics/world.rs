@@ -544,6 +544,22 @@ impl PhysicsWorld {
             .reduce(|a, b| a.merged(&b))
     }
 
+    /// Height of the highest object collider whose box reaches within `radius` (horizontally)
+    /// of `centre`, or 0 (the table top) when none does.
+    pub fn top_within(&self, centre: [f32; 2], radius: f32) -> f32 {
+        self.colliders
+            .iter()
+            .filter(|(_, c)| c.parent().is_some() && (c.user_data as u32) != STATIC_ID && (c.user_data as u32) != u32::MAX)
+            .map(|(_, c)| c.compute_aabb())
+            .filter(|a| {
+                let dx = (centre[0] - centre[0].clamp(a.mins.x, a.maxs.x)).abs();
+                let dy = (centre[1] - centre[1].clamp(a.mins.y, a.maxs.y)).abs();
+                dx.hypot(dy) <= radius
+            })
+            .map(|a| a.maxs.z)
+            .fold(0.0, f32::max)
+    }
+
     /// Mass (kg) and centre of mass (world) of object `id`'s bodies.
     pub fn object_mass_centre(&self, id: u32) -> Option<(f32, Point<f32>)> {
         let (mut m, mut c) = (0.0, Vector3::zeros());
@@ -595,6 +611,20 @@ mod tests {
         let collider = ColliderBuilder::ball(0.02).mass(0.1).user_data(1).build();
         w.colliders.insert_with_parent(collider, body, &mut w.bodies);
         body
+    }
+
+    #[test]
+    fn the_top_within_a_disc_is_the_highest_box_that_reaches_into_it() {
+        let mut w = PhysicsWorld::new(&PhysicsSpec::default());
+        ball(&mut w, 0.05, Vector3::zeros());
+        let far = w.bodies.insert(RigidBodyBuilder::dynamic().translation(Vector3::new(0.3, 0.0, 0.2)).user_data(2).build());
+        let collider = ColliderBuilder::ball(0.02).user_data(2).build();
+        w.colliders.insert_with_parent(collider, far, &mut w.bodies);
+        // The near ball's box top is at 7 cm; the far one (30 cm away, top 22 cm) only counts
+        // once the disc reaches its box.
+        assert!((w.top_within([0.0, 0.0], 0.1) - 0.07).abs() < 1e-5);
+        assert!((w.top_within([0.0, 0.0], 0.29) - 0.22).abs() < 1e-5);
+        assert_eq!(w.top_within([-0.5, 0.0], 0.1), 0.0);
     }
 
     #[test]

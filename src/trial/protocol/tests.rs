@@ -255,11 +255,14 @@ fn an_attempt_the_physics_blows_up_in_is_a_physics_error_and_the_pile_goes_back(
     let first = &t.rows[0].record;
     assert_eq!(first.outcome, Outcome::Failure(FailureCause::PhysicsError));
     assert!(first.lifted.is_empty() && first.physics_error.is_some(), "{first:?}");
-    // The row says which body, how it moved and what it pressed on: here a finger, flung
-    // out of its linkage by the palm's jump (whether it still touches the box it hit depends
-    // on the step at which it passed 20 m/s).
+    // The row says which body, how it moved and what it pressed on: a finger flung out of its
+    // linkage by the palm's jump, or the box the jump hit (which one passes 20 m/s first
+    // depends on where the descent starts).
     let why = first.physics_error.as_deref().unwrap();
-    assert!(why.starts_with("the gripper at step"), "{why}");
+    assert!(
+        why.starts_with("the gripper at step") || why.starts_with("object 1 at step"),
+        "{why}"
+    );
     assert!(why.contains("m/s along") && why.contains("rad/s"), "{why}");
     assert!(why.contains("; touching "), "{why}");
     // Nothing came up: both objects are back where they were and the protocol went on.
