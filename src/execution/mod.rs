@@ -130,7 +130,7 @@ fn move_palm(
 ) -> Isometry3<f32> {
     let from = *world.bodies[g.palm].position();
     let dist = (to.translation.vector - from.translation.vector).norm();
-    let dt = world.params.dt;
+    let dt = world.dt();
     let (v, a) = (spec.speed, spec.acceleration);
     // Distance covered by time t of a move that accelerates to v (or to the peak speed a short
     // move reaches), cruises and brakes symmetrically.
@@ -270,7 +270,7 @@ fn descend(
 fn close(world: &mut PhysicsWorld, g: &mut Gripper, at: Isometry3<f32>, spec: &GripperSpec, target: Option<u32>, trace: &mut Trace) -> Vec<u32> {
     g.close(world, spec);
     g.palm_target = at;
-    let dt = world.params.dt;
+    let dt = world.dt();
     let longest = ((spec.stroke / spec.close_speed + 0.25) / dt).ceil() as usize;
     let window = (0.05 / dt).ceil().max(1.0) as usize;
     let mut spans: Vec<f32> = Vec::with_capacity(longest);
@@ -325,7 +325,7 @@ fn lift_and_hold(
         return true;
     }
     g.palm_target = lifted_pose;
-    for _ in 0..(spec.hold_s / world.params.dt) as u32 {
+    for _ in 0..(spec.hold_s / world.dt()) as u32 {
         g.step(world);
         watch(world, g, trace);
         if stop_when_lost && trace.lost_at.is_some() {

@@ -90,8 +90,10 @@ pub struct Held {
 
 /// The simulation state.
 pub struct PhysicsWorld {
-    pub gravity: Vector3<f32>,
-    pub params: IntegrationParameters,
+    // Set once from the scene: a step that needs other parameters (a grasp's) passes them per
+    // call (`grasp_step`), so nothing overwrites these and restores them later.
+    gravity: Vector3<f32>,
+    params: IntegrationParameters,
     pub bodies: RigidBodySet,
     pub colliders: ColliderSet,
     pub impulse_joints: ImpulseJointSet,
@@ -211,6 +213,11 @@ impl PhysicsWorld {
                 what: format!("the physics engine panicked: {p}"),
             }),
         };
+    }
+
+    /// Seconds per step.
+    pub fn dt(&self) -> f32 {
+        self.params.dt
     }
 
     /// The first fault seen, if any.

@@ -375,7 +375,7 @@ fn settle(world: &mut PhysicsWorld, bodies: &[BodyInfo], speed: f32, window: u32
             .map(|b| w.bodies.get(b.handle).map(|rb| *rb.position()))
             .collect()
     };
-    let limit = speed * window as f32 * world.params.dt;
+    let limit = speed * window as f32 * world.dt();
     let mut start = snapshot(world);
     while *steps < cap {
         world.step();

@@ -216,7 +216,9 @@ pub struct GripperSpec {
     /// Lowest finger-tip height above the table, metres: the fingers never go into it.
     /// Default 0.003.
     pub min_tip_height: f32,
-    /// Start of the descent above the grasp height, metres. Default 0.12.
+    /// Start of the descent above the grasp height, metres: at most this, and no higher than
+    /// 1 cm above the highest object box within the jaws' reach (free space is not simulated
+    /// for nothing). Default 0.12.
     pub approach: f32,
     /// Lift height, metres, and hold time, seconds. Defaults 0.20 and 0.5.
     pub lift: f32,
