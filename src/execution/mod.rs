@@ -125,13 +125,14 @@ fn move_palm(
     world: &mut PhysicsWorld,
     g: &mut Gripper,
     to: Isometry3<f32>,
+    speed: f32,
     spec: &GripperSpec,
     mut each: impl FnMut(&PhysicsWorld, &Gripper) -> bool,
 ) -> Isometry3<f32> {
     let from = *world.bodies[g.palm].position();
     let dist = (to.translation.vector - from.translation.vector).norm();
     let dt = world.dt();
-    let (v, a) = (spec.speed, spec.acceleration);
+    let (v, a) = (speed, spec.acceleration);
     // Distance covered by time t of a move that accelerates to v (or to the peak speed a short
     // move reaches), cruises and brakes symmetrically.
     let ramp = (v / a).min((dist / a).sqrt());
@@ -221,7 +222,7 @@ fn descend(
     let colliders = g.colliders();
     let planned_z = to.translation.z;
     let mut stopped_on = None;
-    let at = move_palm(world, g, to, spec, |w, _| {
+    let at = move_palm(world, g, to, spec.speed, spec, |w, _| {
         let touches: Vec<(usize, crate::physics::Touch)> = colliders
             .iter()
             .enumerate()
@@ -249,7 +250,7 @@ fn descend(
             Translation3::from(at.translation.vector + Vector3::new(0.0, 0.0, spec.back_off)),
             at.rotation,
         );
-        move_palm(world, g, back, spec, |_, _| true)
+        move_palm(world, g, back, spec.speed, spec, |_, _| true)
     } else {
         at
     };
@@ -317,7 +318,7 @@ fn lift_and_hold(
             trace.lost_at = Some(w.bodies[g.palm].translation().z - from.translation.z);
         }
     };
-    move_palm(world, g, lifted_pose, spec, |w, g| {
+    move_palm(world, g, lifted_pose, spec.lift_speed, spec, |w, g| {
         watch(w, g, trace);
         !(stop_when_lost && trace.lost_at.is_some())
     });

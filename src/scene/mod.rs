@@ -336,6 +336,7 @@ fn validate(path: &Path, s: &SceneSpec) -> Result<()> {
         ("gripper.stop_force", g.stop_force),
         ("gripper.contact_hz", g.contact_hz),
         ("gripper.close_speed", g.close_speed),
+        ("gripper.lift_speed", g.lift_speed),
         ("gripper.mimic_ratio", g.mimic_ratio),
         ("gripper.mimic_stiffness", g.mimic_stiffness),
     ] {
@@ -363,6 +364,7 @@ fn validate(path: &Path, s: &SceneSpec) -> Result<()> {
         ("gripper.hold_s", g.hold_s, 60.0),
         ("gripper.contact_hz", g.contact_hz, 1000.0),
         ("gripper.close_speed", g.close_speed, 2.0),
+        ("gripper.lift_speed", g.lift_speed, 1.0),
         ("gripper.mimic_ratio", g.mimic_ratio, 10.0),
         ("gripper.mimic_stiffness", g.mimic_stiffness, 1.0e8),
         ("gripper.pad_patch_radius", g.pad_patch_radius, 0.02),

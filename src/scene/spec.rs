@@ -228,6 +228,10 @@ pub struct GripperSpec {
     /// (2000 mm/s^2).
     pub speed: f32,
     pub acceleration: f32,
+    /// Tool speed while lifting what the jaws hold, m/s. Default 0.30 (the xArm SDK's move
+    /// examples use 100-600 mm/s; a held object feels the same 2 m/s^2 of acceleration whatever
+    /// the cruise speed, so only the simulated time changes: 20 cm take 0.8 s, not 2.05 s).
+    pub lift_speed: f32,
     /// Upward contact force on fingers and palm at which the descent stops, newtons: what
     /// resists the motion along the arm's path, as a wrist force sensor or the arm's
     /// current-based collision detection feels it (a finger brushing a neighbour's side does
@@ -290,6 +294,7 @@ impl Default for GripperSpec {
             hold_s: 0.5,
             speed: 0.10,
             acceleration: 2.0,
+            lift_speed: 0.30,
             stop_force: 10.0,
             back_off: 0.004,
             contact_hz: 120.0,
