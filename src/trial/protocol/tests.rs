@@ -243,6 +243,7 @@ fn an_attempt_the_physics_blows_up_in_is_a_physics_error_and_the_pile_goes_back(
     let pile = pile_of_boxes(&scene, &[BoxAt::small(-0.1, 0.0, 0.3), BoxAt::small(0.12, 0.05, 1.2)]);
     let wild = GripperSpec {
         speed: 1000.0,
+        lift_speed: 1000.0,
         acceleration: 1e9,
         ..GripperSpec::default()
     };
