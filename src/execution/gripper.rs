@@ -169,8 +169,13 @@ impl Gripper {
         let (span, rate) = self.span(world);
         let share = 1.0 / (1.0 + self.ratio);
         if let Some(j) = world.impulse_joints.get_mut(self.mimic, false) {
-            j.data
-                .set_motor(JointAxis::LinX, -span * share, -rate * share, self.stiffness, self.damping);
+            j.data.set_motor(
+                JointAxis::LinX,
+                -span * share,
+                -rate * share,
+                self.stiffness,
+                self.damping,
+            );
         }
     }
 
@@ -189,7 +194,8 @@ impl Gripper {
     /// Closes the jaws at the spec's speed until the force limit stalls them.
     pub fn close(&self, world: &mut PhysicsWorld, spec: &GripperSpec) {
         if let Some(j) = world.impulse_joints.get_mut(self.drive, true) {
-            j.data.set_motor_velocity(JointAxis::LinX, -spec.close_speed, CLOSE_GAIN);
+            j.data
+                .set_motor_velocity(JointAxis::LinX, -spec.close_speed, CLOSE_GAIN);
         }
     }
 

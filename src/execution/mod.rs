@@ -268,7 +268,14 @@ fn descend(
 /// Closes the jaws with the palm held at `at` until they stall (the span stops shrinking for
 /// 50 ms) or the full stroke's closing time has passed, noting whether the target touched a pad.
 /// Returns the objects held between both pads.
-fn close(world: &mut PhysicsWorld, g: &mut Gripper, at: Isometry3<f32>, spec: &GripperSpec, target: Option<u32>, trace: &mut Trace) -> Vec<u32> {
+fn close(
+    world: &mut PhysicsWorld,
+    g: &mut Gripper,
+    at: Isometry3<f32>,
+    spec: &GripperSpec,
+    target: Option<u32>,
+    trace: &mut Trace,
+) -> Vec<u32> {
     g.close(world, spec);
     g.palm_target = at;
     let dt = world.dt();
@@ -353,7 +360,13 @@ pub fn execute_traced(
 /// (it touches neither pad once the jaws have closed, or it left the pads during the lift), so
 /// a failing candidate does not pay for the rest of the lift and the hold. An object carried up
 /// without touching a pad (on top of another lifted one) is counted as not lifted.
-pub fn lifts(world: &mut PhysicsWorld, cmd: &GripperCommand, target: u32, workspace: &Workspace, spec: &GripperSpec) -> bool {
+pub fn lifts(
+    world: &mut PhysicsWorld,
+    cmd: &GripperCommand,
+    target: u32,
+    workspace: &Workspace,
+    spec: &GripperSpec,
+) -> bool {
     let done = run(world, cmd, Some(target), workspace, spec, false, Until::Decided);
     done.outcome.is_success() && done.lifted.contains(&target)
 }
@@ -454,14 +467,19 @@ fn run(
             side_view: None,
         }
     };
-    if until == Until::Decided
-        && on_pad(world, &g, target, 0).is_none()
-        && on_pad(world, &g, target, 1).is_none()
-    {
+    if until == Until::Decided && on_pad(world, &g, target, 0).is_none() && on_pad(world, &g, target, 1).is_none() {
         return decided_failure(world, g, trace);
     }
 
-    let lost = lift_and_hold(world, &mut g, descent.pose, spec, target, &mut trace, until == Until::Decided);
+    let lost = lift_and_hold(
+        world,
+        &mut g,
+        descent.pose,
+        spec,
+        target,
+        &mut trace,
+        until == Until::Decided,
+    );
     if lost {
         return decided_failure(world, g, trace);
     }
@@ -478,9 +496,7 @@ fn run(
         (None, false) => Outcome::Success { lifted: lifted.clone() },
         (_, false) => Outcome::Failure(FailureCause::WrongObject),
         (_, true) if !held.is_empty() => Outcome::Failure(FailureCause::Slipped),
-        (_, true) if descent.struck.iter().any(|&id| Some(id) != target) => {
-            Outcome::Failure(FailureCause::Collision)
-        }
+        (_, true) if descent.struck.iter().any(|&id| Some(id) != target) => Outcome::Failure(FailureCause::Collision),
         (_, true) => Outcome::Failure(FailureCause::Empty),
     };
     let stopped_short = descent.pose.translation.z - descent.planned_z;

@@ -61,7 +61,9 @@ impl PhysicsHooks for PadHooks {
             return;
         };
         let Some(collider) = ctx.colliders.get(pad) else { return };
-        let Some(cuboid) = collider.shape().as_cuboid() else { return };
+        let Some(cuboid) = collider.shape().as_cuboid() else {
+            return;
+        };
         let pose = *collider.position();
         // The pad's face is the finger box's face across its local x (the closing axis); a
         // contact on the tip or the sides keeps rapier's points.

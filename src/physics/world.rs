@@ -556,7 +556,9 @@ impl PhysicsWorld {
     pub fn top_within(&self, centre: [f32; 2], radius: f32) -> f32 {
         self.colliders
             .iter()
-            .filter(|(_, c)| c.parent().is_some() && (c.user_data as u32) != STATIC_ID && (c.user_data as u32) != u32::MAX)
+            .filter(|(_, c)| {
+                c.parent().is_some() && (c.user_data as u32) != STATIC_ID && (c.user_data as u32) != u32::MAX
+            })
             .map(|(_, c)| c.compute_aabb())
             .filter(|a| {
                 let dx = (centre[0] - centre[0].clamp(a.mins.x, a.maxs.x)).abs();
@@ -624,7 +626,12 @@ mod tests {
     fn the_top_within_a_disc_is_the_highest_box_that_reaches_into_it() {
         let mut w = PhysicsWorld::new(&PhysicsSpec::default());
         ball(&mut w, 0.05, Vector3::zeros());
-        let far = w.bodies.insert(RigidBodyBuilder::dynamic().translation(Vector3::new(0.3, 0.0, 0.2)).user_data(2).build());
+        let far = w.bodies.insert(
+            RigidBodyBuilder::dynamic()
+                .translation(Vector3::new(0.3, 0.0, 0.2))
+                .user_data(2)
+                .build(),
+        );
         let collider = ColliderBuilder::ball(0.02).user_data(2).build();
         w.colliders.insert_with_parent(collider, far, &mut w.bodies);
         // The near ball's box top is at 7 cm; the far one (30 cm away, top 22 cm) only counts

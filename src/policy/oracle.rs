@@ -128,7 +128,11 @@ impl Band {
         let (across, along): (Vec<f32>, Vec<f32>) = points.into_iter().unzip();
         let blocks = along
             .chunks(Self::BLOCK)
-            .map(|c| c.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), &x| (lo.min(x), hi.max(x))))
+            .map(|c| {
+                c.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), &x| {
+                    (lo.min(x), hi.max(x))
+                })
+            })
             .collect();
         Band { across, along, blocks }
     }
