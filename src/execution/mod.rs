@@ -441,6 +441,7 @@ fn run(
 
     let held = close(world, &mut g, descent.pose, spec, target, &mut trace);
     trace.held_after_close = target.is_some_and(|t| held.contains(&t));
+    trace.jaws_shut = g.span(world).0 < spec.finger_thickness + 0.001;
     let after_close = centre_of(world);
     if let (Some((_, a)), Some((_, b))) = (before_close, after_close) {
         trace.rise_in_close = b.z - a.z;

@@ -34,6 +34,11 @@ pub struct Trace {
     /// between both pads when they had closed.
     pub touched_in_close: bool,
     pub held_after_close: bool,
+    /// Whether the jaws closed completely (within 1 mm of the fingers touching), so that
+    /// whatever touched both pads was no longer between them (measured: the losses held at
+    /// under 2 N).
+    #[serde(default)]
+    pub jaws_shut: bool,
     /// Rise of the target's centre of mass while the jaws closed, metres.
     pub rise_in_close: f32,
     /// Height the palm had risen when the target last left a pad, metres; `None` when it was
@@ -61,8 +66,9 @@ pub enum Mechanism {
     /// The jaws closed with the finger tips less than [`SHALLOW`] below the target's top, and
     /// it was lost.
     Shallow,
-    /// The target touched the pads while they closed and was pushed out from between them, or
-    /// rose out of the grip (pads above its centre).
+    /// The target touched the pads while they closed and was pushed out from between them (not
+    /// between both after closing, or the jaws shut past it), or rose out of the grip (pads
+    /// above its centre).
     SqueezedOut,
     /// Held, but heavier than the grip's friction can carry: m g > 2 F mu.
     Heavy,
@@ -125,7 +131,7 @@ impl Mechanism {
         if trace.grip_depth < SHALLOW {
             return Mechanism::Shallow;
         }
-        if !trace.held_after_close || trace.rise_in_close > SHORT {
+        if !trace.held_after_close || trace.jaws_shut || trace.rise_in_close > SHORT {
             return Mechanism::SqueezedOut;
         }
         let weight = trace.target_mass * 9.81;
@@ -200,6 +206,14 @@ mod tests {
         assert_eq!(
             of(Trace {
                 rise_in_close: 0.01,
+                ..held()
+            }),
+            Mechanism::SqueezedOut
+        );
+        // Touching both pads, but the jaws shut past it.
+        assert_eq!(
+            of(Trace {
+                jaws_shut: true,
                 ..held()
             }),
             Mechanism::SqueezedOut
