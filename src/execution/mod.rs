@@ -196,13 +196,13 @@ pub fn execute(
 const START_CLEARANCE: f32 = 0.01;
 
 /// What the descent found: where the palm ended up, what it struck on the way.
-pub(crate) struct Descent {
+struct Descent {
     /// The palm where the fingers will close.
-    pub pose: Isometry3<f32>,
+    pose: Isometry3<f32>,
     /// The palm's planned height at the bottom of the descent.
-    pub planned_z: f32,
+    planned_z: f32,
     /// Every object palm or fingers touched on the way down.
-    pub struck: Vec<u32>,
+    struck: Vec<u32>,
 }
 
 /// Descends from where the gripper is to `to` (palm pose), noting every object it touches,
@@ -284,7 +284,10 @@ fn close(
     let mut spans: Vec<f32> = Vec::with_capacity(longest);
     for _ in 0..longest {
         g.step(world);
-        trace.touched_in_close |= on_pad(world, g, target, 0).is_some() || on_pad(world, g, target, 1).is_some();
+        // Each look reads every contact of a pad: once the target has touched one, no more.
+        if !trace.touched_in_close {
+            trace.touched_in_close = on_pad(world, g, target, 0).is_some() || on_pad(world, g, target, 1).is_some();
+        }
         spans.push(g.span(world).0);
         if spans.len() > window && spans[spans.len() - 1 - window] - spans[spans.len() - 1] < 2e-4 {
             break;
@@ -413,8 +416,8 @@ fn run(
     // grasp). The simulator reads the world's boxes for it, as a robot's planner would clear
     // the pile by its known height; the policy never sees them.
     let free = world.top_within([x, y], spec.reach()) + START_CLEARANCE;
-    let start = spec.approach.min((free - tip.z).max(START_CLEARANCE));
-    let above = palm_pose(&(tip + Vector3::new(0.0, 0.0, start)), cmd.yaw, spec);
+    let start_above = spec.approach.min((free - tip.z).max(START_CLEARANCE));
+    let above = palm_pose(&(tip + Vector3::new(0.0, 0.0, start_above)), cmd.yaw, spec);
     let before: Vec<(u32, f32)> = world.object_heights();
     let mut g = Gripper::build(world, above, opening, spec);
     g.hold_open(world, opening, spec);
@@ -443,12 +446,10 @@ fn run(
     trace.held_after_close = target.is_some_and(|t| held.contains(&t));
     trace.jaws_shut = g.span(world).0 < spec.finger_thickness + 0.001;
     let after_close = centre_of(world);
+    let on_pads = [on_pad(world, &g, target, 0), on_pad(world, &g, target, 1)];
     if let (Some((_, a)), Some((_, b))) = (before_close, after_close) {
         trace.rise_in_close = b.z - a.z;
-        let pads: Vec<_> = [on_pad(world, &g, target, 0), on_pad(world, &g, target, 1)]
-            .into_iter()
-            .flatten()
-            .collect();
+        let pads: Vec<_> = on_pads.iter().flatten().collect();
         let points: Vec<f32> = pads.iter().flat_map(|t| t.points.iter().map(|p| p.z)).collect();
         if !points.is_empty() {
             trace.contact_above_centre = Some(points.iter().sum::<f32>() / points.len() as f32 - b.z);
@@ -468,7 +469,7 @@ fn run(
             side_view: None,
         }
     };
-    if until == Until::Decided && on_pad(world, &g, target, 0).is_none() && on_pad(world, &g, target, 1).is_none() {
+    if until == Until::Decided && on_pads.iter().all(Option::is_none) {
         return decided_failure(world, g, trace);
     }
 
