@@ -1,6 +1,10 @@
 #!/usr/bin/env bash
-# The whole test suite: unit tests, integration tests that run the real binary, doc tests.
+# The whole test suite: unit tests, integration tests that run the real binary, doc tests, and
+# the training package's pytest suite (scripts/train/tests, tiny data, CPU) in its pinned
+# virtual environment (scripts/train/setup.sh, idempotent).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/setup.sh
 cargo test --locked "$@"
+scripts/train/setup.sh
+(cd scripts/train && ../../.venv-train/bin/python -m pytest)
