@@ -12,7 +12,10 @@
 //! torso too wide, and its head and legs are 6-9 cm from its centre). Its width is the mask's metric extent along
 //! the closing direction within a pad-wide band, and the grasp centre the middle of that extent.
 //! The height map says where the fingers and the palm (a finger length above the tips) would
-//! stop; the candidate's shortfall is how far above the executor's aim that is. The aim is the
+//! stop; the candidate's shortfall is how far above the executor's aim that is. A candidate
+//! whose jaws would first touch the object off the middle of their pads (the end of a long
+//! object, a face slanted to the pads) pushes it out sideways, and is taken only when nothing
+//! else is found. The aim is the
 //! executor's own: 3.5 cm below the surface the grasp centre's depth pixel shows (eq. 1-3), or
 //! just above the table, with the centre put on the object's highest pixel within 3 mm; one
 //! convention for plan and execution (ARCHITECTURE.md, "Descents"). Stopping short pinches the object by its top edge:
@@ -25,7 +28,10 @@ use crate::camera::Region;
 use crate::error::Result;
 use crate::grasp::ImageGrasp;
 use crate::scene::GripperSpec;
+use geometry::{Band, Extent, HeightMap};
 use nalgebra::{Point2, Point3, Vector2, Vector3};
+
+mod geometry;
 
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct OraclePolicy {
@@ -56,6 +62,19 @@ pub struct OraclePolicy {
     /// every grasp of a trial alike, and at 2 mm per axis a trial 6 mm off along the closing axis
     /// (measured, seed 23) put a pad on the edge of every object that filled the opening.
     pub calibration_sigmas: f32,
+    /// Share of the pad's width, about its middle, within which each jaw must first touch the
+    /// object (the mask's extent within that narrower band no more than `edge_tolerance` short
+    /// of the full band's). A pad that meets its object with a side edge presses on a face
+    /// slanted to it, and past the friction cone's 45 degrees (the pads' friction of 1) it
+    /// pushes the object out sideways instead of squeezing it: measured in
+    /// high-clutter-household at seed 0, every loss but one had its pads touch the target 14-16
+    /// mm from their middle (the 15 mm edge), at the end of a box, mug, tube or sponge, with
+    /// contact normals 37-58 degrees off the closing axis, and no success had one past 40. With
+    /// the defaults a flat face passes within about 15 degrees of square to the pads
+    /// (atan(2 / 7.5)), which one of the 5-degree directions always is.
+    pub pad_middle: f32,
+    /// See `pad_middle`, metres.
+    pub edge_tolerance: f32,
 }
 
 impl Default for OraclePolicy {
@@ -79,17 +98,21 @@ impl Default for OraclePolicy {
             clearance: 0.003,
             min_gap: 0.002,
             calibration_sigmas: 3.0,
+            pad_middle: 0.5,
+            edge_tolerance: 0.002,
         }
     }
 }
 
 /// A candidate grasp: how far above the executor's aim its fingers would stop, and how much of
-/// the calibration allowance each jaw lacks (an object nearly as wide as the stroke), metres.
+/// the calibration allowance each jaw lacks (an object nearly as wide as the stroke), metres;
+/// whether a jaw would first touch it with its pad's side edge (see `pad_middle`).
 struct Candidate {
     grasp: ImageGrasp,
     shortfall: f32,
     deficit: f32,
     width: f32,
+    edge: bool,
 }
 
 impl Candidate {
@@ -98,138 +121,28 @@ impl Candidate {
         self.shortfall + self.deficit
     }
 
+    /// A grasp that squeezes beats one that pushes, whatever their risks.
     fn better_than(&self, other: &Candidate) -> bool {
+        if self.edge != other.edge {
+            return !self.edge;
+        }
         self.risk() < other.risk() - 1e-4 || ((self.risk() - other.risk()).abs() <= 1e-4 && self.width < other.width)
     }
 
     /// Good enough to take without looking further.
     fn clean(&self, max_shortfall: f32) -> bool {
-        self.shortfall <= max_shortfall && self.deficit <= 0.001
-    }
-}
-
-/// A mask's points for one closing direction u, sorted by their coordinate across it (v), with
-/// the least and greatest coordinate along u of each block of [`Band::BLOCK`] of them: the
-/// extent of the mask within any band across u costs a binary search and a few blocks, not a
-/// pass over the mask (113 centres x 36 directions per object).
-struct Band {
-    across: Vec<f32>,
-    along: Vec<f32>,
-    blocks: Vec<(f32, f32)>,
-}
-
-impl Band {
-    const BLOCK: usize = 32;
-
-    fn of(mask: &[Vector2<f32>], u: Vector2<f32>) -> Band {
-        let v = Vector2::new(-u.y, u.x);
-        let mut points: Vec<(f32, f32)> = mask.iter().map(|p| (p.dot(&v), p.dot(&u))).collect();
-        points.sort_by(|a, b| a.0.total_cmp(&b.0));
-        let (across, along): (Vec<f32>, Vec<f32>) = points.into_iter().unzip();
-        let blocks = along
-            .chunks(Self::BLOCK)
-            .map(|c| {
-                c.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), &x| {
-                    (lo.min(x), hi.max(x))
-                })
-            })
-            .collect();
-        Band { across, along, blocks }
-    }
-
-    /// Least and greatest coordinate along u of the points within `half` of `centre` across.
-    fn extent(&self, centre: f32, half: f32) -> Option<(f32, f32)> {
-        let start = self.across.partition_point(|&a| a < centre - half);
-        let end = self.across.partition_point(|&a| a <= centre + half);
-        if start >= end {
-            return None;
-        }
-        let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
-        let mut k = start;
-        while k < end {
-            if k % Self::BLOCK == 0 && k + Self::BLOCK <= end {
-                let (a, b) = self.blocks[k / Self::BLOCK];
-                (lo, hi) = (lo.min(a), hi.max(b));
-                k += Self::BLOCK;
-            } else {
-                (lo, hi) = (lo.min(self.along[k]), hi.max(self.along[k]));
-                k += 1;
-            }
-        }
-        Some((lo, hi))
-    }
-}
-
-/// Highest point seen in each cell of a world-aligned grid; `-inf` where nothing was seen.
-struct HeightMap {
-    origin: Vector2<f32>,
-    cell: f32,
-    nx: usize,
-    ny: usize,
-    z: Vec<f32>,
-}
-
-impl HeightMap {
-    fn of(points: &[Point3<f32>], cell: f32) -> HeightMap {
-        let (mut lo, mut hi) = (Vector2::repeat(f32::INFINITY), Vector2::repeat(f32::NEG_INFINITY));
-        for p in points {
-            lo = lo.inf(&p.xy().coords);
-            hi = hi.sup(&p.xy().coords);
-        }
-        if !lo.x.is_finite() {
-            return HeightMap {
-                origin: Vector2::zeros(),
-                cell,
-                nx: 0,
-                ny: 0,
-                z: vec![],
-            };
-        }
-        let nx = ((hi.x - lo.x) / cell) as usize + 1;
-        let ny = ((hi.y - lo.y) / cell) as usize + 1;
-        let mut z = vec![f32::NEG_INFINITY; nx * ny];
-        for p in points {
-            let i = ((p.x - lo.x) / cell) as usize;
-            let j = ((p.y - lo.y) / cell) as usize;
-            let k = j.min(ny - 1) * nx + i.min(nx - 1);
-            z[k] = z[k].max(p.z);
-        }
-        HeightMap {
-            origin: lo,
-            cell,
-            nx,
-            ny,
-            z,
-        }
-    }
-
-    fn at(&self, p: Vector2<f32>) -> f32 {
-        let q = (p - self.origin) / self.cell;
-        if q.x < 0.0 || q.y < 0.0 || q.x as usize >= self.nx || q.y as usize >= self.ny {
-            return f32::NEG_INFINITY;
-        }
-        self.z[q.y as usize * self.nx + q.x as usize]
-    }
-
-    /// Highest point in the rectangle `a0..a1` along `u`, `-b..b` across it, around `centre`.
-    fn max_in(&self, centre: Vector2<f32>, u: Vector2<f32>, a: [f32; 2], b: f32) -> f32 {
-        let v = Vector2::new(-u.y, u.x);
-        let step = self.cell * 0.75;
-        let mut top = f32::NEG_INFINITY;
-        let mut s = a[0];
-        while s <= a[1] + 1e-6 {
-            let mut t = -b;
-            while t <= b + 1e-6 {
-                top = top.max(self.at(centre + u * s + v * t));
-                t += step;
-            }
-            s += step;
-        }
-        top
+        !self.edge && self.shortfall <= max_shortfall && self.deficit <= 0.001
     }
 }
 
 impl OraclePolicy {
+    /// Whether a jaw of a pad `half` wide centred `across` first touches the object (whose extent
+    /// in that band is `full`) outside the middle `pad_middle` of its pad.
+    fn touches_with_edge(&self, band: &Band, full: Extent, across: f32, half: f32) -> bool {
+        band.extent(across, self.pad_middle * half)
+            .is_none_or(|m| m.hi < full.hi - self.edge_tolerance || m.lo > full.lo + self.edge_tolerance)
+    }
+
     /// The best candidate on object `id` in `view` (see the module documentation).
     /// `spare` is the calibration allowance per jaw, metres.
     fn best_on(&self, view: &View, ids: &[u32], id: u32, g: &GripperSpec, spare: f32) -> Option<Candidate> {
@@ -279,9 +192,10 @@ impl OraclePolicy {
                     let u = Vector2::new(yaw.cos(), yaw.sin());
                     let v = Vector2::new(-u.y, u.x);
                     // The mask's extent along u within the pad-wide band through `through`.
-                    let Some((lo, hi)) = band.extent(through.dot(&v), g.pad_width / 2.0) else {
+                    let Some(extent) = band.extent(through.dot(&v), g.pad_width / 2.0) else {
                         continue;
                     };
+                    let (lo, hi) = (extent.lo, extent.hi);
                     let width = hi - lo;
                     if !width.is_finite() || width > g.stroke - 2.0 * self.min_gap {
                         continue;
@@ -290,12 +204,14 @@ impl OraclePolicy {
                     // executor opens to that plus its margin, at most the stroke.
                     let commanded = width.max((width + 2.0 * spare).min(g.stroke - g.opening_margin));
                     let deficit = (spare - (commanded - width) / 2.0).max(0.0);
+                    let edge = self.touches_with_edge(band, extent, through.dot(&v), g.pad_width / 2.0);
                     // The shortfall is never negative, so the deficit bounds the risk from
                     // below: a candidate that cannot beat the best so far is not looked at.
-                    if best
-                        .as_ref()
-                        .is_some_and(|b| deficit > b.risk() + 1e-4 || (deficit >= b.risk() - 1e-4 && width >= b.width))
-                    {
+                    if best.as_ref().is_some_and(|b| {
+                        (edge && !b.edge)
+                            || (edge == b.edge
+                                && (deficit > b.risk() + 1e-4 || (deficit >= b.risk() - 1e-4 && width >= b.width)))
+                    }) {
                         continue;
                     }
                     let mid = through + u * ((lo + hi) / 2.0 - through.dot(&u));
@@ -345,6 +261,7 @@ impl OraclePolicy {
                         shortfall: stop - aim,
                         deficit,
                         width,
+                        edge,
                     };
                     if best.as_ref().is_none_or(|b| c.better_than(b)) {
                         best = Some(c);
@@ -380,7 +297,7 @@ impl Policy for OraclePolicy {
         let order = topmost_first(obs)?;
         // Topmost first; the first object with a grasp that reaches deep enough wins; failing
         // that, the grasp with the smallest shortfall of those tried.
-        let mut fallback: Option<(u32, [f32; 2], f32)> = None;
+        let mut fallback: Option<(u32, [f32; 2], bool, f32)> = None;
         for &(id, above) in order.iter().take(self.max_objects) {
             let Some(c) = self.aligned(obs, id, above)? else {
                 continue;
@@ -388,11 +305,11 @@ impl Policy for OraclePolicy {
             if c.clean(self.max_shortfall) {
                 return Ok(Some(c.grasp));
             }
-            if fallback.is_none_or(|f| c.risk() < f.2) {
-                fallback = Some((id, above, c.risk()));
+            if fallback.is_none_or(|f| (c.edge, c.risk()) < (f.2, f.3)) {
+                fallback = Some((id, above, c.edge, c.risk()));
             }
         }
-        let Some((id, above, _)) = fallback else {
+        let Some((id, above, _, _)) = fallback else {
             obs.move_camera_to(home.position().x, home.position().y);
             return Ok(None);
         };
@@ -514,39 +431,31 @@ mod tests {
         // No pixel of the object within the radius: no centre.
         assert!(highest_pixel(&view, &ids, 3, Point2::new(110.5, 60.5), 4.0).is_none());
     }
-}
-
-#[cfg(test)]
-mod band_tests {
-    use super::*;
 
     #[test]
-    fn a_band_gives_the_extent_a_pass_over_the_mask_gives() {
-        // 500 points of a ring-and-bar shape, every direction and band position tried.
-        let mask: Vec<Vector2<f32>> = (0..500)
-            .map(|k| {
-                let a = k as f32 * 0.137;
-                let r = 0.02 + 0.01 * (k % 7) as f32 / 7.0;
-                Vector2::new(r * a.cos() + 0.003 * (k % 3) as f32, 0.6 * r * a.sin())
-            })
-            .collect();
-        for s in 0..36 {
-            let yaw = (s as f32 * 5.0).to_radians();
-            let u = Vector2::new(yaw.cos(), yaw.sin());
-            let v = Vector2::new(-u.y, u.x);
-            let band = Band::of(&mask, u);
-            for c in -40..=40 {
-                let centre = c as f32 * 0.001;
-                let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
-                for p in &mask {
-                    if (p.dot(&v) - centre).abs() <= 0.015 {
-                        lo = lo.min(p.dot(&u));
-                        hi = hi.max(p.dot(&u));
-                    }
+    fn a_pad_that_meets_an_object_with_its_side_edge_is_told_from_one_that_meets_it_square() {
+        // A 40 x 120 mm box of 0.5 mm pixels, its long side across the closing direction (x),
+        // turned by `turn`; the pads are 30 mm wide.
+        let edge_at = |turn_deg: f32, across: f32| {
+            let (c, s) = (turn_deg.to_radians().cos(), turn_deg.to_radians().sin());
+            let mut mask = vec![];
+            for i in 0..80 {
+                for j in 0..240 {
+                    let (x, y) = (-0.02 + (i as f32 + 0.5) * 0.0005, -0.06 + (j as f32 + 0.5) * 0.0005);
+                    mask.push(Vector2::new(c * x - s * y, s * x + c * y));
                 }
-                let expected = lo.is_finite().then_some((lo, hi));
-                assert_eq!(band.extent(centre, 0.015), expected, "direction {s}, band at {centre}");
             }
-        }
+            let band = Band::of(&mask, Vector2::x());
+            let full = band.extent(across, 0.015).unwrap();
+            OraclePolicy::default().touches_with_edge(&band, full, across, 0.015)
+        };
+        // Nearly square to the jaws: across its middle, and with half the pad over its end.
+        assert!(!edge_at(5.0, 0.0));
+        assert!(!edge_at(5.0, 0.06));
+        // The end's last 3 mm under one side of the pads only.
+        assert!(edge_at(5.0, 0.072));
+        assert!(edge_at(5.0, -0.072));
+        // Its faces 30 degrees off the pads: the pads' corners meet them first.
+        assert!(edge_at(30.0, 0.0));
     }
 }
