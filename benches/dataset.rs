@@ -1,7 +1,8 @@
 //! `pmsgp dataset`'s cost per image (one core's worth: the command runs images in parallel):
 //! - `lone_image_32_candidates`: a lone household object, settled, viewed, and 32 candidates
 //!   executed (Cornell-like).
-//! - `pile_image_32_candidates`: the same on a 20-object mid-clutter pile (OCID-like).
+//! - `pile_image_default`: a 20-object mid-clutter pile (OCID-like), labelled as a dataset is
+//!   by default (8 candidates on each of the objects that cover 90 % of the view).
 //!
 //! Images per second on N cores is about N / the median. CPU renderer, so the figure does not
 //! depend on a GPU.
@@ -12,14 +13,18 @@ use pmsgp::render::cpu::CpuRenderer;
 use pmsgp::scene::Scene;
 
 fn images(c: &mut Criterion) {
-    let spec = DatasetSpec::default();
+    let lone = DatasetSpec {
+        candidates: 32,
+        ..DatasetSpec::default()
+    };
+    let pile = DatasetSpec::default();
     let scene = Scene::load("scenes/mid-clutter.toml").expect("committed scene loads");
-    let plans = ImagePlan::all(0, 1, 64, 0, &spec);
+    let plans = ImagePlan::all(0, 1, 64, 0, &pile);
     let mut group = c.benchmark_group("dataset");
     group.sample_size(10);
-    for (name, setting) in [
-        ("lone_image_32_candidates", Setting::Lone),
-        ("pile_image_32_candidates", Setting::Pile),
+    for (name, setting, spec) in [
+        ("lone_image_32_candidates", Setting::Lone, &lone),
+        ("pile_image_default", Setting::Pile, &pile),
     ] {
         // A handful of real plans of that setting, taken in turn, so the figure is an average
         // over views and objects rather than one lucky image.
@@ -33,7 +38,7 @@ fn images(c: &mut Criterion) {
                 let plan = chosen[k % chosen.len()];
                 k += 1;
                 let s = scene_for(&scene, plan, None).expect("scene resolves");
-                make(&s, source.as_ref(), plan, &spec, &mut renderer).expect("image made")
+                make(&s, source.as_ref(), plan, spec, &mut renderer).expect("image made")
             })
         });
     }

@@ -63,7 +63,7 @@ fn a_dataset_is_jacquard_shaped_the_same_on_any_threads_and_when_resumed() {
     let mut lines = manifest.lines();
     assert_eq!(
         lines.next().unwrap(),
-        "id,group,scene,seed,objects,view,split,candidates,positives,size,setting,labelled,faults,camera_height,camera_yaw_deg,fx"
+        "id,group,scene,seed,objects,view,split,candidates,positives,size,setting,labelled,faults,camera_height,camera_yaw_deg,fx,object_pixels,labelled_pixels"
     );
     let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
     assert_eq!(rows.len(), 4);
@@ -75,6 +75,7 @@ fn a_dataset_is_jacquard_shaped_the_same_on_any_threads_and_when_resumed() {
             "_perfect_depth.tiff",
             "_stereo_depth.tiff",
             "_mask.png",
+            "_ignore.png",
             "_grasps.txt",
         ] {
             let f = format!("{}{suffix}", prefix.display());
@@ -95,10 +96,27 @@ fn a_dataset_is_jacquard_shaped_the_same_on_any_threads_and_when_resumed() {
             );
         }
         assert_eq!(row[9], "96");
+        // Every pixel showing an object is labelled (_mask.png) or left out (_ignore.png).
+        let (objects, labelled): (usize, usize) = (row[16].parse().unwrap(), row[17].parse().unwrap());
+        let on = |suffix: &str| {
+            let img = image::open(format!("{}{suffix}", prefix.display())).unwrap().to_luma8();
+            img.pixels().filter(|p| p.0[0] == 255).count()
+        };
+        assert!(objects > 0, "{row:?}");
+        assert_eq!(on("_mask.png"), labelled, "{row:?}");
+        assert_eq!(on("_ignore.png"), objects - labelled, "{row:?}");
     }
     let json: serde_json::Value = serde_json::from_slice(&std::fs::read(one.join("dataset.json")).unwrap()).unwrap();
     assert_eq!(json["images"], 4);
     assert_eq!(json["spec"]["candidates"], 3);
+    let c = &json["completeness"];
+    let (objects, labelled) = rows.iter().fold((0u64, 0u64), |(o, l), r| {
+        (o + r[16].parse::<u64>().unwrap(), l + r[17].parse::<u64>().unwrap())
+    });
+    let total = |key: &str| c[key]["object_pixels"].as_u64().unwrap_or(0);
+    assert_eq!(total("lone") + total("pile"), objects, "{c}");
+    let tried = |key: &str| c[key]["labelled_pixels"].as_u64().unwrap_or(0);
+    assert_eq!(tried("lone") + tried("pile"), labelled, "{c}");
 
     // Two threads give the same files; then an interruption is simulated by dropping the last
     // two images' manifest rows and files, and --resume makes them again, identically.

@@ -54,6 +54,43 @@ struct DatasetJson {
     spec: DatasetSpec,
     renderer: String,
     build: Build,
+    /// How completely the images are labelled, measured once they are all made (absent while
+    /// the dataset is being made, and not part of the request a resume must match).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    completeness: Option<BTreeMap<String, Completeness>>,
+}
+
+/// Of the pixels showing an object, the share showing one that was labelled (candidates tried
+/// on it); the rest are in the images' `_ignore.png`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Completeness {
+    images: u32,
+    object_pixels: u64,
+    labelled_pixels: u64,
+    labelled_share: f64,
+}
+
+impl Completeness {
+    /// By setting (`lone`, `pile`) and by setting and view (`pile_home`, ...).
+    fn of<'a>(rows: impl Iterator<Item = &'a ManifestRow>) -> BTreeMap<String, Completeness> {
+        let mut out: BTreeMap<String, Completeness> = BTreeMap::new();
+        for row in rows {
+            for key in [row.setting.clone(), format!("{}_{}", row.setting, row.view)] {
+                let c = out.entry(key).or_insert(Completeness {
+                    images: 0,
+                    object_pixels: 0,
+                    labelled_pixels: 0,
+                    labelled_share: 0.0,
+                });
+                c.images += 1;
+                c.object_pixels += row.object_pixels as u64;
+                c.labelled_pixels += row.labelled_pixels as u64;
+                c.labelled_share = c.labelled_pixels as f64 / c.object_pixels.max(1) as f64;
+            }
+        }
+        out
+    }
 }
 
 /// What the command reports while it goes.
@@ -91,6 +128,7 @@ pub fn run(req: &DatasetRequest, progress: &(dyn Fn(Progress) + Sync)) -> Result
         spec: req.spec.clone(),
         renderer: probe.name().to_string(),
         build: Build::current(),
+        completeness: None,
     };
     let (renderer, device) = (probe.name(), probe.device());
     drop(probe);
@@ -145,6 +183,12 @@ pub fn run(req: &DatasetRequest, progress: &(dyn Fn(Progress) + Sync)) -> Result
         all.extend(csv_line(row, k == 0)?);
     }
     write_atomic(&manifest, &all)?;
+    let json = DatasetJson {
+        completeness: Some(Completeness::of(rows.values())),
+        ..json
+    };
+    let text = serde_json::to_string_pretty(&json).map_err(|e| Error::Internal(format!("dataset.json: {e}")))?;
+    write_atomic(&req.out.join("dataset.json"), format!("{text}\n").as_bytes())?;
     Ok(DatasetOutcome {
         images: rows.len() as u32,
         resumed: done.len() as u32,
@@ -186,6 +230,7 @@ fn check(req: &DatasetRequest) -> Result<Vec<Scene>> {
     for (flag, v) in [
         ("--lone-fraction", s.lone_fraction),
         ("--aligned-fraction", s.aligned_fraction),
+        ("coverage", s.coverage),
     ] {
         if !(0.0..=1.0).contains(&v) {
             return Err(bad(flag, format!("{v} is not a fraction in [0, 1]")));
@@ -270,6 +315,10 @@ fn resumed(out: &Path, json: &DatasetJson) -> Result<BTreeMap<String, ManifestRo
         file: file.clone(),
         message: format!("not a dataset request: {e}"),
     })?;
+    let old = DatasetJson {
+        completeness: None,
+        ..old
+    };
     if &old != json {
         let old_v = serde_json::to_value(&old).unwrap_or_default();
         let new_v = serde_json::to_value(json).unwrap_or_default();
@@ -357,5 +406,7 @@ fn row_of(image: &Image, scene: &Scene, plan: &ImagePlan) -> ManifestRow {
         camera_height: camera.position().z,
         camera_yaw_deg: axis.y.atan2(axis.x).to_degrees(),
         fx: image.shot.fx(),
+        object_pixels: image.pixels().0,
+        labelled_pixels: image.pixels().1,
     }
 }

@@ -4,16 +4,19 @@
 //!
 //! A candidate on object `o`: a centre drawn from the pixels inside `o`'s mask (its outline
 //! eroded by one pixel, so the centre is on the object), a closing angle drawn uniformly from
-//! [0, pi), the opening the object's extent along that line through the centre, and the centre
-//! moved to the middle of that extent (a person grasps across an object, not off its middle).
-//! The jaw size is the pad width in pixels at the centre's depth. Candidates wider than the
-//! stroke are drawn again (up to three times): they cannot close on anything and would only
-//! add executions that teach nothing.
+//! [0, pi), the centre moved to the middle of the object's extent along that line (a person
+//! grasps across an object, not off its middle); the jaw size is the pad width in pixels at
+//! the centre's depth, and the object's extent along the line under the whole jaw, with the
+//! centre at its middle, what the fingers must clear. Its opening is that extent plus the
+//! finger clearance ([`crate::grasp::FINGER_CLEARANCE`]), the opening it is executed with.
+//! Objects wider than the stroke along the line are drawn again (up to eight times): they
+//! cannot close on anything and would only add executions that teach nothing. Every labelled
+//! object gets the same number of candidates, so a pile's objects are labelled alike.
 
 use super::views::Shot;
 use crate::camera::sensor::CalibrationError;
 use crate::execution::{lifts, Workspace};
-use crate::grasp::{to_gripper, ImageGrasp, WidthAngleMap};
+use crate::grasp::{to_gripper, ImageGrasp, WidthAngleMap, FINGER_CLEARANCE};
 use crate::pile::Pile;
 use crate::rng::Rng;
 use crate::scene::GripperSpec;
@@ -31,9 +34,17 @@ pub struct Labels {
     pub faults: u32,
 }
 
-/// A candidate grasp on `object`, image pixels, or none when its mask gave no usable line.
-pub fn candidate(shot: &Shot, object: u32, rng: &mut Rng) -> Option<ImageGrasp> {
-    candidate_in(shot, object, &interior(shot, object), rng)
+/// A candidate grasp on `object` for pads `pad_width` metres wide, image pixels, or none when
+/// its mask gave no usable line. Its width is the object's extent under the pads (see
+/// [`label`] for the opening it is executed with).
+pub fn candidate(shot: &Shot, object: u32, pad_width: f32, rng: &mut Rng) -> Option<ImageGrasp> {
+    let pixels = pixels_of(shot, object);
+    candidate_in(shot, object, &interior(shot, object), &pixels, pad_width, rng)
+}
+
+/// Pixels of `object`, as indices into the image.
+fn pixels_of(shot: &Shot, object: u32) -> Vec<usize> {
+    (0..shot.ids.len()).filter(|&k| shot.ids[k] == object).collect()
 }
 
 /// Pixels of `object` whose four neighbours are also `object` (its mask eroded by one pixel):
@@ -59,8 +70,15 @@ fn interior(shot: &Shot, object: u32) -> Vec<usize> {
         .collect()
 }
 
-/// [`candidate`] with the object's [`interior`] already found.
-fn candidate_in(shot: &Shot, object: u32, inside: &[usize], rng: &mut Rng) -> Option<ImageGrasp> {
+/// [`candidate`] with the object's [`interior`] and pixels already found.
+fn candidate_in(
+    shot: &Shot,
+    object: u32,
+    inside: &[usize],
+    pixels: &[usize],
+    pad_width: f32,
+    rng: &mut Rng,
+) -> Option<ImageGrasp> {
     let n = shot.size as i64;
     let at = |x: i64, y: i64| -> u32 {
         if x < 0 || y < 0 || x >= n || y >= n {
@@ -88,76 +106,103 @@ fn candidate_in(shot: &Shot, object: u32, inside: &[usize], rng: &mut Rng) -> Op
         }
     };
     let (ahead, behind) = (reach(1.0), reach(-1.0));
-    let opening = ahead + behind;
-    if opening < 2.0 {
+    if ahead + behind < 2.0 {
         return None;
     }
     let mid = (ahead - behind) / 2.0;
-    let (x, y) = (x0 + mid * c, y0 + mid * s);
-    let depth = shot.depth_at(x, y);
+    let (x1, y1) = (x0 + mid * c, y0 + mid * s);
+    let depth = shot.depth_at(x1, y1);
     if depth <= 0.0 {
+        return None;
+    }
+    let jaw = pad_width * shot.fx() / depth;
+    // The object's extent along the line wherever a pad lies across it: a gripper opens to
+    // clear all of it, and MGA looks for the fingers along the rectangle's whole short sides.
+    let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
+    for &k in pixels {
+        let (dx, dy) = ((k % n as usize) as f32 + 0.5 - x1, (k / n as usize) as f32 + 0.5 - y1);
+        if (-dx * s + dy * c).abs() <= jaw / 2.0 {
+            let along = dx * c + dy * s;
+            (lo, hi) = (lo.min(along - 0.5), hi.max(along + 0.5));
+        }
+    }
+    // Centred on that extent, which must still be on the object (the depth the arm aims by).
+    let (x, y) = (x1 + (lo + hi) / 2.0 * c, y1 + (lo + hi) / 2.0 * s);
+    if at(x.floor() as i64, y.floor() as i64) != object || shot.depth_at(x, y) <= 0.0 {
         return None;
     }
     Some(ImageGrasp {
         x,
         y,
-        w: opening,
-        h: 0.0,
+        w: hi - lo,
+        h: jaw,
         theta,
         quality: 1.0,
     })
 }
 
-/// Tries `count` candidates spread evenly over `objects` (in turn) and keeps those that lift
-/// their object. `pile` is not changed: each candidate runs in a copy of its world.
+/// Draws of a candidate before one that fits the stroke is given up: drawing costs no physics,
+/// and under 3 cm pads most directions across a 6-8 cm object need more than the stroke.
+const REDRAWS: usize = 8;
+
+/// Tries `per_object` candidates on each of `objects` and keeps those that lift their object.
+/// A candidate's opening is its object's extent along the drawn line plus
+/// [`FINGER_CLEARANCE`], at most the stroke: the opening the gripper is commanded with, the
+/// width convention a detector trained on the labels decodes to. An object wider than the
+/// stroke along the line is drawn again ([`REDRAWS`] times at most). `pile` is not changed: each
+/// candidate runs in a copy of its world.
 pub fn label(
     pile: &Pile,
     shot: &Shot,
     objects: &[u32],
-    count: u32,
+    per_object: u32,
     gripper: &GripperSpec,
     workspace: &Workspace,
     rng: &mut Rng,
 ) -> Labels {
     let mut labels = Labels::default();
-    if objects.is_empty() {
-        return labels;
-    }
     // Labels are about the grasp, not the robot: the camera pose is known exactly.
     let exact = CalibrationError {
         translation: Vector3::zeros(),
         yaw: 0.0,
     };
-    let interiors: Vec<Vec<usize>> = objects.iter().map(|&o| interior(shot, o)).collect();
-    for k in 0..count {
-        let i = k as usize % objects.len();
-        let object = objects[i];
-        let Some((g, command)) = (0..3).find_map(|_| {
-            let g = candidate_in(shot, object, &interiors[i], rng)?;
-            let depth = shot.depth_at(g.x, g.y);
-            let command = to_gripper(
-                &shot.to_camera(&g),
-                depth,
-                &shot.pose.camera,
-                &exact,
-                &WidthAngleMap::default(),
-            );
-            (command.width <= gripper.stroke).then(|| {
-                let jaw = gripper.pad_width * shot.fx() / depth;
-                (ImageGrasp { h: jaw, ..g }, command)
-            })
-        }) else {
-            continue;
-        };
-        let mut world = pile.world.clone();
-        let lifted = lifts(&mut world, &command, object, workspace, gripper);
-        labels.tried += 1;
-        if world.fault().is_some() {
-            labels.faults += 1;
-            continue;
-        }
-        if lifted {
-            labels.positives.push(g);
+    let command_of = |g: &ImageGrasp| {
+        to_gripper(
+            &shot.to_camera(g),
+            shot.depth_at(g.x, g.y),
+            &shot.pose.camera,
+            &exact,
+            &WidthAngleMap::default(),
+        )
+    };
+    for &object in objects {
+        let (inside, pixels) = (interior(shot, object), pixels_of(shot, object));
+        for _ in 0..per_object {
+            let Some((g, command)) = (0..REDRAWS).find_map(|_| {
+                let g = candidate_in(shot, object, &inside, &pixels, gripper.pad_width, rng)?;
+                let extent = command_of(&g).width;
+                if !(extent > 0.0 && extent <= gripper.stroke) {
+                    return None;
+                }
+                let opening = (extent + FINGER_CLEARANCE).min(gripper.stroke);
+                let g = ImageGrasp {
+                    w: g.w * opening / extent,
+                    ..g
+                };
+                Some((g, command_of(&g)))
+            }) else {
+                continue;
+            };
+            let mut world = pile.world.clone();
+            let lifted = lifts(&mut world, &command, object, workspace, gripper);
+            labels.tried += 1;
+            if world.fault().is_some() {
+                labels.faults += 1;
+                continue;
+            }
+            if lifted {
+                labels.positives.push(g);
+            }
         }
     }
     labels

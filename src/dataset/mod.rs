@@ -45,7 +45,7 @@ pub struct DatasetSpec {
     /// PMSGP's block at the camera's own resolution; Jacquard's public loaders assume 1024
     /// (they scale grasps by output_size / 1024), so give 1024 for them.
     pub image_size: u32,
-    /// Candidate grasps executed per image. Default 32.
+    /// Candidate grasps executed per labelled object. Default 8.
     pub candidates: u32,
     /// Share of images of a lone object (Cornell-like); the rest are piles. Default 0.5.
     pub lone_fraction: f64,
@@ -56,8 +56,11 @@ pub struct DatasetSpec {
     /// Standard deviation of the aligned camera's offset from its object, metres (TVA centres
     /// on a point of the object, not its middle). Default 0.01.
     pub align_error: f32,
-    /// Objects labelled in a home view of a pile, the most visible first. Default 8.
-    pub home_objects: u32,
+    /// Share of a home view's visible object pixels whose objects are labelled: objects are
+    /// taken most visible first until they cover it. Default 0.9. The pixels of the visible
+    /// objects left untried are written to `_ignore.png`, for a trainer to leave out of the
+    /// loss rather than teach them as ungraspable.
+    pub coverage: f64,
     /// Fewest visible pixels (of the written image) for an object to be labelled. Default 40.
     pub min_pixels: u32,
 }
@@ -66,12 +69,12 @@ impl Default for DatasetSpec {
     fn default() -> Self {
         DatasetSpec {
             image_size: 224,
-            candidates: 32,
+            candidates: 8,
             lone_fraction: 0.5,
             aligned_fraction: 0.5,
             height_jitter: 0.05,
             align_error: 0.01,
-            home_objects: 8,
+            coverage: 0.9,
             min_pixels: 40,
         }
     }
@@ -189,6 +192,32 @@ pub struct Image {
     pub labels: label::Labels,
 }
 
+impl Image {
+    /// Pixels showing an object, and those showing one that was labelled: the image's
+    /// completeness is their ratio.
+    pub fn pixels(&self) -> (u32, u32) {
+        let objects = self.shot.ids.iter().filter(|&&id| id != 0).count() as u32;
+        let labelled = self.shot.ids.iter().filter(|id| self.labelled.contains(id)).count() as u32;
+        (objects, labelled)
+    }
+}
+
+/// The objects of a home view to label: those with at least `min_pixels`, most visible first,
+/// until they hold `coverage` of the pixels showing any object.
+fn covering(visible: &[(u32, u32)], min_pixels: u32, coverage: f64) -> Vec<u32> {
+    let total: u64 = visible.iter().map(|&(_, n)| n as u64).sum();
+    let mut taken = 0u64;
+    let mut out = vec![];
+    for &(id, n) in visible.iter().filter(|&&(_, n)| n >= min_pixels) {
+        if taken as f64 >= coverage * total as f64 {
+            break;
+        }
+        out.push(id);
+        taken += n as u64;
+    }
+    out
+}
+
 /// The scene image `plan` is made from: the requested one with the image's seed, a single
 /// object for a lone image, imported meshes for the `objects` split.
 pub fn scene_for(base: &Scene, plan: &ImagePlan, mesh_dir: Option<&PathBuf>) -> Result<Scene> {
@@ -244,8 +273,7 @@ pub fn make(
                 _ => (hx, hy),
             };
             let shot = take(renderer, Pose::home(scene, Point3::new(x, y, height), yaw))?;
-            let mut labelled = visible_enough(&shot);
-            labelled.truncate(spec.home_objects as usize);
+            let labelled = covering(&shot.visible(), spec.min_pixels, spec.coverage);
             (shot, labelled)
         }
         ViewKind::Aligned => {
@@ -284,8 +312,7 @@ pub fn make(
                 // manifest says which view an image is).
                 _ => {
                     let shot = take(renderer, Pose::home(scene, Point3::new(hx, hy, height), yaw))?;
-                    let mut labelled = visible_enough(&shot);
-                    labelled.truncate(spec.home_objects as usize);
+                    let labelled = covering(&shot.visible(), spec.min_pixels, spec.coverage);
                     (shot, labelled)
                 }
             }

@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
 /// The columns of `manifest.csv`, in order.
-pub const MANIFEST_HEADER: &str = "id,group,scene,seed,objects,view,split,candidates,positives,size,setting,labelled,faults,camera_height,camera_yaw_deg,fx";
+pub const MANIFEST_HEADER: &str = "id,group,scene,seed,objects,view,split,candidates,positives,size,setting,labelled,faults,camera_height,camera_yaw_deg,fx,object_pixels,labelled_pixels";
 
 /// One row of `manifest.csv`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -30,6 +30,12 @@ pub struct ManifestRow {
     pub camera_yaw_deg: f32,
     /// Focal length in image pixels.
     pub fx: f32,
+    /// Pixels showing an object, and those showing a labelled one (absent from datasets made
+    /// before labels covered their images: 0).
+    #[serde(default)]
+    pub object_pixels: u32,
+    #[serde(default)]
+    pub labelled_pixels: u32,
 }
 
 impl ManifestRow {

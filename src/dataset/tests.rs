@@ -76,7 +76,7 @@ fn candidates_lie_across_their_object() {
     let mut rng = rng_for(1, Stream::DatasetLabel, 0);
     let mut n = 0;
     for _ in 0..40 {
-        let Some(g) = candidate(&shot, 1, &mut rng) else {
+        let Some(g) = candidate(&shot, 1, 0.03, &mut rng) else {
             continue;
         };
         n += 1;
@@ -95,7 +95,7 @@ fn candidates_lie_across_their_object() {
     }
     assert!(n >= 35, "{n} of 40 candidates drawn");
     assert!(
-        candidate(&shot, 9, &mut rng).is_none(),
+        candidate(&shot, 9, 0.03, &mut rng).is_none(),
         "no candidate on an object not in view"
     );
 }
@@ -114,7 +114,9 @@ fn labels_lift_a_lone_box_and_leave_the_pile_as_it_was() {
         &Workspace::of(&scene.spec),
         &mut rng,
     );
-    assert_eq!(labels.tried, 12);
+    // Lines along the box's 8 cm length or its diagonal, under the 3 cm pads, need more than the
+    // 8.4 cm stroke and are drawn again, at most eight times.
+    assert!((10..=12).contains(&labels.tried), "{} tried", labels.tried);
     assert_eq!(labels.faults, 0);
     assert!(
         labels.positives.len() >= 3,
@@ -151,7 +153,49 @@ fn a_lone_image_is_made_end_to_end() {
     let image = make(&scene, source.as_ref(), &plan, &spec, &mut CpuRenderer::new()).unwrap();
     assert_eq!(image.objects, 1);
     assert_eq!(image.labelled.len(), 1, "the lone object is seen and labelled");
-    assert_eq!(image.labels.tried, 6);
+    // Directions across the object that need more than the stroke under the pads are given
+    // up after a few draws; the rest are executed.
+    assert!((1..=6).contains(&image.labels.tried), "{} tried", image.labels.tried);
     assert_eq!(image.shot.pose.kind, ViewKind::Home);
     assert_eq!(image.shot.size, 224);
+}
+
+/// The width convention end to end: labels made as a dataset makes them, on aligned views (the
+/// block PMSGP's MSP sees), pass MGA's mask and depth tests with their object's true mask as
+/// M_r, on the sensor's depth, as a detector that learned them exactly would be tested.
+#[test]
+fn labels_on_aligned_views_pass_mga() {
+    use crate::msp::{depth_test, mask_test, MspSpec};
+    use crate::segment::Mask;
+    let scene = Scene::load("scenes/mid-clutter.toml").unwrap();
+    let source = crate::catalog::source_for(&scene, &crate::catalog::store::MeshStore::disabled()).unwrap();
+    let spec = DatasetSpec::default();
+    let (mut positives, mut pass) = (0, 0);
+    for index in 0..10u32 {
+        let plan = ImagePlan {
+            index,
+            scene: 0,
+            setting: if index % 3 == 2 { Setting::Pile } else { Setting::Lone },
+            view: ViewKind::Aligned,
+            seed: 40 + index as u64,
+            split: Split::Train,
+            imported: false,
+        };
+        let s = scene_for(&scene, &plan, None).unwrap();
+        let image = make(&s, source.as_ref(), &plan, &spec, &mut CpuRenderer::new()).unwrap();
+        if image.shot.pose.kind != ViewKind::Aligned {
+            continue;
+        }
+        let n = image.shot.size;
+        let target = image.labelled[0];
+        let mask = Mask::from_fn(n, n, |x, y| image.shot.ids[(y * n + x) as usize] == target);
+        for g in &image.labels.positives {
+            positives += 1;
+            if mask_test(g, &mask) && depth_test(g, &image.shot.stereo_depth, n, &MspSpec::default()) {
+                pass += 1;
+            }
+        }
+    }
+    assert!(positives >= 20, "{positives} positives");
+    assert!(pass * 10 >= positives * 9, "{pass} of {positives} positives pass MGA");
 }

@@ -1,7 +1,9 @@
 //! Jacquard's file layout, so the public GR-ConvNet and GG-CNN loaders read a dataset as they
 //! read Jacquard: `DIR/<group>/<id>_RGB.png`, `_perfect_depth.tiff` (float32 metres),
 //! `_stereo_depth.tiff` (float32 metres, the sensor model's), `_mask.png` (255 on the labelled
-//! objects) and `_grasps.txt`, one positive rectangle per line: `x;y;theta;opening;jaw_size`.
+//! objects) and `_grasps.txt`, one positive rectangle per line: `x;y;theta;opening;jaw_size`;
+//! beyond Jacquard, `_ignore.png` (255 on the visible objects no candidate was tried on: their
+//! pixels are unknown, not ungraspable, and a trainer leaves them out of the loss).
 //!
 //! Conventions of `_grasps.txt`, as the public loader (`load_from_jacquard_file`) reads them:
 //! x (column) and y (row) in pixel-index coordinates, the centre of pixel (0, 0) being (0, 0);
@@ -75,7 +77,7 @@ fn tiff_f32(path: &Path, size: u32, data: &[f32]) -> Result<()> {
     write_atomic(path, bytes.get_ref())
 }
 
-/// Writes one image's five files into `folder` (which exists), `_grasps.txt` last.
+/// Writes one image's six files into `folder` (which exists), `_grasps.txt` last.
 pub fn write_image(folder: &Path, id: &str, shot: &Shot, labelled: &[u32], grasps: &[ImageGrasp]) -> Result<()> {
     let s = shot.size;
     let rgb = image::RgbImage::from_raw(s, s, shot.rgb.iter().flatten().copied().collect())
@@ -91,6 +93,14 @@ pub fn write_image(folder: &Path, id: &str, shot: &Shot, labelled: &[u32], grasp
     let mask =
         image::GrayImage::from_raw(s, s, mask).ok_or_else(|| Error::Internal("dataset mask buffer size".into()))?;
     crate::commands::render::encode_png(&folder.join(format!("{id}_mask.png")), mask)?;
+    let ignore: Vec<u8> = shot
+        .ids
+        .iter()
+        .map(|&id| if id != 0 && !labelled.contains(&id) { 255 } else { 0 })
+        .collect();
+    let ignore =
+        image::GrayImage::from_raw(s, s, ignore).ok_or_else(|| Error::Internal("dataset ignore buffer size".into()))?;
+    crate::commands::render::encode_png(&folder.join(format!("{id}_ignore.png")), ignore)?;
     write_atomic(&folder.join(format!("{id}_grasps.txt")), grasp_lines(grasps).as_bytes())
 }
 

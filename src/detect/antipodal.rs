@@ -33,7 +33,8 @@ pub struct Antipodal {
     pub clearance: f32,
     /// Friction coefficient of the cone an edge normal must lie in. Default 0.5.
     pub friction: f32,
-    /// Opening beyond the object's width, metres, half each side. Default 0.02.
+    /// Opening beyond the object's width, metres, half each side. Default
+    /// [`crate::grasp::FINGER_CLEARANCE`], the width convention the dataset's labels follow.
     pub opening_margin: f32,
 }
 
@@ -44,7 +45,7 @@ impl Default for Antipodal {
             edge_drop: 0.01,
             clearance: 0.02,
             friction: 0.5,
-            opening_margin: 0.02,
+            opening_margin: crate::grasp::FINGER_CLEARANCE,
         }
     }
 }

@@ -15,6 +15,16 @@ use crate::camera::Camera;
 use nalgebra::{Isometry3, Point2, Point3, Translation3, UnitQuaternion, Vector3};
 use serde::Serialize;
 
+/// How much wider than its object a grasp rectangle is, metres, both sides together: the
+/// finger clearance of the learned chain's one width convention (ARCHITECTURE.md, "Widths").
+/// A dataset label's opening is its object's extent plus this, the opening the gripper was
+/// commanded with when the label was made; the antipodal detector decodes its widths the same
+/// way; MGA looks for the fingers at the rectangle's short sides, which then lie 1 cm off the
+/// object, beside it. Measured on the committed split before this convention (labels at the
+/// bare extent): 0 of 193 positives on aligned images passed MGA, 118 with 1 cm added and 167
+/// with 2 cm. The executor opens a further `GripperSpec::opening_margin` for every grasp alike.
+pub const FINGER_CLEARANCE: f32 = 0.02;
+
 /// A planar grasp rectangle in image coordinates, as GR-ConvNet-style detectors give it.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
 pub struct ImageGrasp {

@@ -152,7 +152,7 @@ pub fn hand_made(dir: &Path, theta: f32) {
     std::fs::write(
         dir.join("manifest.csv"),
         format!(
-            "{}\n000000,g,hand,1,1,aligned,test,1,1,224,lone,1,0,0.4,0,645\n",
+            "{}\n000000,g,hand,1,1,aligned,test,1,1,224,lone,1,0,0.4,0,645,0,0\n",
             pmsgp::dataset::MANIFEST_HEADER
         ),
     )

@@ -174,7 +174,7 @@ pub(crate) enum Command {
     /// Print the default value of every scene key, as a scene file.
     Defaults,
     /// Write a grasp-detection dataset labelled by the harness's physics, in Jacquard's layout:
-    /// DIR/<group>/<id>_{RGB.png,perfect_depth.tiff,stereo_depth.tiff,mask.png,grasps.txt},
+    /// DIR/<group>/<id>_{RGB.png,perfect_depth.tiff,stereo_depth.tiff,mask.png,ignore.png,grasps.txt},
     /// DIR/manifest.csv (a row per image: scene, seed, view, split, candidates, positives) and
     /// DIR/dataset.json (the resolved request).
     Dataset(DatasetArgs),
@@ -399,7 +399,8 @@ pub(crate) struct DatasetArgs {
     /// Images of imported objects; default a tenth of --images when --mesh-dir is given.
     #[arg(long, value_name = "N", requires = "mesh_dir")]
     pub(crate) mesh_images: Option<u32>,
-    /// Candidate grasps executed per image.
+    /// Candidate grasps executed per labelled object (a home view labels the objects that
+    /// cover 90 % of its object pixels, an aligned view its target).
     #[arg(long, value_name = "N", default_value_t = DatasetSpec::default().candidates)]
     pub(crate) candidates: u32,
     /// Side of the written images, pixels (224: the networks' input; 1024: Jacquard's, for its
