@@ -170,6 +170,9 @@ class RawImage:
     rgb: np.ndarray  # H x W x 3 uint8
     depth: np.ndarray  # H x W float32 metres, 0 = no depth
     grasps: list[Grasp]
+    # H x W bool: pixels of visible objects no candidate was tried on (`_ignore.png`), left out
+    # of the loss; None where the image has no such file (datasets made before it).
+    ignore: np.ndarray | None = None
 
 
 def resize_rgb(rgb: np.ndarray, side: int) -> np.ndarray:
@@ -184,6 +187,14 @@ def resize_depth(depth: np.ndarray, side: int) -> np.ndarray:
         return depth
     img = Image.fromarray(np.ascontiguousarray(depth, dtype=np.float32))
     return np.asarray(img.resize((side, side), Image.Resampling.BILINEAR), dtype=np.float32)
+
+
+def resize_mask(mask: np.ndarray, side: int) -> np.ndarray:
+    """Nearest-neighbour, so a pixel is ignored or not, never half."""
+    if mask.shape[0] == side and mask.shape[1] == side:
+        return mask
+    img = Image.fromarray(mask.astype(np.uint8) * 255)
+    return np.asarray(img.resize((side, side), Image.Resampling.NEAREST)) > 127
 
 
 def load_raw(
@@ -207,12 +218,20 @@ def load_raw(
         mask = np.asarray(Image.open(f"{base}_mask.png").convert("L")) > 127
         rgb = np.where(mask[..., None], rgb, np.uint8(255)).astype(np.uint8)
     grasps = parse_grasps(Path(f"{base}_grasps.txt").read_text())
+    ignore_file = Path(f"{base}_ignore.png")
+    ignore = None
+    if ignore_file.exists():
+        ignore = np.asarray(Image.open(ignore_file).convert("L")) > 127
+        if ignore.shape != (row.size, row.size):
+            raise ValueError(f"{ignore_file}: not {row.size}x{row.size} as the manifest says")
+        ignore = resize_mask(ignore, side)
     s = side / row.size
     return RawImage(
         id=row.id,
         rgb=resize_rgb(rgb, side),
         depth=resize_depth(d, side),
         grasps=[g.scaled(s) for g in grasps] if s != 1.0 else grasps,
+        ignore=ignore,
     )
 
 
@@ -264,19 +283,23 @@ def zoom_grasp(g: Grasp, side: int, zoom: float) -> Grasp:
 
 def apply_augment(img: RawImage, aug: Augment) -> RawImage:
     side = img.rgb.shape[0]
-    rgb, depth, grasps = img.rgb, img.depth, list(img.grasps)
+    rgb, depth, grasps, ignore = img.rgb, img.depth, list(img.grasps), img.ignore
     k = aug.quarter_turns % 4
     if k:
         rgb = np.ascontiguousarray(np.rot90(rgb, k, axes=(0, 1)))
         depth = np.ascontiguousarray(np.rot90(depth, k, axes=(0, 1)))
+        if ignore is not None:
+            ignore = np.ascontiguousarray(np.rot90(ignore, k, axes=(0, 1)))
         for _ in range(k):
             grasps = [rotate_grasp_quarter(g, side) for g in grasps]
     sr, m = zoom_crop(side, aug.zoom)
     if sr > 0:
         rgb = resize_rgb(np.ascontiguousarray(rgb[sr : sr + m, sr : sr + m]), side)
         depth = resize_depth(depth[sr : sr + m, sr : sr + m], side)
+        if ignore is not None:
+            ignore = resize_mask(np.ascontiguousarray(ignore[sr : sr + m, sr : sr + m]), side)
         grasps = [zoom_grasp(g, side, aug.zoom) for g in grasps]
-    return RawImage(id=img.id, rgb=rgb, depth=depth, grasps=grasps)
+    return RawImage(id=img.id, rgb=rgb, depth=depth, grasps=grasps, ignore=ignore)
 
 
 # ---- network input and targets ----------------------------------------------------------------
@@ -324,8 +347,9 @@ def draw_targets(grasps: Sequence[Grasp], side: int) -> np.ndarray:
 
 @dataclass
 class Sample:
-    """One network sample: `x` 4 x 224 x 224, `y` the four targets, `grasps` the ground truth in
-    the same (possibly augmented) pixels, for the metric."""
+    """One network sample: `x` 4 x 224 x 224, `y` the four targets and the loss weight (0 on
+    ignored pixels, 1 elsewhere), `grasps` the ground truth in the same (possibly augmented)
+    pixels, for the metric."""
 
     id: str
     x: np.ndarray
@@ -359,4 +383,8 @@ class GraspDataset:
         if aug is not None:
             img = apply_augment(img, aug)
         side = img.rgb.shape[0]
-        return Sample(id=img.id, x=input_tensor(img.rgb, img.depth), y=draw_targets(img.grasps, side), grasps=img.grasps)
+        weight = np.ones((1, side, side), np.float32)
+        if img.ignore is not None:
+            weight[0, img.ignore] = 0.0
+        y = np.concatenate([draw_targets(img.grasps, side), weight])
+        return Sample(id=img.id, x=input_tensor(img.rgb, img.depth), y=y, grasps=img.grasps)

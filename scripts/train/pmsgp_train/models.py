@@ -482,6 +482,14 @@ def set_dropout_generator(model: nn.Module, generator: torch.Generator | None) -
 
 
 def loss_fn(name: LossName, pred: Maps, target: torch.Tensor) -> torch.Tensor:
-    """Sum over the four maps of the per-map mean loss, as the public `compute_loss`."""
+    """Sum over the four maps of the per-map mean loss, as the public `compute_loss`; with a
+    fifth target channel (the loss weight: 0 on pixels of objects the labels never tried), the
+    mean is over the weighted pixels only, so an untried object is not taught as ungraspable."""
     f = F.mse_loss if name == "mse" else F.smooth_l1_loss
-    return sum(f(p, target[:, i : i + 1]) for i, p in enumerate(pred))  # type: ignore[return-value]
+    if target.shape[1] < 5:
+        return sum(f(p, target[:, i : i + 1]) for i, p in enumerate(pred))  # type: ignore[return-value]
+    w = target[:, 4:5]
+    n = w.sum().clamp_min(1.0)
+    return sum(  # type: ignore[return-value]
+        (f(p, target[:, i : i + 1], reduction="none") * w).sum() / n for i, p in enumerate(pred)
+    )

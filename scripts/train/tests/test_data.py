@@ -107,7 +107,7 @@ def test_images_are_resized_to_224_and_grasps_scaled(tiny_dataset: Path) -> None
     assert (g.x, g.y, g.opening, g.jaw) == pytest.approx((g64.x * 3.5, g64.y * 3.5, g64.opening * 3.5, g64.jaw * 3.5))
     assert g.theta_deg == g64.theta_deg
     s = GraspDataset(tiny_dataset, [row]).sample(0)
-    assert s.x.shape == (4, 224, 224) and s.y.shape == (4, 224, 224)
+    assert s.x.shape == (4, 224, 224) and s.y.shape == (5, 224, 224)
     # The grasp centre lies on the box: raised depth there.
     assert s.x[0, round(g.y), round(g.x)] < 0
 
@@ -175,3 +175,39 @@ def test_augmentation_is_drawn_from_the_given_generator_only() -> None:
     assert a == b
     assert {x.quarter_turns for x in a} == {0, 1, 2, 3}
     assert all(0.5 <= x.zoom <= 1.0 for x in a)
+
+
+def test_untried_objects_are_left_out_of_the_loss_and_turn_with_the_image(tmp_path: Path) -> None:
+    import torch
+
+    from pmsgp_train.data import ManifestRow
+    from pmsgp_train.models import loss_fn
+
+    tried, untried = Box(x=60, y=60, theta_deg=0, length=40, width=20), Box(x=160, y=150, theta_deg=0, length=30, width=30)
+    write_image(tmp_path, "g", "0000", SIZE, [tried], holes=False, untried=[untried])
+    row = ManifestRow("0000", "g", "train", SIZE)
+    img = load_raw(tmp_path, row)
+    assert img.ignore is not None and img.ignore[150, 160] and not img.ignore[60, 60] and not img.ignore[5, 5]
+    r = apply_augment(img, Augment(quarter_turns=1, zoom=0.8))
+    assert r.ignore is not None and r.ignore.shape == (SIZE, SIZE)
+    # The untried box is still where the image shows it, and only there.
+    box = np.all(r.rgb == COLOURS[-1], axis=-1)  # bilinear zoom blends its edge pixels
+    assert r.ignore[box].mean() > 0.99 and box[r.ignore].mean() > 0.85
+    s = GraspDataset(tmp_path, [row]).sample(0)
+    assert s.y[4, 150, 160] == 0.0 and s.y[4, 60, 60] == 1.0
+    # A prediction wrong only on the untried box costs nothing; wrong beside it, it does.
+    y = torch.from_numpy(s.y[None])
+    right = [y[:, i : i + 1].clone() for i in range(4)]
+    wrong_there = [p.clone() for p in right]
+    wrong_there[0][0, 0, 150, 160] = 1.0
+    assert float(loss_fn("mse", right, y)) == 0.0
+    assert float(loss_fn("mse", wrong_there, y)) == 0.0
+    wrong_beside = [p.clone() for p in right]
+    wrong_beside[0][0, 0, 5, 5] = 1.0
+    assert float(loss_fn("mse", wrong_beside, y)) > 0.0
+
+
+def test_an_image_without_an_ignore_file_weighs_every_pixel(tiny_dataset: Path) -> None:
+    row = rows_of_split(read_manifest(tiny_dataset), "train")[0]
+    s = GraspDataset(tiny_dataset, [row]).sample(0)
+    assert (s.y[4] == 1.0).all()

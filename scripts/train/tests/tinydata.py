@@ -39,7 +39,11 @@ class Box:
         return Grasp(self.x, self.y, self.theta_deg, self.length, self.width).corners()
 
 
-def write_image(root: Path, group: str, id: str, size: int, boxes: list[Box], holes: bool = True) -> None:
+def write_image(
+    root: Path, group: str, id: str, size: int, boxes: list[Box], holes: bool = True, untried: list[Box] | None = None
+) -> None:
+    """`untried` boxes are drawn but not labelled: their pixels go to `_ignore.png`, as the
+    harness writes the objects no candidate was tried on."""
     d = root / group
     d.mkdir(parents=True, exist_ok=True)
     rgb = np.full((size, size, 3), 120, np.uint8)
@@ -51,6 +55,13 @@ def write_image(root: Path, group: str, id: str, size: int, boxes: list[Box], ho
         rgb[rr, cc] = COLOURS[k % len(COLOURS)]
         depth[rr, cc] = TOP
         mask[rr, cc] = 255
+    ignore = np.zeros((size, size), np.uint8)
+    for b in untried or []:
+        pts = b.corners()
+        rr, cc = polygon(pts[:, 0], pts[:, 1], (size, size))
+        rgb[rr, cc] = COLOURS[-1]
+        depth[rr, cc] = TOP
+        ignore[rr, cc] = 255
     stereo = depth.copy()
     if holes:
         # Sensor dropouts: a column of holes at the left and a few isolated ones.
@@ -58,6 +69,8 @@ def write_image(root: Path, group: str, id: str, size: int, boxes: list[Box], ho
         stereo[size // 3, size // 2] = 0.0
     Image.fromarray(rgb).save(d / f"{id}_RGB.png")
     Image.fromarray(mask).save(d / f"{id}_mask.png")
+    if untried is not None:
+        Image.fromarray(ignore).save(d / f"{id}_ignore.png")
     tifffile.imwrite(d / f"{id}_perfect_depth.tiff", depth)
     tifffile.imwrite(d / f"{id}_stereo_depth.tiff", stereo)
     (d / f"{id}_grasps.txt").write_text(format_grasps([b.grasp() for b in boxes]))
