@@ -3,14 +3,19 @@
 
 use nalgebra::{Point3, Vector2};
 
-/// A mask's points for one closing direction u, sorted by their coordinate across it (v), with
-/// the least and greatest coordinate along u of each block of [`Band::BLOCK`] of them: the
-/// extent of the mask within any band across u costs a binary search and a few blocks, not a
-/// pass over the mask (113 centres x 36 directions per object).
+/// A mask's points for one closing direction u, binned by their coordinate across it (v) in
+/// [`Band::BIN`] steps (a counting sort: no comparison sort of the mask, 36 times per object),
+/// with the least and greatest coordinate along u of each bin: the extent of the mask within
+/// any band across u costs the bins it spans and the points of the two at its ends, not a pass
+/// over the mask (113 centres x 36 directions per object).
 pub(super) struct Band {
+    /// Least coordinate across.
+    origin: f32,
+    /// Bin k holds points `starts[k]..starts[k + 1]`.
+    starts: Vec<u32>,
     across: Vec<f32>,
     along: Vec<f32>,
-    blocks: Vec<(f32, f32)>,
+    bounds: Vec<(f32, f32)>,
 }
 
 /// The mask's extent along u within a band: the least and greatest coordinate.
@@ -21,46 +26,72 @@ pub(super) struct Extent {
 }
 
 impl Band {
-    const BLOCK: usize = 32;
+    /// Half a millimetre: about the aligned view's pixel, so a bin holds a row of the mask.
+    const BIN: f32 = 0.0005;
+
+    fn bin_of(&self, a: f32) -> i64 {
+        ((a - self.origin) / Self::BIN).floor() as i64
+    }
 
     pub fn of(mask: &[Vector2<f32>], u: Vector2<f32>) -> Band {
         let v = Vector2::new(-u.y, u.x);
-        let mut points: Vec<(f32, f32)> = mask.iter().map(|p| (p.dot(&v), p.dot(&u))).collect();
-        // Unstable: the order among equal coordinates across changes no extent, and pdqsort
-        // is 2-3x faster here than the stable merge sort (36 sorts of every mask).
-        points.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
-        let (across, along): (Vec<f32>, Vec<f32>) = points.into_iter().unzip();
-        let blocks = along
-            .chunks(Self::BLOCK)
-            .map(|c| {
-                c.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), &x| {
-                    (lo.min(x), hi.max(x))
-                })
-            })
-            .collect();
-        Band { across, along, blocks }
+        let origin = mask.iter().map(|p| p.dot(&v)).fold(f32::INFINITY, f32::min);
+        let mut band = Band {
+            origin,
+            starts: vec![],
+            across: vec![],
+            along: vec![],
+            bounds: vec![],
+        };
+        if mask.is_empty() {
+            return band;
+        }
+        let bins: Vec<usize> = mask.iter().map(|p| band.bin_of(p.dot(&v)).max(0) as usize).collect();
+        let n = bins.iter().max().map_or(0, |&b| b + 1);
+        let mut starts = vec![0u32; n + 1];
+        for &b in &bins {
+            starts[b + 1] += 1;
+        }
+        for k in 0..n {
+            starts[k + 1] += starts[k];
+        }
+        let mut next = starts.clone();
+        let (mut across, mut along) = (vec![0.0; mask.len()], vec![0.0; mask.len()]);
+        let mut bounds = vec![(f32::INFINITY, f32::NEG_INFINITY); n];
+        for (p, &b) in mask.iter().zip(&bins) {
+            let k = next[b] as usize;
+            next[b] += 1;
+            (across[k], along[k]) = (p.dot(&v), p.dot(&u));
+            bounds[b] = (bounds[b].0.min(along[k]), bounds[b].1.max(along[k]));
+        }
+        band.starts = starts;
+        band.across = across;
+        band.along = along;
+        band.bounds = bounds;
+        band
     }
 
     /// The extent along u of the points within `half` of `centre` across.
     pub fn extent(&self, centre: f32, half: f32) -> Option<Extent> {
-        let start = self.across.partition_point(|&a| a < centre - half);
-        let end = self.across.partition_point(|&a| a <= centre + half);
-        if start >= end {
-            return None;
-        }
+        let (from, to) = (centre - half, centre + half);
+        let n = self.bounds.len() as i64;
+        let (b0, b1) = (self.bin_of(from), self.bin_of(to));
         let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
-        let mut k = start;
-        while k < end {
-            if k % Self::BLOCK == 0 && k + Self::BLOCK <= end {
-                let (a, b) = self.blocks[k / Self::BLOCK];
-                (lo, hi) = (lo.min(a), hi.max(b));
-                k += Self::BLOCK;
+        for b in b0.max(0)..=b1.min(n - 1) {
+            let k = b as usize;
+            if b == b0 || b == b1 {
+                // A bin at an end of the band: its points one by one. Every point of a bin
+                // between them lies inside the band (the bin of a coordinate is monotonic in it).
+                for j in self.starts[k] as usize..self.starts[k + 1] as usize {
+                    if self.across[j] >= from && self.across[j] <= to {
+                        (lo, hi) = (lo.min(self.along[j]), hi.max(self.along[j]));
+                    }
+                }
             } else {
-                (lo, hi) = (lo.min(self.along[k]), hi.max(self.along[k]));
-                k += 1;
+                (lo, hi) = (lo.min(self.bounds[k].0), hi.max(self.bounds[k].1));
             }
         }
-        Some(Extent { lo, hi })
+        lo.is_finite().then_some(Extent { lo, hi })
     }
 }
 
