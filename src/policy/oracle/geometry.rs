@@ -102,6 +102,9 @@ pub(super) struct HeightMap {
     nx: usize,
     ny: usize,
     z: Vec<f32>,
+    /// `runs[j - 1][k]`: the highest of the 2^j cells of k's row from k on (a sparse table per
+    /// row), so the highest cell of any box costs two looks per row.
+    runs: Vec<Vec<f32>>,
 }
 
 impl HeightMap {
@@ -118,6 +121,7 @@ impl HeightMap {
                 nx: 0,
                 ny: 0,
                 z: vec![],
+                runs: vec![],
             };
         }
         let nx = ((hi.x - lo.x) / cell) as usize + 1;
@@ -129,13 +133,51 @@ impl HeightMap {
             let k = j.min(ny - 1) * nx + i.min(nx - 1);
             z[k] = z[k].max(p.z);
         }
+        let mut runs: Vec<Vec<f32>> = vec![];
+        let mut half = 1;
+        while 2 * half <= nx {
+            let prev = runs.last().unwrap_or(&z);
+            let next: Vec<f32> = (0..nx * ny)
+                .map(|k| {
+                    if k % nx + half < nx {
+                        prev[k].max(prev[k + half])
+                    } else {
+                        prev[k]
+                    }
+                })
+                .collect();
+            runs.push(next);
+            half *= 2;
+        }
         HeightMap {
             origin: lo,
             cell,
             nx,
             ny,
             z,
+            runs,
         }
+    }
+
+    /// Highest cell holding a point of the box from `lo` to `hi`: at least what [`Self::max_in`]
+    /// finds in any rectangle inside the box.
+    pub fn max_in_box(&self, lo: Vector2<f32>, hi: Vector2<f32>) -> f32 {
+        let cell_of = |x: f32, n: usize| -> Option<usize> { (x >= 0.0).then(|| (x as usize).min(n.saturating_sub(1))) };
+        let (a, b) = ((lo - self.origin) / self.cell, (hi - self.origin) / self.cell);
+        let (Some(i1), Some(j1)) = (cell_of(b.x, self.nx), cell_of(b.y, self.ny)) else {
+            return f32::NEG_INFINITY;
+        };
+        let (i0, j0) = (cell_of(a.x, self.nx).unwrap_or(0), cell_of(a.y, self.ny).unwrap_or(0));
+        if self.nx == 0 || i0 > i1 || j0 > j1 {
+            return f32::NEG_INFINITY;
+        }
+        let len = i1 - i0 + 1;
+        let j = len.ilog2() as usize;
+        let level = if j == 0 { &self.z } else { &self.runs[j - 1] };
+        let width = 1 << j;
+        (j0..=j1)
+            .map(|y| level[y * self.nx + i0].max(level[y * self.nx + i1 + 1 - width]))
+            .fold(f32::NEG_INFINITY, f32::max)
     }
 
     fn at(&self, p: Vector2<f32>) -> f32 {
@@ -195,6 +237,50 @@ mod tests {
                 let expected = lo.is_finite().then_some(Extent { lo, hi });
                 assert_eq!(band.extent(centre, 0.015), expected, "direction {s}, band at {centre}");
             }
+        }
+    }
+}
+
+#[cfg(test)]
+mod height_tests {
+    use super::*;
+
+    #[test]
+    fn a_box_bounds_every_rectangle_inside_it_and_no_more_than_its_cells() {
+        // A rough surface of 3000 points over 20 x 12 cm.
+        let points: Vec<Point3<f32>> = (0..3000)
+            .map(|k| {
+                let (x, y) = ((k % 60) as f32 * 0.0033, (k / 60) as f32 * 0.0024);
+                Point3::new(x, y, ((k * 7919) % 101) as f32 * 0.001)
+            })
+            .collect();
+        let map = HeightMap::of(&points, 0.002);
+        for k in 0..200 {
+            let lo = Vector2::new((k % 17) as f32 * 0.011 - 0.01, (k % 11) as f32 * 0.012 - 0.01);
+            let hi = lo + Vector2::new(0.005 + (k % 5) as f32 * 0.013, 0.003 + (k % 7) as f32 * 0.009);
+            // By hand: every cell the box's points fall in, and those of the box a cell wider.
+            let top_in = |lo: Vector2<f32>, hi: Vector2<f32>| {
+                let mut top = f32::NEG_INFINITY;
+                let mut x = lo.x;
+                while x <= hi.x {
+                    let mut y = lo.y;
+                    while y <= hi.y {
+                        top = top.max(map.at(Vector2::new(x, y)));
+                        y += 0.0005;
+                    }
+                    x += 0.0005;
+                }
+                top
+            };
+            let bound = map.max_in_box(lo, hi);
+            let top = top_in(lo, hi);
+            let wide = top_in(lo.add_scalar(-0.002), hi.add_scalar(0.002));
+            assert!(bound >= top && bound <= wide, "box {k}: {top} <= {bound} <= {wide}");
+            // A rectangle inside the box, turned.
+            let centre = (lo + hi) / 2.0;
+            let u = Vector2::new(0.8, 0.6);
+            let half = (hi - lo).min() / 2.0 * 0.7;
+            assert!(bound >= map.max_in(centre, u, [-half, half], half * 0.9), "box {k}");
         }
     }
 }

@@ -241,11 +241,20 @@ impl OraclePolicy {
                     let fingers = map
                         .max_in(mid, u, finger, across)
                         .max(map.max_in(mid, -u, finger, across));
-                    let palm = map.max_in(mid, u, [-palm_a - c, palm_a + c], palm_b + c);
                     // The executor aims the tips at the insertion depth, never lower than
                     // min_tip_height; they stop on whatever is highest under a finger, or a
                     // finger length below whatever is highest under the palm.
                     let aim = (surface_z - g.insertion).max(table_z + g.min_tip_height);
+                    let (a, b) = (palm_a + c, palm_b + c);
+                    // The palm's box in the world's axes bounds what the palm can meet: where
+                    // that cannot stop it, its own (turned) rectangle need not be read.
+                    let reach =
+                        Vector2::new(u.x.abs() * a + v.x.abs() * b, u.y.abs() * a + v.y.abs() * b).add_scalar(1e-4);
+                    let palm = if map.max_in_box(mid - reach, mid + reach) - g.finger_length <= fingers.max(aim) {
+                        f32::NEG_INFINITY
+                    } else {
+                        map.max_in(mid, u, [-a, a], b)
+                    };
                     let stop = fingers.max(palm - g.finger_length).max(aim);
                     let dir = to_image * Vector3::new(u.x, u.y, 0.0);
                     let c = Candidate {
