@@ -5,9 +5,10 @@ use nalgebra::{Point3, Vector2};
 
 /// A mask's points for one closing direction u, binned by their coordinate across it (v) in
 /// [`Band::BIN`] steps (a counting sort: no comparison sort of the mask, 36 times per object),
-/// with the least and greatest coordinate along u of each bin: the extent of the mask within
-/// any band across u costs the bins it spans and the points of the two at its ends, not a pass
-/// over the mask (113 centres x 36 directions per object).
+/// with the least and greatest coordinate along u of each bin and of each group of
+/// [`Band::GROUP`] bins: the extent of the mask within any band across u costs the groups and
+/// bins it spans and the points of the two bins at its ends, not a pass over the mask (113
+/// centres x 36 directions per object).
 pub(super) struct Band {
     /// Least coordinate across.
     origin: f32,
@@ -16,6 +17,7 @@ pub(super) struct Band {
     across: Vec<f32>,
     along: Vec<f32>,
     bounds: Vec<(f32, f32)>,
+    groups: Vec<(f32, f32)>,
 }
 
 /// The mask's extent along u within a band: the least and greatest coordinate.
@@ -26,8 +28,10 @@ pub(super) struct Extent {
 }
 
 impl Band {
-    /// Half a millimetre: about the aligned view's pixel, so a bin holds a row of the mask.
-    const BIN: f32 = 0.0005;
+    /// A fifth of the aligned view's pixel: the points of the two end bins, looked at one by
+    /// one, are a fifth of a row of the mask each.
+    const BIN: f32 = 0.0001;
+    const GROUP: usize = 16;
 
     fn bin_of(&self, a: f32) -> i64 {
         ((a - self.origin) / Self::BIN).floor() as i64
@@ -42,6 +46,7 @@ impl Band {
             across: vec![],
             along: vec![],
             bounds: vec![],
+            groups: vec![],
         };
         if mask.is_empty() {
             return band;
@@ -64,6 +69,14 @@ impl Band {
             (across[k], along[k]) = (p.dot(&v), p.dot(&u));
             bounds[b] = (bounds[b].0.min(along[k]), bounds[b].1.max(along[k]));
         }
+        band.groups = bounds
+            .chunks(Self::GROUP)
+            .map(|c| {
+                c.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), b| {
+                    (lo.min(b.0), hi.max(b.1))
+                })
+            })
+            .collect();
         band.starts = starts;
         band.across = across;
         band.along = along;
@@ -77,19 +90,30 @@ impl Band {
         let n = self.bounds.len() as i64;
         let (b0, b1) = (self.bin_of(from), self.bin_of(to));
         let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
-        for b in b0.max(0)..=b1.min(n - 1) {
-            let k = b as usize;
-            if b == b0 || b == b1 {
-                // A bin at an end of the band: its points one by one. Every point of a bin
-                // between them lies inside the band (the bin of a coordinate is monotonic in it).
-                for j in self.starts[k] as usize..self.starts[k + 1] as usize {
-                    if self.across[j] >= from && self.across[j] <= to {
-                        (lo, hi) = (lo.min(self.along[j]), hi.max(self.along[j]));
-                    }
-                }
-            } else {
-                (lo, hi) = (lo.min(self.bounds[k].0), hi.max(self.bounds[k].1));
+        // The bins at the band's ends: their points one by one. Every point of a bin between
+        // them lies inside the band (the bin of a coordinate is monotonic in it).
+        for b in [b0, b1] {
+            if b < 0 || b >= n || (b == b1 && b0 == b1) {
+                continue;
             }
+            let k = b as usize;
+            for j in self.starts[k] as usize..self.starts[k + 1] as usize {
+                if self.across[j] >= from && self.across[j] <= to {
+                    (lo, hi) = (lo.min(self.along[j]), hi.max(self.along[j]));
+                }
+            }
+        }
+        // The bins between, whole groups where they can.
+        let (mut k, end) = ((b0 + 1).max(0) as usize, b1.clamp(0, n) as usize);
+        while k < end {
+            let bound = if k % Self::GROUP == 0 && k + Self::GROUP <= end {
+                k += Self::GROUP;
+                self.groups[k / Self::GROUP - 1]
+            } else {
+                k += 1;
+                self.bounds[k - 1]
+            };
+            (lo, hi) = (lo.min(bound.0), hi.max(bound.1));
         }
         lo.is_finite().then_some(Extent { lo, hi })
     }
