@@ -56,6 +56,10 @@ pub struct OraclePolicy {
     /// Least gap between an object and each jaw at full stroke, metres: an object up to the
     /// stroke less twice this is grasped with the jaws opened fully.
     pub min_gap: f32,
+    /// Least extent of the mask between the jaws, metres: less is a sliver of an object hidden
+    /// by others, not a side to close on (measured, extreme-clutter-household seed 31: seven
+    /// descents stopped 35-85 mm short on grasps planned at extents under 1 mm).
+    pub min_width: f32,
     /// Standard deviations of the robot's hand-eye calibration error (`sensor.calibration_translation`,
     /// per axis) that each jaw is opened beyond the executor's own margin, as far as the stroke
     /// allows, as the paper's OGR widens by the calibration error e_c: the trial's error shifts
@@ -103,6 +107,7 @@ impl Default for OraclePolicy {
             cell: 0.002,
             clearance: 0.003,
             min_gap: 0.002,
+            min_width: 0.005,
             calibration_sigmas: 3.0,
             pad_middle: 0.5,
             edge_tolerance: 0.002,
@@ -204,7 +209,7 @@ impl OraclePolicy {
                     };
                     let (lo, hi) = (extent.lo, extent.hi);
                     let width = hi - lo;
-                    if !width.is_finite() || width > g.stroke - 2.0 * self.min_gap {
+                    if !width.is_finite() || width < self.min_width || width > g.stroke - 2.0 * self.min_gap {
                         continue;
                     }
                     // Commanded wider by the calibration allowance where the stroke allows; the
