@@ -164,34 +164,6 @@ mod tests {
     }
 
     #[test]
-    fn the_oracle_does_not_plan_first_on_the_object_it_just_planned_on() {
-        // Two boxes 16 cm apart; nothing is executed between the plans, as when a grasp failed
-        // and left the scene as it was.
-        let scene = default_scene();
-        let pile = pile_of_boxes(&scene, &[BoxAt::small(-0.08, 0.0, 0.3), BoxAt::small(0.08, 0.02, -0.5)]);
-        let mut renderer = CpuRenderer::new();
-        renderer
-            .prepare(&SceneGeometry::of_pile(&pile, &scene.spec.table))
-            .unwrap();
-        let poses = SceneGeometry::poses(&pile);
-        let gripper = GripperSpec::default();
-        let mut policy = policy_by_name("oracle").unwrap();
-        let mut plan = |k: u64| {
-            let home = crate::camera::Camera::home(&scene.spec.camera);
-            let mut obs = Observation::new(&mut renderer, &poses, &scene.spec.sensor, home, 0, k, true, &gripper);
-            assert!(policy.plan(&mut obs).unwrap().is_some());
-            // The grasp's pixels are the aligned view's: the camera says which box it is above.
-            obs.camera().position().x
-        };
-        let (a, b, c) = (plan(0), plan(1), plan(2));
-        assert!(
-            (a * b) < 0.0 && a.abs() > 0.05 && b.abs() > 0.05,
-            "the second plan is on the other box: {a} {b}"
-        );
-        assert!((a - c).abs() < 0.005, "and the third on the first again: {a} {c}");
-    }
-
-    #[test]
     fn the_oracle_lifts_a_lone_box_whatever_its_pose() {
         for (k, (x, y, yaw)) in [
             (0.0, 0.0, 0.0),

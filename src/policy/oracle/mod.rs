@@ -79,12 +79,6 @@ pub struct OraclePolicy {
     pub pad_middle: f32,
     /// See `pad_middle`, metres.
     pub edge_tolerance: f32,
-    /// The object the last plan chose. Still in view, its grasp failed on a scene that has
-    /// barely changed, and planning it again first would repeat the failure (measured: 13 of 69
-    /// oracle failures at seeds 23 and 31 were the same object right after it failed), so it is
-    /// tried after the others. A policy is built per trial, so this never crosses trials.
-    #[serde(skip)]
-    last_target: Option<u32>,
 }
 
 impl Default for OraclePolicy {
@@ -111,7 +105,6 @@ impl Default for OraclePolicy {
             calibration_sigmas: 3.0,
             pad_middle: 0.5,
             edge_tolerance: 0.002,
-            last_target: None,
         }
     }
 }
@@ -315,11 +308,7 @@ impl Policy for OraclePolicy {
     fn plan(&mut self, obs: &mut Observation) -> Result<Option<ImageGrasp>> {
         let home = *obs.camera();
         obs.render_full()?;
-        let mut order = topmost_first(obs)?;
-        if let Some(k) = order.iter().position(|&(id, _)| Some(id) == self.last_target) {
-            let again = order.remove(k);
-            order.insert(order.len().min(self.max_objects.saturating_sub(1)), again);
-        }
+        let order = topmost_first(obs)?;
         // Topmost first; the first object with a grasp that reaches deep enough wins; failing
         // that, the grasp with the smallest shortfall of those tried.
         let mut fallback: Option<(u32, [f32; 2], bool, f32)> = None;
@@ -328,7 +317,6 @@ impl Policy for OraclePolicy {
                 continue;
             };
             if c.clean(self.max_shortfall) {
-                self.last_target = Some(id);
                 return Ok(Some(c.grasp));
             }
             if fallback.is_none_or(|f| (c.edge, c.risk()) < (f.2, f.3)) {
@@ -337,10 +325,8 @@ impl Policy for OraclePolicy {
         }
         let Some((id, above, _, _)) = fallback else {
             obs.move_camera_to(home.position().x, home.position().y);
-            self.last_target = None;
             return Ok(None);
         };
-        self.last_target = Some(id);
         Ok(self.aligned(obs, id, above)?.map(|c| c.grasp))
     }
 }
