@@ -15,7 +15,9 @@ epoch); head dropout from a generator seeded with (seed, e). So the state to res
 (model, optimiser, epochs done), and a resumed run repeats a straight run exactly.
 
 Outputs in OUT: checkpoint.pt (after every epoch, written then renamed), best.pt (the best
-validation Acc so far), log.csv (epoch, train_loss, val_loss, val_acc, seconds), recipe.json.
+validation Acc so far), log.csv (epoch, train_loss, val_loss, val_acc, seconds), curve.svg (the
+learning curve, redrawn after every epoch), recipe.json. `--patience N` stops once N epochs
+pass without a better validation.
 """
 
 from __future__ import annotations
@@ -39,6 +41,7 @@ from tqdm import tqdm
 
 from . import models
 from .data import GraspDataset, ManifestRow, draw_augment, manifest_sha256, read_manifest, rows_of_split
+from .curves import write_curve
 from .metric import evaluate_maps, summarise
 
 CHECKPOINT_FORMAT = 1
@@ -257,8 +260,11 @@ def train(
     workers: int = 0,
     progress: bool = True,
     argv: Sequence[str] | None = None,
+    patience: int | None = None,
 ) -> TrainResult:
-    """Runs (or resumes) training to `recipe.epochs` epochs; see the module docstring."""
+    """Runs (or resumes) training to `recipe.epochs` epochs, or until `patience` epochs have
+    passed without a better validation (training run to convergence rather than to a budget
+    chosen in advance); see the module docstring."""
     if recipe.arch not in models.ARCHS:
         raise ValueError(f"unknown arch {recipe.arch!r}; one of {', '.join(models.ARCHS)}")
     dataset, out = Path(dataset).resolve(), Path(out)
@@ -312,7 +318,14 @@ def train(
         )
 
     record()
+    curve = out / "curve.svg"
+
+    def converged() -> bool:
+        return patience is not None and best_epoch is not None and len(history) - best_epoch >= patience
+
     for epoch in range(start, recipe.epochs):
+        if converged():
+            break
         t0 = time.perf_counter()
         train_loss = train_epoch(model, optimiser, recipe, train_data, epoch, dev, workers, progress)
         val_loss, val_acc = validate(model, recipe, val_data, dev, recipe.batch_size)
@@ -349,6 +362,7 @@ def train(
             save_atomic(ckpt, best_path)
         save_atomic(ckpt, ckpt_path)
         append_log(log_path, row)
+        write_curve(curve, history, f"{recipe.arch} ({dataset.name})", best_epoch)
         record()
         if progress:
             print(
@@ -396,6 +410,11 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     p.add_argument("--workers", type=int, default=0, help="data-loading worker processes")
     p.add_argument("--threads", type=int, help="torch CPU threads")
     p.add_argument("--resume", action="store_true", help="continue OUT/checkpoint.pt (or start if none)")
+    p.add_argument(
+        "--patience",
+        type=int,
+        help="stop once this many epochs pass without a better validation (at most --epochs)",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar or epoch lines")
     return p.parse_args(argv)
 
@@ -424,6 +443,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         workers=a.workers,
         progress=not a.quiet,
         argv=list(argv) if argv is not None else sys.argv[1:],
+        patience=a.patience,
     )
     print(f"{result.epochs_done} epochs in {result.out}; best epoch {result.best_epoch}", file=sys.stderr)
     return 0

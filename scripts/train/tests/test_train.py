@@ -27,7 +27,7 @@ def tiny_args(
 def test_two_steps_run_and_write_checkpoint_best_log_and_recipe(tiny_dataset: Path, tmp_path: Path) -> None:
     out = tmp_path / "run"
     assert T.main(tiny_args("ggcnn", tiny_dataset, out, 1)) == 0
-    for name in ("checkpoint.pt", "best.pt", "log.csv", "recipe.json"):
+    for name in ("checkpoint.pt", "best.pt", "log.csv", "recipe.json", "curve.svg"):
         assert (out / name).exists(), name
     assert not list(out.glob("*.tmp"))
     rows = list(csv.DictReader((out / "log.csv").open()))
@@ -98,3 +98,33 @@ def test_validation_is_held_out_of_the_train_split_and_never_trained_on(tiny_dat
     public = T.recipe_from_args(T.parse_args(["--arch", "ggcnn", "--dataset", "x", "--out", "y", "--validation", "test"]))
     train, val = T.split_rows(rows, public)
     assert ids(val) == ids(rows_of_split(rows, "test")) and ids(train) == ids(rows_of_split(rows, "train"))
+
+
+def test_patience_stops_a_run_that_no_longer_improves(tiny_dataset: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    # Validation that never beats the first epoch: with patience 2 the run stops after epoch 3.
+    scores = iter([(1.0, 0.5), (2.0, 0.4), (3.0, 0.3), (4.0, 0.2), (5.0, 0.1)])
+    monkeypatch.setattr(T, "validate", lambda *a, **k: next(scores))
+    out = tmp_path / "run"
+    assert T.main(tiny_args("ggcnn", tiny_dataset, out, 5, "--patience", "2")) == 0
+    rows = list(csv.DictReader((out / "log.csv").open()))
+    assert [r["epoch"] for r in rows] == ["1", "2", "3"]
+    # Resuming a converged run trains nothing more.
+    assert T.main(tiny_args("ggcnn", tiny_dataset, out, 5, "--patience", "2", "--resume")) == 0
+    assert len(list(csv.DictReader((out / "log.csv").open()))) == 3
+
+
+def test_the_learning_curve_draws_every_epoch_and_marks_the_best() -> None:
+    import xml.etree.ElementTree as ET
+
+    from pmsgp_train.curves import learning_curve_svg
+
+    history = [
+        {"epoch": str(e), "train_loss": str(1.0 / e), "val_loss": str(1.2 / e), "val_acc": "nan" if e == 1 else str(0.1 * e), "seconds": "1"}
+        for e in range(1, 6)
+    ]
+    svg = ET.fromstring(learning_curve_svg(history, "ggcnn", best_epoch=4))
+    ns = "{http://www.w3.org/2000/svg}"
+    lines = [p.get("points", "").split() for p in svg.iter(ns + "polyline")]
+    # Two losses of five epochs, and Acc without its NaN first epoch.
+    assert sorted(len(p) for p in lines) == [4, 5, 5]
+    assert any(el.get("stroke-dasharray") for el in svg.iter(ns + "line")), "the best epoch is marked"
