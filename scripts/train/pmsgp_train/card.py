@@ -64,14 +64,16 @@ def pct(rate: dict[str, Any]) -> str:
 
 
 def best_epoch(log: Path) -> tuple[int, float] | None:
-    """The epoch best.pt holds (the highest validation Acc, ties to the lower loss), as
-    train.py chooses it."""
+    """The epoch best.pt holds, as train.py chooses it (`selection_key`: MGA survival on aligned
+    views, then Acc, then the loss; logs without `val_mga` by Acc), and its Acc."""
     if not log.is_file():
         return None
     rows = list(csv.DictReader(log.open()))
     if not rows:
         return None
-    best = max(rows, key=lambda r: (float(r["val_acc"]), -float(r["val_loss"])))
+    from .train import selection_key
+
+    best = max(rows, key=lambda r: selection_key(float(r.get("val_mga") or "nan"), float(r["val_acc"]), float(r["val_loss"])))
     return int(best["epoch"]), float(best["val_acc"])
 
 

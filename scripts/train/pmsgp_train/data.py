@@ -378,6 +378,12 @@ class GraspDataset:
     def raw(self, i: int) -> RawImage:
         return load_raw(self.root, self.rows[i], self.depth, self.background)
 
+    def mask(self, i: int) -> np.ndarray:
+        """Image i's labelled objects (`_mask.png`) at the network's side, as a bool array."""
+        row = self.rows[i]
+        mask = np.asarray(Image.open(self.root / row.group / f"{row.id}_mask.png").convert("L")) > 127
+        return resize_mask(mask, SIZE)
+
     def sample(self, i: int, aug: Augment | None = None) -> Sample:
         img = self.raw(i)
         if aug is not None:

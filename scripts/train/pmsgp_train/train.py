@@ -15,7 +15,9 @@ epoch); head dropout from a generator seeded with (seed, e). So the state to res
 (model, optimiser, epochs done), and a resumed run repeats a straight run exactly.
 
 Outputs in OUT: checkpoint.pt (after every epoch, written then renamed), best.pt (the best
-validation Acc so far), log.csv (epoch, train_loss, val_loss, val_acc, seconds), curve.svg (the
+validation so far, by `selection_key`), log.csv (epoch, train_loss, val_loss, val_acc, val_mga,
+seconds; val_mga: the share of aligned validation views whose top grasp at the planner's 0.3
+survives MGA, `planner`), curve.svg (the
 learning curve, redrawn after every epoch), recipe.json. `--patience N` stops once N epochs
 pass without a better validation.
 """
@@ -39,13 +41,13 @@ import torch
 from torch.utils.data import DataLoader, Dataset
 from tqdm import tqdm
 
-from . import models
+from . import models, planner
 from .data import GraspDataset, ManifestRow, draw_augment, manifest_sha256, read_manifest, rows_of_split
 from .curves import write_curve
 from .metric import evaluate_maps, summarise
 
-CHECKPOINT_FORMAT = 1
-LOG_COLUMNS = ("epoch", "train_loss", "val_loss", "val_acc", "seconds")
+CHECKPOINT_FORMAT = 2
+LOG_COLUMNS = ("epoch", "train_loss", "val_loss", "val_acc", "val_mga", "seconds")
 
 # Stream tags keep the seeds of the different random draws apart.
 _SUBSET, _ORDER, _AUGMENT, _DROPOUT, _VAL_SUBSET = 0, 1, 2, 3, 4
@@ -187,11 +189,13 @@ def train_epoch(
 @torch.no_grad()
 def validate(
     model: torch.nn.Module, recipe: Recipe, data: GraspDataset, device: torch.device, batch_size: int = 8
-) -> tuple[float, float]:
-    """(mean loss, Acc) on un-augmented images; Acc leaves out images with no ground truth."""
+) -> tuple[float, float, float]:
+    """(mean loss, Acc, MGA survival) on un-augmented images; Acc leaves out images with no
+    ground truth; MGA survival is over the aligned views with ground truth (NaN without any)."""
     spec = models.ARCHS[recipe.arch]
     model.eval()
     results, loss_sum = [], 0.0
+    survived, aligned = 0, 0
     for start in range(0, len(data), batch_size):
         samples = [data.sample(i) for i in range(start, min(start + batch_size, len(data)))]
         x = torch.from_numpy(np.stack([s.x for s in samples])).to(device)
@@ -201,8 +205,16 @@ def validate(
         maps = [o[:, 0].float().cpu().numpy() for o in out]
         for j, s in enumerate(samples):
             results.append(evaluate_maps(tuple(m[j] for m in maps), s.grasps, s.id))  # type: ignore[arg-type]
+            row = data.rows[start + j]
+            if row.fields.get("view") == "aligned" and s.grasps:
+                aligned += 1
+                g = planner.top_grasp(*(m[j] for m in maps))
+                if g is not None:
+                    raw = data.raw(start + j)
+                    survived += planner.survives_mga(g, data.mask(start + j), raw.depth)
     acc = summarise(results).acc
-    return (loss_sum / len(data) if len(data) else float("nan")), acc
+    mga = survived / aligned if aligned else float("nan")
+    return (loss_sum / len(data) if len(data) else float("nan")), acc, mga
 
 
 def save_atomic(obj: Any, path: Path) -> None:
@@ -237,10 +249,16 @@ def append_log(path: Path, row: dict[str, Any]) -> None:
         csv.DictWriter(f, fieldnames=LOG_COLUMNS).writerow(row)
 
 
-def _better(acc: float, loss: float, best: tuple[float, float] | None) -> bool:
-    """Higher Acc wins, lower loss breaks ties; a NaN Acc (no validation truth) ranks lowest."""
-    key = (-1.0 if math.isnan(acc) else acc, -loss)
-    return best is None or key > best
+def selection_key(mga: float, acc: float, loss: float) -> tuple[float, float, float]:
+    """What a checkpoint is chosen by: the share of aligned validation views whose top grasp at
+    the planner's threshold survives MGA (what PMSGP uses), then Acc, then the loss; a NaN
+    (no aligned view, no validation truth) ranks lowest."""
+    nan_low = lambda v: -1.0 if math.isnan(v) else v  # noqa: E731
+    return (nan_low(mga), nan_low(acc), -loss)
+
+
+def _better(key: tuple[float, float, float], best: Sequence[float] | None) -> bool:
+    return best is None or key > tuple(best)
 
 
 @dataclass
@@ -328,7 +346,7 @@ def train(
             break
         t0 = time.perf_counter()
         train_loss = train_epoch(model, optimiser, recipe, train_data, epoch, dev, workers, progress)
-        val_loss, val_acc = validate(model, recipe, val_data, dev, recipe.batch_size)
+        val_loss, val_acc, val_mga = validate(model, recipe, val_data, dev, recipe.batch_size)
         seconds = time.perf_counter() - t0
         wall += seconds
         row = {
@@ -336,12 +354,14 @@ def train(
             "train_loss": f"{train_loss:.6f}",
             "val_loss": f"{val_loss:.6f}",
             "val_acc": f"{val_acc:.6f}",
+            "val_mga": f"{val_mga:.6f}",
             "seconds": f"{seconds:.3f}",
         }
         history.append(row)
-        improved = _better(val_acc, val_loss, best)
+        key = selection_key(val_mga, val_acc, val_loss)
+        improved = _better(key, best)
         if improved:
-            best, best_epoch = ((-1.0 if math.isnan(val_acc) else val_acc), -val_loss), epoch + 1
+            best, best_epoch = key, epoch + 1
         ckpt = {
             "format": CHECKPOINT_FORMAT,
             "arch": recipe.arch,
@@ -367,7 +387,7 @@ def train(
         if progress:
             print(
                 f"epoch {epoch + 1}: train loss {train_loss:.4f}, val loss {val_loss:.4f}, "
-                f"val Acc {val_acc:.4f}, {seconds:.1f} s" + (" (best)" if improved else ""),
+                f"val Acc {val_acc:.4f}, MGA {val_mga:.4f}, {seconds:.1f} s" + (" (best)" if improved else ""),
                 file=sys.stderr,
             )
     return TrainResult(out=out, epochs_done=len(history), history=history, best_epoch=best_epoch)

@@ -102,7 +102,7 @@ def test_validation_is_held_out_of_the_train_split_and_never_trained_on(tiny_dat
 
 def test_patience_stops_a_run_that_no_longer_improves(tiny_dataset: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     # Validation that never beats the first epoch: with patience 2 the run stops after epoch 3.
-    scores = iter([(1.0, 0.5), (2.0, 0.4), (3.0, 0.3), (4.0, 0.2), (5.0, 0.1)])
+    scores = iter([(1.0, 0.5, 0.5), (2.0, 0.4, 0.4), (3.0, 0.3, 0.3), (4.0, 0.2, 0.2), (5.0, 0.1, 0.1)])
     monkeypatch.setattr(T, "validate", lambda *a, **k: next(scores))
     out = tmp_path / "run"
     assert T.main(tiny_args("ggcnn", tiny_dataset, out, 5, "--patience", "2")) == 0
