@@ -383,6 +383,7 @@ fn csv_line(row: &ManifestRow, header: bool) -> Result<Vec<u8>> {
 
 fn row_of(image: &Image, scene: &Scene, plan: &ImagePlan) -> ManifestRow {
     let camera = &image.shot.pose.camera;
+    let (object_pixels, labelled_pixels) = image.pixels();
     let axis = camera.world_from_camera.rotation * nalgebra::Vector3::x();
     ManifestRow {
         id: plan.id(),
@@ -406,7 +407,7 @@ fn row_of(image: &Image, scene: &Scene, plan: &ImagePlan) -> ManifestRow {
         camera_height: camera.position().z,
         camera_yaw_deg: axis.y.atan2(axis.x).to_degrees(),
         fx: image.shot.fx(),
-        object_pixels: image.pixels().0,
-        labelled_pixels: image.pixels().1,
+        object_pixels,
+        labelled_pixels,
     }
 }
