@@ -39,7 +39,17 @@ pub struct Labels {
 /// [`label`] for the opening it is executed with).
 pub fn candidate(shot: &Shot, object: u32, pad_width: f32, rng: &mut Rng) -> Option<ImageGrasp> {
     let pixels = pixels_of(shot, object);
-    candidate_in(shot, object, &interior(shot, object), &pixels, pad_width, rng)
+    candidate_in(shot, object, &interior(shot, object, &pixels), &pixels, pad_width, rng)
+}
+
+/// The object id at image pixel (x, y); 0 (the table) outside the image.
+fn id_at(shot: &Shot, x: i64, y: i64) -> u32 {
+    let n = shot.size as i64;
+    if x < 0 || y < 0 || x >= n || y >= n {
+        0
+    } else {
+        shot.ids[(y * n + x) as usize]
+    }
 }
 
 /// Pixels of `object`, as indices into the image.
@@ -47,25 +57,18 @@ fn pixels_of(shot: &Shot, object: u32) -> Vec<usize> {
     (0..shot.ids.len()).filter(|&k| shot.ids[k] == object).collect()
 }
 
-/// Pixels of `object` whose four neighbours are also `object` (its mask eroded by one pixel):
-/// where a candidate's centre may be drawn. The same for every candidate on the object.
-fn interior(shot: &Shot, object: u32) -> Vec<usize> {
+/// Of the object's `pixels`, those whose four neighbours are also `object` (its mask eroded by
+/// one pixel): where a candidate's centre may be drawn. The same for every candidate on it.
+fn interior(shot: &Shot, object: u32, pixels: &[usize]) -> Vec<usize> {
     let n = shot.size as i64;
-    let at = |x: i64, y: i64| -> u32 {
-        if x < 0 || y < 0 || x >= n || y >= n {
-            0
-        } else {
-            shot.ids[(y * n + x) as usize]
-        }
-    };
-    (0..shot.ids.len())
+    pixels
+        .iter()
+        .copied()
         .filter(|&k| {
             let (x, y) = ((k as i64) % n, (k as i64) / n);
-            at(x, y) == object
-                && at(x - 1, y) == object
-                && at(x + 1, y) == object
-                && at(x, y - 1) == object
-                && at(x, y + 1) == object
+            [(-1, 0), (1, 0), (0, -1), (0, 1)]
+                .iter()
+                .all(|&(dx, dy)| id_at(shot, x + dx, y + dy) == object)
         })
         .collect()
 }
@@ -80,13 +83,7 @@ fn candidate_in(
     rng: &mut Rng,
 ) -> Option<ImageGrasp> {
     let n = shot.size as i64;
-    let at = |x: i64, y: i64| -> u32 {
-        if x < 0 || y < 0 || x >= n || y >= n {
-            0
-        } else {
-            shot.ids[(y * n + x) as usize]
-        }
-    };
+    let at = |x: i64, y: i64| id_at(shot, x, y);
     if inside.is_empty() {
         return None;
     }
@@ -146,7 +143,7 @@ fn candidate_in(
 const REDRAWS: usize = 8;
 
 /// Tries `per_object` candidates on each of `objects` and keeps those that lift their object.
-/// A candidate's opening is its object's extent along the drawn line plus
+/// A candidate's opening is its object's extent under the pads along the drawn line plus
 /// [`FINGER_CLEARANCE`], at most the stroke: the opening the gripper is commanded with, the
 /// width convention a detector trained on the labels decodes to. An object wider than the
 /// stroke along the line is drawn again ([`REDRAWS`] times at most). `pile` is not changed: each
@@ -176,7 +173,8 @@ pub fn label(
         )
     };
     for &object in objects {
-        let (inside, pixels) = (interior(shot, object), pixels_of(shot, object));
+        let pixels = pixels_of(shot, object);
+        let inside = interior(shot, object, &pixels);
         for _ in 0..per_object {
             let Some((g, command)) = (0..REDRAWS).find_map(|_| {
                 let g = candidate_in(shot, object, &inside, &pixels, gripper.pad_width, rng)?;

@@ -196,9 +196,12 @@ impl Image {
     /// Pixels showing an object, and those showing one that was labelled: the image's
     /// completeness is their ratio.
     pub fn pixels(&self) -> (u32, u32) {
-        let objects = self.shot.ids.iter().filter(|&&id| id != 0).count() as u32;
-        let labelled = self.shot.ids.iter().filter(|id| self.labelled.contains(id)).count() as u32;
-        (objects, labelled)
+        self.shot
+            .visible()
+            .into_iter()
+            .fold((0, 0), |(all, labelled), (id, n)| {
+                (all + n, labelled + if self.labelled.contains(&id) { n } else { 0 })
+            })
     }
 }
 

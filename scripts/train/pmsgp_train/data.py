@@ -385,7 +385,10 @@ class GraspDataset:
         return resize_mask(mask, SIZE)
 
     def sample(self, i: int, aug: Augment | None = None) -> Sample:
-        img = self.raw(i)
+        return self.sample_of(self.raw(i), aug)
+
+    def sample_of(self, img: RawImage, aug: Augment | None = None) -> Sample:
+        """The sample of an image already read (validation reads it once for the net and MGA)."""
         if aug is not None:
             img = apply_augment(img, aug)
         side = img.rgb.shape[0]

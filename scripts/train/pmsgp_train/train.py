@@ -197,7 +197,8 @@ def validate(
     results, loss_sum = [], 0.0
     survived, aligned = 0, 0
     for start in range(0, len(data), batch_size):
-        samples = [data.sample(i) for i in range(start, min(start + batch_size, len(data)))]
+        raws = [data.raw(i) for i in range(start, min(start + batch_size, len(data)))]
+        samples = [data.sample_of(r) for r in raws]
         x = torch.from_numpy(np.stack([s.x for s in samples])).to(device)
         y = torch.from_numpy(np.stack([s.y for s in samples])).to(device)
         out = model(x)
@@ -210,8 +211,7 @@ def validate(
                 aligned += 1
                 g = planner.top_grasp(*(m[j] for m in maps))
                 if g is not None:
-                    raw = data.raw(start + j)
-                    survived += planner.survives_mga(g, data.mask(start + j), raw.depth)
+                    survived += planner.survives_mga(g, data.mask(start + j), raws[j].depth)
     acc = summarise(results).acc
     mga = survived / aligned if aligned else float("nan")
     return (loss_sum / len(data) if len(data) else float("nan")), acc, mga

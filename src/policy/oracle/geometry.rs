@@ -39,7 +39,9 @@ impl Band {
 
     pub fn of(mask: &[Vector2<f32>], u: Vector2<f32>) -> Band {
         let v = Vector2::new(-u.y, u.x);
-        let origin = mask.iter().map(|p| p.dot(&v)).fold(f32::INFINITY, f32::min);
+        // Each point's coordinate across, once: the origin, the bins and the placement use it.
+        let coords: Vec<f32> = mask.iter().map(|p| p.dot(&v)).collect();
+        let origin = coords.iter().copied().fold(f32::INFINITY, f32::min);
         let mut band = Band {
             origin,
             starts: vec![],
@@ -51,7 +53,7 @@ impl Band {
         if mask.is_empty() {
             return band;
         }
-        let bins: Vec<usize> = mask.iter().map(|p| band.bin_of(p.dot(&v)).max(0) as usize).collect();
+        let bins: Vec<usize> = coords.iter().map(|&a| band.bin_of(a).max(0) as usize).collect();
         let n = bins.iter().max().map_or(0, |&b| b + 1);
         let mut starts = vec![0u32; n + 1];
         for &b in &bins {
@@ -63,10 +65,10 @@ impl Band {
         let mut next = starts.clone();
         let (mut across, mut along) = (vec![0.0; mask.len()], vec![0.0; mask.len()]);
         let mut bounds = vec![(f32::INFINITY, f32::NEG_INFINITY); n];
-        for (p, &b) in mask.iter().zip(&bins) {
+        for ((p, &a), &b) in mask.iter().zip(&coords).zip(&bins) {
             let k = next[b] as usize;
             next[b] += 1;
-            (across[k], along[k]) = (p.dot(&v), p.dot(&u));
+            (across[k], along[k]) = (a, p.dot(&u));
             bounds[b] = (bounds[b].0.min(along[k]), bounds[b].1.max(along[k]));
         }
         band.groups = bounds
