@@ -6,24 +6,82 @@
 # IMAGES (default 5000, issue 28) images over the mid- and high-clutter scenes, labelled by the
 # dataset's defaults (8 candidates on every labelled object: a lone object, an aligned view's
 # target, the objects covering 90 % of a home view's object pixels, the rest in _ignore.png).
-# Made in the background over sessions: `nohup nice scripts/dataset.sh &`, then RESUME=1 after
-# an interruption (a finished image is never made again).
 # OBJECTS=1 makes the imported-object test set instead (default out/dataset-objects): IMAGES
 # (default 500) images of assets/objects' 32 URDF objects, none of them in the catalog the
 # networks are trained on, all in the `objects` split.
+#
+# Across machines: the labels' physics is nearly all of a dataset's cost (about 4.4 hours for
+# 5,000 images on 2 cores), its pictures are about 200 KB an image, and a machine's files may
+# not outlive its session. So what is kept in git is the dataset's label record (RECORD, default
+# assets/datasets/train-labels or objects-labels: dataset.json, manifest.csv and every image's
+# _grasps.txt, about 1 KB an image):
+#   SAVE=1 scripts/dataset.sh     copies DATA_DIR's record into RECORD (to commit)
+#   RESUME=1 scripts/dataset.sh   on a machine without DATA_DIR, starts from RECORD; without the
+#                                 binary, builds the revision dataset.json names (in a worktree
+#                                 under .cache/dataset-build) so the dataset stays one build's
+# and --resume makes the missing pictures of labelled images again without their physics (each
+# checked against its manifest row, to the pixel), then labels the images not yet made.
+# Made in the background: `nohup nice scripts/dataset.sh &`, then RESUME=1 after an
+# interruption (a finished image is never labelled again).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 if [ "${OBJECTS:-0}" = 1 ]; then
     dir=${DATA_DIR:-out/dataset-objects}
+    record=${RECORD:-assets/datasets/objects-labels}
     count=(--images 0 --mesh-dir assets/objects --mesh-images "${IMAGES:-500}")
 else
     dir=${DATA_DIR:-out/dataset}
+    record=${RECORD:-assets/datasets/train-labels}
     count=(--images "${IMAGES:-5000}")
 fi
 bin="$dir.pmsgp"
+
+if [ "${SAVE:-0}" = 1 ]; then
+    [ -f "$dir/dataset.json" ] || { echo "dataset.sh: $dir/dataset.json: no dataset to save" >&2; exit 2; }
+    case "$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["build"]["revision"])' "$dir/dataset.json")" in
+        *-dirty | unknown) echo "dataset.sh: $dir/dataset.json: made by an uncommitted build, which no machine can build again" >&2; exit 2 ;;
+    esac
+    tmp="$record.part"
+    rm -rf "$tmp"
+    mkdir -p "$tmp"
+    cp "$dir/dataset.json" "$dir/manifest.csv" "$tmp/"
+    (cd "$dir" && find . -name '*_grasps.txt' -print0 | tar -c --null -T - -f -) | tar -x -C "$tmp" -f -
+    rm -rf "$record"
+    mv "$tmp" "$record"
+    echo "dataset.sh: $(find "$record" -name '*_grasps.txt' | wc -l) labelled images' record in $record ($(du -sh "$record" | cut -f1))"
+    exit 0
+fi
+
+# The binary for revision $1: this checkout's when it is that revision, clean; else built in a
+# worktree of it.
+build_revision() {
+    local rev=$1 here
+    here=$(git describe --always --dirty --abbrev=12)
+    if [ "$here" = "$rev" ]; then
+        cargo build --release --locked --quiet
+        cp target/release/pmsgp "$bin"
+        return
+    fi
+    case "$rev" in *-dirty | unknown) echo "dataset.sh: $dir/dataset.json: made by build $rev, which cannot be built again; start afresh without RESUME" >&2; exit 2 ;; esac
+    local src=.cache/dataset-build/src
+    git worktree remove --force "$src" 2>/dev/null || rm -rf "$src"
+    git worktree prune
+    git worktree add --detach --quiet "$src" "${rev##*-g}"
+    (cd "$src" && CARGO_TARGET_DIR="$PWD/../target" cargo build --release --locked --quiet)
+    cp .cache/dataset-build/target/release/pmsgp "$bin"
+    git worktree remove --force "$src"
+}
+
 scenes=scenes/mid-clutter.toml,scenes/mid-clutter-household.toml,scenes/high-clutter-household.toml,scenes/high-clutter-snacks.toml,scenes/high-clutter-toys.toml,scenes/high-clutter-ragdolls.toml
 resume=()
-if [ "${RESUME:-0}" = 1 ] && [ -x "$bin" ]; then
+if [ "${RESUME:-0}" = 1 ] && { [ -f "$dir/dataset.json" ] || [ -f "$record/dataset.json" ]; }; then
+    if [ ! -f "$dir/dataset.json" ]; then
+        mkdir -p "$dir"
+        cp -r "$record/." "$dir/"
+    fi
+    if [ ! -x "$bin" ]; then
+        build_revision "$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["build"]["revision"])' "$dir/dataset.json")"
+    fi
     resume=(--resume)
 else
     rm -rf "$dir" "$bin"

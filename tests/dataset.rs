@@ -135,6 +135,57 @@ fn a_dataset_is_jacquard_shaped_the_same_on_any_threads_and_when_resumed() {
 }
 
 #[test]
+fn a_label_record_gets_its_pictures_back_identically_and_a_changed_view_is_refused() {
+    // A dataset carried to a fresh machine as its label record (dataset.json, manifest.csv,
+    // _grasps.txt): --resume sees each image again, without its physics, and must write the
+    // very files the labels were made on.
+    let tmp = tempfile::tempdir().unwrap();
+    let (whole, record) = (tmp.path().join("whole"), tmp.path().join("record"));
+    let o = make(&whole, &[], "2");
+    assert!(o.status.success(), "{}", stderr(&o));
+    let all = files(&whole);
+    for (rel, bytes) in &all {
+        let keep = rel == "dataset.json" || rel == "manifest.csv" || rel.ends_with("_grasps.txt");
+        if keep {
+            let to = record.join(rel);
+            std::fs::create_dir_all(to.parent().unwrap()).unwrap();
+            std::fs::write(to, bytes).unwrap();
+        }
+    }
+    assert!(files(&record).len() < all.len());
+    let o = make(&record, &["--resume"], "2");
+    assert!(o.status.success(), "{}", stderr(&o));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        stdout.starts_with("4 images (0 made now, 0 resumed, 4 seen again for their labels' pictures)"),
+        "{stdout}"
+    );
+    assert_eq!(files(&record), all, "the pictures made again are the ones labelled");
+
+    // A view that does not come out as the one labelled (here its row says one pixel more)
+    // would put labels on another picture: exit 2, naming the manifest, the image and the key.
+    let manifest = record.join("manifest.csv");
+    let text = std::fs::read_to_string(&manifest).unwrap();
+    let mut lines: Vec<String> = text.lines().map(String::from).collect();
+    let mut cells: Vec<String> = lines[1].split(',').map(String::from).collect();
+    cells[16] = (cells[16].parse::<u64>().unwrap() + 1).to_string();
+    lines[1] = cells.join(",");
+    std::fs::write(&manifest, lines.join("\n") + "\n").unwrap();
+    std::fs::remove_file(record.join(&cells[1]).join("000000_RGB.png")).unwrap();
+    let o = make(&record, &["--resume"], "2");
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(
+        e.contains("manifest.csv: image 000000") && e.contains("`object_pixels`"),
+        "{e}"
+    );
+    assert!(
+        !record.join(&cells[1]).join("000000_RGB.png").exists(),
+        "nothing written for it"
+    );
+}
+
+#[test]
 fn bad_dataset_requests_exit_2_naming_what_is_wrong() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("d");

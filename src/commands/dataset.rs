@@ -11,7 +11,8 @@
 use super::render::{choose, RendererChoice};
 use crate::catalog::store::MeshStore;
 use crate::catalog::{source_for, ObjectSource};
-use crate::dataset::{make, scene_for, write, DatasetSpec, Image, ImagePlan, ManifestRow};
+use crate::dataset::label::Labels;
+use crate::dataset::{make, scene_for, see, write, DatasetSpec, Image, ImagePlan, ManifestRow};
 use crate::error::{Error, Result};
 use crate::output::{ensure_dir, write_atomic};
 use crate::provenance::Build;
@@ -95,14 +96,24 @@ impl Completeness {
 
 /// What the command reports while it goes.
 pub enum Progress<'a> {
-    Started { images: u32, resumed: u32 },
-    Image { row: &'a ManifestRow },
+    /// `resumed` images are done; `pictures` more are labelled and only need their pictures.
+    Started {
+        images: u32,
+        resumed: u32,
+        pictures: u32,
+    },
+    Image {
+        row: &'a ManifestRow,
+    },
 }
 
 #[derive(Debug)]
 pub struct DatasetOutcome {
     pub images: u32,
+    /// Images found done (pictures included).
     pub resumed: u32,
+    /// Of those, the labelled ones whose pictures were made again.
+    pub pictures: u32,
     pub positives: u64,
     pub candidates: u64,
     pub renderer: &'static str,
@@ -143,19 +154,35 @@ pub fn run(req: &DatasetRequest, progress: &(dyn Fn(Progress) + Sync)) -> Result
     };
     let text = serde_json::to_string_pretty(&json).map_err(|e| Error::Internal(format!("dataset.json: {e}")))?;
     write_atomic(&req.out.join("dataset.json"), format!("{text}\n").as_bytes())?;
-    let todo: Vec<&ImagePlan> = plans.iter().filter(|p| !done.contains_key(&p.id())).collect();
+    // Labelled images whose pictures are missing (a label record carried to a new machine, or
+    // pictures deleted to save space) are seen again, not labelled again.
+    let work: Vec<(&ImagePlan, Option<&ManifestRow>)> = plans
+        .iter()
+        .filter_map(|p| match done.get(&p.id()) {
+            None => Some((p, None)),
+            Some(row) if !pictured(&req.out, row) => Some((p, Some(row))),
+            Some(_) => None,
+        })
+        .collect();
+    let pictures = work.iter().filter(|(_, row)| row.is_some()).count() as u32;
     progress(Progress::Started {
         images: plans.len() as u32,
-        resumed: done.len() as u32,
+        resumed: done.len() as u32 - pictures,
+        pictures,
     });
     let log = Mutex::new(append_log(&manifest, done.values())?);
     let rows = Mutex::new(done.clone());
-    todo.par_iter()
+    work.par_iter()
         .map_init(
             || choose(req.renderer).map(|(r, _)| r),
-            |renderer, plan| -> Result<()> {
+            |renderer, &(plan, kept)| -> Result<()> {
                 let renderer = renderer.as_mut().map_err(|e| Error::Runtime(e.to_string()))?;
                 let scene = scene_for(&scenes[plan.scene], plan, req.mesh_dir.as_ref())?;
+                if let Some(kept) = kept {
+                    picture_again(req, &scene, sources.of(plan)?, plan, kept, renderer.as_mut(), &manifest)?;
+                    progress(Progress::Image { row: kept });
+                    return Ok(());
+                }
                 let image = make(&scene, sources.of(plan)?, plan, &req.spec, renderer.as_mut())?;
                 let row = row_of(&image, &scene, plan);
                 let folder = req.out.join(&row.group);
@@ -191,7 +218,8 @@ pub fn run(req: &DatasetRequest, progress: &(dyn Fn(Progress) + Sync)) -> Result
     write_atomic(&req.out.join("dataset.json"), format!("{text}\n").as_bytes())?;
     Ok(DatasetOutcome {
         images: rows.len() as u32,
-        resumed: done.len() as u32,
+        resumed: done.len() as u32 - pictures,
+        pictures,
         positives: rows.values().map(|r| r.positives as u64).sum(),
         candidates: rows.values().map(|r| r.candidates as u64).sum(),
         renderer,
@@ -355,6 +383,61 @@ fn resumed(out: &Path, json: &DatasetJson) -> Result<BTreeMap<String, ManifestRo
         }
     }
     Ok(rows)
+}
+
+/// Whether every picture of a labelled image is on disk (each is written whole, so one that is
+/// there is complete).
+fn pictured(out: &Path, row: &ManifestRow) -> bool {
+    let folder = out.join(&row.group);
+    write::PICTURES
+        .iter()
+        .all(|p| folder.join(format!("{}_{p}", row.id)).exists())
+}
+
+/// Makes the pictures of a labelled image again: its pile and view, with the same draws, and its
+/// labels read back from its `_grasps.txt`. The view must come out as the one labelled (the
+/// manifest's row, pixel counts and camera included, the same to the last digit), or the labels
+/// would describe another picture: a build that builds piles or views differently is refused.
+fn picture_again(
+    req: &DatasetRequest,
+    scene: &Scene,
+    source: &dyn ObjectSource,
+    plan: &ImagePlan,
+    kept: &ManifestRow,
+    renderer: &mut dyn crate::render::Renderer,
+    manifest: &Path,
+) -> Result<()> {
+    let folder = req.out.join(&kept.group);
+    let grasps_file = folder.join(format!("{}_grasps.txt", kept.id));
+    let text = std::fs::read_to_string(&grasps_file).map_err(|e| Error::io(&grasps_file, e))?;
+    let labels = Labels {
+        positives: write::parse_grasps(&grasps_file, &text)?,
+        tried: kept.candidates,
+        faults: kept.faults,
+    };
+    let image = see(scene, source, plan, &req.spec, renderer)?.with(plan, labels);
+    let row = row_of(&image, scene, plan);
+    if csv_line(&row, true)? != csv_line(kept, true)? {
+        let (now, then) = (
+            serde_json::to_value(&row).unwrap_or_default(),
+            serde_json::to_value(kept).unwrap_or_default(),
+        );
+        let key = now
+            .as_object()
+            .and_then(|o| o.keys().find(|k| now.get(k.as_str()) != then.get(k.as_str())))
+            .map_or("row", |k| k.as_str());
+        return Err(Error::Dataset {
+            file: manifest.to_path_buf(),
+            message: format!(
+                "image {}: seen again, its `{key}` is {} where the labels were made on {}: its pictures need the build that labelled it (dataset.json's `build`)",
+                kept.id,
+                now.get(key).map(|v| v.to_string()).unwrap_or_default(),
+                then.get(key).map(|v| v.to_string()).unwrap_or_default()
+            ),
+        });
+    }
+    ensure_dir(&folder)?;
+    write::write_pictures(&folder, &kept.id, &image.shot, &image.labelled)
 }
 
 /// Opens the manifest for appending, rewritten with `rows` (a header and the finished images).

@@ -26,9 +26,9 @@ pub mod write;
 use crate::catalog::ObjectSource;
 use crate::error::Result;
 use crate::execution::Workspace;
-use crate::pile::build_with;
+use crate::pile::{build_with, Pile};
 use crate::render::{Renderer, SceneGeometry};
-use crate::rng::{derive_seed, rng_for, Stream};
+use crate::rng::{derive_seed, rng_for, Rng, Stream};
 use crate::scene::Scene;
 use nalgebra::Point3;
 use rand::Rng as _;
@@ -234,6 +234,16 @@ pub fn scene_for(base: &Scene, plan: &ImagePlan, mesh_dir: Option<&PathBuf>) -> 
     Ok(scene)
 }
 
+/// An image's first two phases done: its pile built and seen, and the objects to label chosen.
+pub struct Seen {
+    pub pile: Pile,
+    pub shot: Shot,
+    /// The objects candidates are tried on.
+    pub labelled: Vec<u32>,
+    /// The image's draws so far: the labels' draws continue them.
+    rng: Rng,
+}
+
 /// Builds, views and labels one image, its objects drawn from `source` (the scene's, loaded
 /// once for all images: a mesh folder's decompositions are the costly part of an imported
 /// image). `renderer` is prepared here with the image's pile.
@@ -244,6 +254,42 @@ pub fn make(
     spec: &DatasetSpec,
     renderer: &mut dyn Renderer,
 ) -> Result<Image> {
+    let mut seen = see(scene, source, plan, spec, renderer)?;
+    let labels = label::label(
+        &seen.pile,
+        &seen.shot,
+        &seen.labelled,
+        spec.candidates,
+        &scene.spec.gripper,
+        &Workspace::of(&scene.spec),
+        &mut seen.rng,
+    );
+    Ok(seen.with(plan, labels))
+}
+
+impl Seen {
+    /// The image, with the labels found for it (by [`make`], or read back from its
+    /// `_grasps.txt` when its pictures are made again).
+    pub fn with(self, plan: &ImagePlan, labels: label::Labels) -> Image {
+        Image {
+            plan: plan.clone(),
+            shot: self.shot,
+            objects: self.pile.objects.len() as u32,
+            labelled: self.labelled,
+            labels,
+        }
+    }
+}
+
+/// Phases 1 and 2 of [`make`]: everything but the physics of the labels, so an image whose
+/// labels are kept can have its pictures made again exactly (the same draws in the same order).
+pub fn see(
+    scene: &Scene,
+    source: &dyn ObjectSource,
+    plan: &ImagePlan,
+    spec: &DatasetSpec,
+    renderer: &mut dyn Renderer,
+) -> Result<Seen> {
     let pile = build_with(scene, source)?;
     renderer.prepare(&SceneGeometry::of_pile(&pile, &scene.spec.table))?;
     let poses = SceneGeometry::poses(&pile);
@@ -321,21 +367,11 @@ pub fn make(
             }
         }
     };
-    let labels = label::label(
-        &pile,
-        &shot,
-        &labelled,
-        spec.candidates,
-        &scene.spec.gripper,
-        &Workspace::of(&scene.spec),
-        &mut rng,
-    );
-    Ok(Image {
-        plan: plan.clone(),
+    Ok(Seen {
+        pile,
         shot,
-        objects: pile.objects.len() as u32,
         labelled,
-        labels,
+        rng,
     })
 }
 

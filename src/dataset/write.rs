@@ -79,12 +79,28 @@ fn tiff_f32(path: &Path, size: u32, data: &[f32]) -> Result<()> {
 
 /// Writes one image's six files into `folder` (which exists), `_grasps.txt` last.
 pub fn write_image(folder: &Path, id: &str, shot: &Shot, labelled: &[u32], grasps: &[ImageGrasp]) -> Result<()> {
+    write_pictures(folder, id, shot, labelled)?;
+    write_atomic(&folder.join(format!("{id}_grasps.txt")), grasp_lines(grasps).as_bytes())
+}
+
+/// The files of an image besides `_grasps.txt`: what is made again from a kept label record.
+pub const PICTURES: [&str; 5] = [
+    "RGB.png",
+    "perfect_depth.tiff",
+    "stereo_depth.tiff",
+    "mask.png",
+    "ignore.png",
+];
+
+/// Writes the [`PICTURES`] of one image into `folder` (which exists).
+pub fn write_pictures(folder: &Path, id: &str, shot: &Shot, labelled: &[u32]) -> Result<()> {
+    let path = |k: usize| folder.join(format!("{id}_{}", PICTURES[k]));
     let s = shot.size;
     let rgb = image::RgbImage::from_raw(s, s, shot.rgb.iter().flatten().copied().collect())
         .ok_or_else(|| Error::Internal("dataset rgb buffer size".into()))?;
-    crate::commands::render::encode_png(&folder.join(format!("{id}_RGB.png")), rgb)?;
-    tiff_f32(&folder.join(format!("{id}_perfect_depth.tiff")), s, &shot.perfect_depth)?;
-    tiff_f32(&folder.join(format!("{id}_stereo_depth.tiff")), s, &shot.stereo_depth)?;
+    crate::commands::render::encode_png(&path(0), rgb)?;
+    tiff_f32(&path(1), s, &shot.perfect_depth)?;
+    tiff_f32(&path(2), s, &shot.stereo_depth)?;
     let mask: Vec<u8> = shot
         .ids
         .iter()
@@ -92,7 +108,7 @@ pub fn write_image(folder: &Path, id: &str, shot: &Shot, labelled: &[u32], grasp
         .collect();
     let mask =
         image::GrayImage::from_raw(s, s, mask).ok_or_else(|| Error::Internal("dataset mask buffer size".into()))?;
-    crate::commands::render::encode_png(&folder.join(format!("{id}_mask.png")), mask)?;
+    crate::commands::render::encode_png(&path(3), mask)?;
     let ignore: Vec<u8> = shot
         .ids
         .iter()
@@ -100,8 +116,7 @@ pub fn write_image(folder: &Path, id: &str, shot: &Shot, labelled: &[u32], grasp
         .collect();
     let ignore =
         image::GrayImage::from_raw(s, s, ignore).ok_or_else(|| Error::Internal("dataset ignore buffer size".into()))?;
-    crate::commands::render::encode_png(&folder.join(format!("{id}_ignore.png")), ignore)?;
-    write_atomic(&folder.join(format!("{id}_grasps.txt")), grasp_lines(grasps).as_bytes())
+    crate::commands::render::encode_png(&path(4), ignore)
 }
 
 #[cfg(test)]

@@ -516,7 +516,7 @@ pub(crate) fn dataset_command(args: DatasetArgs, store: MeshStore) -> anyhow::Re
     };
     let bar = progress_bar_with("{elapsed_precise} [{bar:30}] image {pos}/{len} {msg}");
     let done = dataset::run(&req, &|p| match p {
-        dataset::Progress::Started { images, resumed } => {
+        dataset::Progress::Started { images, resumed, .. } => {
             bar.set_length(images as u64);
             bar.set_position(resumed as u64);
         }
@@ -532,9 +532,13 @@ pub(crate) fn dataset_command(args: DatasetArgs, store: MeshStore) -> anyhow::Re
     if let Some(note) = &done.fallback {
         eprintln!("note: {note}");
     }
-    let made = done.images - done.resumed;
+    let made = done.images - done.resumed - done.pictures;
+    let pictures = match done.pictures {
+        0 => String::new(),
+        n => format!(", {n} seen again for their labels' pictures"),
+    };
     println!(
-        "{} images ({} made now, {} resumed), {} of {} candidates lifted their object; {:.2} images/s [{} {}] -> {}",
+        "{} images ({} made now, {} resumed{pictures}), {} of {} candidates lifted their object; {:.2} images/s [{} {}] -> {}",
         done.images,
         made,
         done.resumed,
