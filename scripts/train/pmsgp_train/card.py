@@ -77,6 +77,26 @@ def best_epoch(log: Path) -> tuple[int, float] | None:
     return int(best["epoch"]), float(best["val_acc"])
 
 
+PAPER_SAMPLES = 50 * 1000 * 8
+
+
+def deviations(r: dict[str, Any]) -> list[str]:
+    """How a run's recipe departs from the public code's (`train.RECIPES["paper"]`), each said."""
+    out = []
+    samples = r["epochs"] * r["batches_per_epoch"] * r["batch_size"]
+    if samples != PAPER_SAMPLES:
+        out.append(f"at most {samples:,} samples, {100 * samples / PAPER_SAMPLES:.0f} % of the public code's {PAPER_SAMPLES:,}")
+    if r.get("channels") is not None:
+        out.append(f"channel size {r['channels']} (a published variant of the public code's `--channel-size`)")
+    if r.get("precision", "fp32") != "fp32":
+        out.append(f"{r['precision']} autocast in training (weights and loss fp32; validated and exported in fp32)")
+    if r.get("channels_last"):
+        out.append("channels-last activations (the same arithmetic, another memory order)")
+    if not r["augment"]:
+        out.append("no augmentation")
+    return out or ["none"]
+
+
 def card(arch: str, runs: Path, model_dir: Path, acc: Path, dataset_cmd: str, device_note: str) -> tuple[str, dict[str, Any]]:
     name, paper, code, paper_acc = SOURCES[arch]
     onnx = model_dir / f"{arch}.onnx"
@@ -85,7 +105,9 @@ def card(arch: str, runs: Path, model_dir: Path, acc: Path, dataset_cmd: str, de
     lines = [f"## {name} (`{arch}.onnx`)", ""]
     lines.append(f"- Architecture: {paper}; layers from {code}, as `scripts/train/pmsgp_train/models.py` writes them "
                  "(deviations: scripts/train/README.md, \"Deviations from the public code\").")
-    lines.append(f"- Parameters: {models.ARCHS[arch].params:,}.")
+    channels = recipe["recipe"].get("channels") if recipe is not None else None
+    params = models.ARCHS[arch].params if channels is None else models.count_parameters(models.build(arch, channels=channels))
+    lines.append(f"- Parameters: {params:,}" + (f" (channel size {channels}; the paper's {models.ARCHS[arch].channels})." if channels is not None else "."))
     if onnx.is_file():
         lines.append(f"- File: {onnx.stat().st_size / 1e6:.1f} MB, sha256 `{sha256(onnx)}`.")
     if recipe is not None:
@@ -99,6 +121,7 @@ def card(arch: str, runs: Path, model_dir: Path, acc: Path, dataset_cmd: str, de
             f"{recipe['train_images']} training images, {recipe['val_images']} validation images held out of the "
             f"train split (`validation = {r.get('validation', 'test')}`)."
         )
+        lines.append(f"- Deviations from the paper's recipe: {'; '.join(deviations(r))}.")
         lines.append(
             f"- Trained on {recipe['device']} ({recipe['threads']} threads), torch {recipe['torch']}, "
             f"{recipe['wall_s'] / 3600:.2f} h of training wall time{device_note}."

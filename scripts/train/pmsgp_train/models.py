@@ -421,30 +421,38 @@ class FCGNet(nn.Module):
 
 @dataclass(frozen=True)
 class ArchSpec:
-    """A network by name: how to build it, its loss (as its public training code), the head
-    dropout its public training uses, and its parameter count (architectures.md minus unused
-    modules), which the tests check."""
+    """A network by name: how to build it (from its head dropout and, where its public code has
+    one, its channel size), its loss (as its public training code), the head dropout its public
+    training uses, its parameter count at the default channel size (architectures.md minus
+    unused modules), which the tests check, and that channel size (None: the public code has
+    no such argument)."""
 
     name: str
-    build: Callable[[float], nn.Module]
+    build: Callable[[float, int | None], nn.Module]
     loss: LossName
     dropout: float
     params: int
+    channels: int | None = None
 
 
 ARCHS: dict[str, ArchSpec] = {
-    "ggcnn": ArchSpec("ggcnn", lambda p: GGCNN(), "mse", 0.0, 70_196),
-    "ggcnn2": ArchSpec("ggcnn2", lambda p: GGCNN2(), "mse", 0.0, 72_484),
-    "grconvnet": ArchSpec("grconvnet", lambda p: GRConvNet(dropout=p), "smooth_l1", 0.1, 1_900_900),
-    "se-resunet": ArchSpec("se-resunet", lambda p: SEResUNet(dropout=p), "smooth_l1", 0.1, 16_404_260 - 82_976),
-    "fcgnet": ArchSpec("fcgnet", lambda p: FCGNet(dropout=p), "smooth_l1", 0.1, 2_194_180 - 239_424),
+    "ggcnn": ArchSpec("ggcnn", lambda p, c: GGCNN(), "mse", 0.0, 70_196),
+    "ggcnn2": ArchSpec("ggcnn2", lambda p, c: GGCNN2(), "mse", 0.0, 72_484),
+    # robotic-grasping's `--channel-size` (default 32); its public trained models include 16.
+    "grconvnet": ArchSpec("grconvnet", lambda p, c: GRConvNet(c=c or 32, dropout=p), "smooth_l1", 0.1, 1_900_900, 32),
+    "se-resunet": ArchSpec("se-resunet", lambda p, c: SEResUNet(dropout=p), "smooth_l1", 0.1, 16_404_260 - 82_976),
+    "fcgnet": ArchSpec("fcgnet", lambda p, c: FCGNet(dropout=p), "smooth_l1", 0.1, 2_194_180 - 239_424),
 }
 
 
-def build(name: str, seed: int = 0, dropout: float | None = None) -> nn.Module:
-    """The named network, initialised from `seed` alone. `dropout` None = the public default."""
+def build(name: str, seed: int = 0, dropout: float | None = None, channels: int | None = None) -> nn.Module:
+    """The named network, initialised from `seed` alone. `dropout` None = the public default;
+    `channels` None = the public default channel size, else a size for a network whose public
+    code takes one (GR-ConvNet), a ValueError for the others."""
     spec = ARCHS[name]
-    model = spec.build(spec.dropout if dropout is None else dropout)
+    if channels is not None and (spec.channels is None or channels < 1):
+        raise ValueError(f"{name}: no channel size to set" if spec.channels is None else f"channel size {channels}")
+    model = spec.build(spec.dropout if dropout is None else dropout, channels)
     init_weights(model, torch.Generator().manual_seed(seed))
     return model
 

@@ -2,6 +2,7 @@
 
     python -m pmsgp_train.train --arch NAME --dataset DIR --out DIR [--recipe paper|cpu]
         [--epochs N] [--batches-per-epoch N] [--batch-size N] [--images N] [--val-images N]
+        [--channels C] [--precision fp32|bf16] [--channels-last]
         [--depth stereo|perfect] [--background keep|white] [--device cpu|cuda] [--seed S]
         [--workers N] [--threads N] [--resume]
 
@@ -70,6 +71,14 @@ class Recipe:
     background: str
     seed: int
     dropout: float  # head dropout during training (0 for the GG-CNNs)
+    # CPU levers (scripts/train/README.md, "The training step on these 2 cores"): the channel
+    # size of a network whose public code takes one (None: its default, 32 for GR-ConvNet),
+    # bf16 autocast of the forward pass ("fp32" or "bf16"; the loss and the weights stay fp32),
+    # and channels-last activations. Each changes the numbers an epoch computes, so each is part
+    # of the recipe and named on the model card.
+    channels: int | None = None
+    precision: str = "fp32"
+    channels_last: bool = False
 
 
 RECIPES: dict[str, dict[str, Any]] = {
@@ -79,6 +88,8 @@ RECIPES: dict[str, dict[str, Any]] = {
     # GG-CNNs on 2 CPU cores (README table). Same optimiser, batch and augmentation.
     "cpu": dict(epochs=20, batches_per_epoch=500, batch_size=8, lr=1e-3, augment=True, images=None, val_images=200, validation="train"),
 }
+
+PRECISIONS = ("fp32", "bf16")
 
 # Fields that may change between a run and its resumption: they do not change what an epoch
 # computes, only how many epochs there are.
@@ -173,9 +184,12 @@ def train_epoch(
     model.train()
     total, count = 0.0, 0
     bar = tqdm(loader, total=len(loader), desc=f"epoch {epoch + 1}/{recipe.epochs}", disable=None if progress else True)
+    layout = torch.channels_last if recipe.channels_last else torch.contiguous_format
     for x, y in bar:
-        x, y = x.to(device), y.to(device)
-        loss = models.loss_fn(spec.loss, model(x), y)
+        x, y = x.to(device, memory_format=layout), y.to(device)
+        with torch.autocast(device.type, dtype=torch.bfloat16, enabled=recipe.precision == "bf16"):
+            out = model(x)
+        loss = models.loss_fn(spec.loss, tuple(o.float() for o in out), y)
         optimiser.zero_grad()
         loss.backward()
         optimiser.step()
@@ -296,7 +310,11 @@ def train(
     train_data = GraspDataset(dataset, train_rows, recipe.depth, recipe.background)  # type: ignore[arg-type]
     val_data = GraspDataset(dataset, val_rows, recipe.depth, recipe.background)  # type: ignore[arg-type]
 
-    model = models.build(recipe.arch, seed=recipe.seed, dropout=recipe.dropout).to(dev)
+    if recipe.precision not in PRECISIONS:
+        raise ValueError(f"precision {recipe.precision!r}: one of {', '.join(PRECISIONS)}")
+    model = models.build(recipe.arch, seed=recipe.seed, dropout=recipe.dropout, channels=recipe.channels).to(dev)
+    if recipe.channels_last:
+        model = model.to(memory_format=torch.channels_last)
     optimiser = torch.optim.Adam(model.parameters(), lr=recipe.lr)
     ckpt_path, best_path, log_path = out / "checkpoint.pt", out / "best.pt", out / "log.csv"
     start, history, best, best_epoch, wall = 0, [], None, None, 0.0
@@ -423,6 +441,9 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     )
     p.add_argument("--no-augment", action="store_true", help="turn off rotation and zoom")
     p.add_argument("--dropout", type=float, help="head dropout (default: the public code's, 0.1 or 0)")
+    p.add_argument("--channels", type=int, help="channel size, for a network whose public code takes one (GR-ConvNet: 32)")
+    p.add_argument("--precision", choices=PRECISIONS, default="fp32", help="bf16: autocast the forward pass (CPU with bf16 units)")
+    p.add_argument("--channels-last", action="store_true", help="channels-last activations (faster convolutions on CPU)")
     p.add_argument("--depth", choices=("stereo", "perfect"), default="stereo")
     p.add_argument("--background", choices=("keep", "white"), default="keep", help="RGB outside the mask")
     p.add_argument("--device", default="cpu", help="cpu or cuda (or cuda:N)")
@@ -447,7 +468,17 @@ def recipe_from_args(a: argparse.Namespace) -> Recipe:
     if a.no_augment:
         base["augment"] = False
     dropout = models.ARCHS[a.arch].dropout if a.dropout is None else a.dropout
-    return Recipe(arch=a.arch, depth=a.depth, background=a.background, seed=a.seed, dropout=dropout, **base)
+    return Recipe(
+        arch=a.arch,
+        depth=a.depth,
+        background=a.background,
+        seed=a.seed,
+        dropout=dropout,
+        channels=a.channels,
+        precision=a.precision,
+        channels_last=a.channels_last,
+        **base,
+    )
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -36,6 +36,7 @@ def test_a_card_lists_recipe_best_epoch_and_every_accuracy_and_models_json_keeps
     assert "Kept: epoch 3 (validation Acc 45.0 %)" in text, "ties go to the lower validation loss"
     assert "40.0 % [10.0, 90.0] (120 of 300)" in text and "(10 of 40)" in text and "(17 of 40)" in text
     assert "1.00 h" in text and "ab" * 32 in text
+    assert "Deviations from the paper's recipe: at most 80,000 samples, 20 % of the public code's 400,000." in text
     record = json.loads((models / "models.json").read_text())
     assert record["ggcnn"]["small"] == {"k": 17, "n": 40} and len(record["ggcnn"]["sha256"]) == 64
     assert "ggcnn2" not in record, "only the models that are there"
@@ -69,3 +70,11 @@ def test_a_model_without_a_run_keeps_its_card_while_its_file_is_unchanged(tmp_pa
     record = json.loads((models / "models.json").read_text())
     assert "(7 of 40)" not in text and "Not trained: no run folder" in text
     assert "small" not in record["grconvnet"]
+
+
+def test_deviations_name_every_lever() -> None:
+    r = {"epochs": 50, "batches_per_epoch": 1000, "batch_size": 8, "augment": True}
+    assert C.deviations(r) == ["none"]
+    d = C.deviations({**r, "epochs": 100, "batches_per_epoch": 250, "channels": 16, "precision": "bf16", "channels_last": True})
+    assert d[0].startswith("at most 200,000 samples, 50 %")
+    assert any("channel size 16" in x for x in d) and any("bf16" in x for x in d) and any("channels-last" in x for x in d)

@@ -76,3 +76,17 @@ def test_head_dropout_uses_its_generator_and_is_off_in_eval() -> None:
     with torch.no_grad():
         e1, e2 = model(x)[0], model(x)[0]
     torch.testing.assert_close(e1, e2, rtol=0, atol=0)
+
+
+def test_grconvnet_takes_its_public_channel_size_and_the_others_refuse_one() -> None:
+    # Convolutions scale with the square of the channel size: the 16-channel network has about
+    # a quarter of the 32-channel one's parameters, and the same outputs.
+    small = models.build("grconvnet", channels=16).eval()
+    n = models.count_parameters(small)
+    assert 0.24 < n / models.ARCHS["grconvnet"].params < 0.27, n
+    with torch.no_grad():
+        out = small(torch.zeros(1, 4, 224, 224))
+    assert all(tuple(o.shape) == (1, 1, 224, 224) for o in out)
+    assert models.count_parameters(models.build("grconvnet", channels=32)) == models.ARCHS["grconvnet"].params
+    with pytest.raises(ValueError, match="no channel size"):
+        models.build("ggcnn", channels=16)

@@ -47,12 +47,24 @@ def test_two_steps_run_and_write_checkpoint_best_log_and_recipe(tiny_dataset: Pa
 
 # grconvnet adds batch norm and dropout; one step of one sample an epoch keeps it fast on two
 # cores (two samples would be needed for batch norm's variance, but BN pools over 224 x 224).
-@pytest.mark.parametrize("arch,size", [("ggcnn", dict(batch=2, steps=2, val=2)), ("grconvnet", dict(batch=1, steps=1, val=1))])
-def test_resume_equals_a_straight_run(tiny_dataset: Path, tmp_path: Path, arch: str, size: dict) -> None:
+# The CPU levers (a smaller channel size, bf16 autocast, channels-last) keep a resumed run
+# exact: they are part of the recipe, not of the machine.
+LEVERS = ("--channels", "8", "--precision", "bf16", "--channels-last")
+
+
+@pytest.mark.parametrize(
+    "arch,size,levers",
+    [
+        ("ggcnn", dict(batch=2, steps=2, val=2), ()),
+        ("grconvnet", dict(batch=1, steps=1, val=1), ()),
+        ("grconvnet", dict(batch=1, steps=1, val=1), LEVERS),
+    ],
+)
+def test_resume_equals_a_straight_run(tiny_dataset: Path, tmp_path: Path, arch: str, size: dict, levers: tuple) -> None:
     straight, split = tmp_path / "straight", tmp_path / "split"
-    T.main(tiny_args(arch, tiny_dataset, straight, 2, **size))
-    T.main(tiny_args(arch, tiny_dataset, split, 1, **size))
-    T.main(tiny_args(arch, tiny_dataset, split, 2, "--resume", **size))
+    T.main(tiny_args(arch, tiny_dataset, straight, 2, *levers, **size))
+    T.main(tiny_args(arch, tiny_dataset, split, 1, *levers, **size))
+    T.main(tiny_args(arch, tiny_dataset, split, 2, "--resume", *levers, **size))
     a = torch.load(straight / "checkpoint.pt", weights_only=False)
     b = torch.load(split / "checkpoint.pt", weights_only=False)
     assert a["epoch"] == b["epoch"] == 2
@@ -128,3 +140,16 @@ def test_the_learning_curve_draws_every_epoch_and_marks_the_best() -> None:
     # Two losses of five epochs, and Acc without its NaN first epoch.
     assert sorted(len(p) for p in lines) == [4, 5, 5]
     assert any(el.get("stroke-dasharray") for el in svg.iter(ns + "line")), "the best epoch is marked"
+
+
+def test_levers_are_recorded_and_the_checkpoint_rebuilds_its_network(tiny_dataset: Path, tmp_path: Path) -> None:
+    from pmsgp_train.predict import load_checkpoint
+
+    out = tmp_path / "run"
+    T.main(tiny_args("grconvnet", tiny_dataset, out, 1, *LEVERS, batch=1, steps=1, val=1))
+    r = json.loads((out / "recipe.json").read_text())["recipe"]
+    assert (r["channels"], r["precision"], r["channels_last"]) == (8, "bf16", True)
+    model, ckpt = load_checkpoint(out / "best.pt")
+    assert model.stem.conv1.out_channels == 8 and ckpt["recipe"]["channels"] == 8
+    with pytest.raises(ValueError, match="channels"):
+        T.main(tiny_args("grconvnet", tiny_dataset, out, 2, "--resume", batch=1, steps=1, val=1))
