@@ -25,6 +25,9 @@ fn a_quick_reproduction_writes_the_tables_the_csv_and_the_plots_and_resumes_to_t
         "Fisher p vs PMSGP",
         "Failures by cause:",
         "| I | mid-clutter | pmsgp |",
+        // Table III's pair (same detector, the stage alone differs) gets its effect.
+        "Ablation effects: PMSGP's GSR minus the ablation's",
+        "| TVA | antipodal | ",
     ] {
         assert!(md.contains(want), "missing {want:?} in\n{md}");
     }

@@ -21,6 +21,7 @@ use super::run::{
 use crate::error::{Error, Result};
 use crate::experiment::{AccuracySource, Experiment};
 use crate::output::{ensure_dir, write_atomic};
+use crate::report::effects::{effects_markdown, Effect};
 use crate::report::plot::{self, FailureSeries, GsrBar};
 use crate::report::{markdown_table, RowResult, TableRow};
 use crate::trial::metrics::{Metrics, CAUSES};
@@ -110,6 +111,8 @@ pub struct TableReport {
     pub accuracy: Option<AccuracySource>,
     /// The experiment's note, printed under the table.
     pub note: Option<String>,
+    /// Each ablation row against PMSGP on the same detector.
+    pub effects: Vec<Effect>,
 }
 
 /// What the report keeps of a run.
@@ -469,7 +472,9 @@ fn table_reports(l: &Loaded, runs: Vec<RunOutcome>, accuracy: &[Option<AccuracyO
             });
             stats.push(stat);
         }
+        let effects = ablation_effects(&l.exp.entries, &rows);
         reports.push(TableReport {
+            effects,
             table: l.table,
             scene: scene.name.clone(),
             title: if per_scene {
@@ -486,6 +491,45 @@ fn table_reports(l: &Loaded, runs: Vec<RunOutcome>, accuracy: &[Option<AccuracyO
         });
     }
     reports
+}
+
+/// Each row of a `pmsgp-no-<stage>` policy paired with the `pmsgp` row of the same detector
+/// and models (so the pair differs in the stage alone), both run.
+fn ablation_effects(entries: &[crate::experiment::Entry], rows: &[TableRow]) -> Vec<Effect> {
+    let gsr = |i: usize| match &rows[i].result {
+        RowResult::Ran { gsr, .. } => Some(*gsr),
+        RowResult::NotAvailable(_) => None,
+    };
+    let mut out = Vec::new();
+    for (i, e) in entries.iter().enumerate() {
+        let Some(stage) = e.policy.strip_prefix("pmsgp-no-") else {
+            continue;
+        };
+        let Some(j) = entries.iter().position(|f| f.policy == "pmsgp" && f.config == e.config) else {
+            continue;
+        };
+        let (Some(full), Some(ablated)) = (gsr(j), gsr(i)) else {
+            continue;
+        };
+        let c = &e.config;
+        let detector = match &c.models.detector_model {
+            Some(m) => format!(
+                "{} ({})",
+                c.detector,
+                m.file_name()
+                    .map_or(m.display().to_string(), |f| f.to_string_lossy().into_owned())
+            ),
+            None => c.detector.clone(),
+        };
+        out.push(Effect {
+            stage: stage.to_uppercase(),
+            detector,
+            full,
+            ablated,
+            paper_points: rows[j].paper_gsr.zip(rows[i].paper_gsr).map(|(f, a)| f - a),
+        });
+    }
+    out
 }
 
 fn ran(stat: &RunStats) -> RowResult {
@@ -573,6 +617,10 @@ fn tables_md_text(req: &ReproduceRequest, reports: &[TableReport], pooled: &Metr
            the figures are in plots/.\n\n";
     for t in reports {
         md += &markdown_table(&t.title, &t.rows, t.reference);
+        if !t.effects.is_empty() {
+            md += "\n";
+            md += &effects_markdown(&t.effects);
+        }
         if let Some(a) = &t.accuracy {
             md += &format!(
                 "\nAcc: the detection accuracy of the row's network on the `{}` split of `{}` \

@@ -10,6 +10,7 @@ use crate::trial::metrics::Rate;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
+pub mod effects;
 pub mod plot;
 
 /// One row of a table.
