@@ -19,6 +19,13 @@
 # DEVICE=cuda: the paper's recipe (50 epochs x 1000 batches of 8) for all five, one after
 # another. ARCHS="ggcnn grconvnet" trains only those.
 # Validation holds VAL_IMAGES (default 200) training images out.
+#
+# Across machines (a machine's files may not outlive its session): SAVE=1 copies each run's
+# record (pmsgp_train.record: the log, curve, recipe, best.pt's weights, and checkpoint.pt where
+# it is at most 32 MB) to assets/training/<arch>/ for git, and trains nothing; a run folder
+# without a checkpoint starts from its record when there is one, so the next machine resumes
+# where the last one saved (the dataset it trains on comes back identical from its own label
+# record, scripts/dataset.sh, so the manifest's sha256 the checkpoint names still matches).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 data=${DATA_DIR:-out/dataset}
@@ -34,15 +41,27 @@ levers() {
         *) echo "" ;;
     esac
 }
+record=${TRAIN_RECORD:-assets/training}
+if [ "${SAVE:-0}" = 1 ]; then
+    for arch in $archs; do
+        [ -f "$runs/$arch/checkpoint.pt" ] || continue
+        PYTHONPATH=scripts/train "$py" -m pmsgp_train.record save --run "$runs/$arch" --to "$record/$arch"
+    done
+    exit 0
+fi
 for arch in $archs; do
     out="$runs/$arch"
     mkdir -p "$out"
+    if [ ! -f "$out/checkpoint.pt" ] && [ -f "$record/$arch/RECORD.json" ]; then
+        PYTHONPATH=scripts/train "$py" -m pmsgp_train.record restore --from "$record/$arch" --run "$out"
+    fi
     resume=()
     [ -f "$out/checkpoint.pt" ] && resume=(--resume)
     if [ "$device" = cpu ]; then
         # shellcheck disable=SC2046
         PYTHONPATH=scripts/train nohup nice "$py" -m pmsgp_train.train --arch "$arch" --dataset "$data" \
-            --out "$out" --recipe cpu --epochs "${EPOCHS:-100}" --patience "${PATIENCE:-5}" \
+            --out "$out" --recipe cpu --epochs "${EPOCHS:-100}" --batches-per-epoch "${BATCHES:-500}" \
+            --patience "${PATIENCE:-5}" \
             --threads "${THREADS:-1}" $(levers "$arch") --val-images "$val" --quiet "${resume[@]}" \
             >> "$out/train.log" 2>&1 &
     else

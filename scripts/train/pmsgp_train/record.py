@@ -1,0 +1,123 @@
+"""A training run's record for git, so a training that spans sessions survives machines whose
+files do not outlive a session (the dataset comes back from its label record; the run from
+this one).
+
+    python -m pmsgp_train.record save --run RUNS/ARCH --to RECORD/ARCH [--max-mb 32]
+    python -m pmsgp_train.record restore --from RECORD/ARCH --run RUNS/ARCH
+
+`save` keeps log.csv, recipe.json and curve.svg; best.pt without its optimiser state (what
+export and accuracy read: the weights, arch, recipe and epoch); and checkpoint.pt whole, so
+that a resumed run continues exactly, when it is at most `max_mb` (GG-CNN's 0.8 MB, the
+16-channel GR-ConvNet's 6 MB, FCG-Net's 24 MB; not SE-ResUNet's 196 MB, whose record then says
+that a new machine starts it again). Every file is written whole under a temporary name and
+renamed, and the record's RECORD.json lists what it holds. `restore` copies a record into a run
+folder that has no checkpoint (it never overwrites a run in progress).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import sys
+from pathlib import Path
+from typing import Any, Sequence
+
+import torch
+
+PLAIN = ("log.csv", "recipe.json", "curve.svg")
+
+
+def _write_atomic(src: Path | None, dest: Path, obj: Any = None) -> None:
+    tmp = dest.with_name(dest.name + ".tmp")
+    if src is not None:
+        shutil.copyfile(src, tmp)
+    else:
+        with open(tmp, "wb") as f:
+            torch.save(obj, f)
+    os.replace(tmp, dest)
+
+
+def save(run: Path, to: Path, max_mb: float = 32.0) -> dict[str, Any]:
+    """Copies the record of the run in `run` into `to`; returns what RECORD.json says."""
+    run, to = Path(run), Path(to)
+    if not (run / "checkpoint.pt").is_file():
+        raise FileNotFoundError(f"{run / 'checkpoint.pt'}: no training run to save")
+    to.mkdir(parents=True, exist_ok=True)
+    kept = []
+    for name in PLAIN:
+        if (run / name).is_file():
+            _write_atomic(run / name, to / name)
+            kept.append(name)
+    if (run / "best.pt").is_file():
+        best = torch.load(run / "best.pt", map_location="cpu", weights_only=False)
+        best.pop("optimizer", None)
+        _write_atomic(None, to / "best.pt", best)
+        kept.append("best.pt")
+    size_mb = (run / "checkpoint.pt").stat().st_size / 1e6
+    ckpt = torch.load(run / "checkpoint.pt", map_location="cpu", weights_only=False)
+    resumable = size_mb <= max_mb
+    if resumable:
+        _write_atomic(run / "checkpoint.pt", to / "checkpoint.pt")
+        kept.append("checkpoint.pt")
+    elif (to / "checkpoint.pt").exists():
+        (to / "checkpoint.pt").unlink()
+    info = {
+        "files": kept,
+        "epochs_done": int(ckpt["epoch"]),
+        "best_epoch": ckpt.get("best_epoch"),
+        "checkpoint_mb": round(size_mb, 1),
+        "resumable": resumable,
+        "note": (
+            "checkpoint.pt kept: a new machine resumes this run exactly"
+            if resumable
+            else f"checkpoint.pt ({size_mb:.0f} MB) is over {max_mb:.0f} MB and not kept: a new machine starts this network again"
+        ),
+    }
+    tmp = to / "RECORD.json.tmp"
+    tmp.write_text(json.dumps(info, indent=2) + "\n")
+    os.replace(tmp, to / "RECORD.json")
+    return info
+
+
+def restore(record: Path, run: Path) -> list[str]:
+    """Copies a record into `run` (which holds no checkpoint); returns the files copied."""
+    record, run = Path(record), Path(run)
+    if (run / "checkpoint.pt").exists():
+        raise FileExistsError(f"{run / 'checkpoint.pt'} exists: a run is here, nothing restored")
+    info = json.loads((record / "RECORD.json").read_text())
+    if not info["resumable"]:
+        return []
+    run.mkdir(parents=True, exist_ok=True)
+    for name in info["files"]:
+        _write_atomic(record / name, run / name)
+    return list(info["files"])
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m pmsgp_train.record", description=__doc__.split("\n\n")[0])
+    sub = p.add_subparsers(dest="verb", required=True)
+    s = sub.add_parser("save")
+    s.add_argument("--run", required=True, type=Path)
+    s.add_argument("--to", required=True, type=Path)
+    s.add_argument("--max-mb", type=float, default=32.0)
+    r = sub.add_parser("restore")
+    r.add_argument("--from", dest="record", required=True, type=Path)
+    r.add_argument("--run", required=True, type=Path)
+    a = p.parse_args(argv)
+    try:
+        if a.verb == "save":
+            info = save(a.run, a.to, a.max_mb)
+            print(f"{a.to}: {', '.join(info['files'])} (epoch {info['epochs_done']}; {info['note']})")
+        else:
+            files = restore(a.record, a.run)
+            print(f"{a.run}: restored {', '.join(files) or 'nothing (the record is not resumable)'}")
+    except (FileNotFoundError, FileExistsError, KeyError, json.JSONDecodeError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
