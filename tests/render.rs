@@ -235,6 +235,29 @@ fn raw_keeps_holes_and_no_noise_keeps_depth_exact() {
 }
 
 #[test]
+fn a_render_without_a_runtime_folder_prints_nothing_about_it() {
+    // Headless machines often have no XDG_RUNTIME_DIR, and Mesa's llvmpipe then complains on
+    // every device it opens; the binary gives it a private folder first.
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("r");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_pmsgp"))
+        .args(["render", "--renderer", "gpu", "--scene"])
+        .arg(scene("mid-clutter"))
+        .arg("--out")
+        .arg(&out)
+        .env_remove("XDG_RUNTIME_DIR")
+        .env(
+            "PMSGP_CACHE_DIR",
+            std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("mesh-store"),
+        )
+        .output()
+        .unwrap();
+    let err = stderr(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(!err.contains("XDG_RUNTIME_DIR"), "{err}");
+}
+
+#[test]
 fn gpu_without_an_adapter_is_exit_2_naming_the_fix() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("r");

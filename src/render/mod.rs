@@ -18,6 +18,28 @@ use crate::scene::TableSpec;
 use nalgebra::Isometry3;
 use std::sync::Arc;
 
+/// Gives Mesa's Vulkan driver the runtime folder it looks for. Headless machines often run
+/// without `XDG_RUNTIME_DIR`, and llvmpipe then prints "XDG_RUNTIME_DIR is invalid or not set"
+/// for every device it opens (a hundred times in one quick reproduction). When the variable is
+/// unset or names no folder, this points it at a private folder of the user's under the system
+/// temporary folder, made with mode 0700 as the XDG spec requires. Call it at the start of
+/// `main`, before any thread starts: it sets a process environment variable.
+pub fn prepare_environment() {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::{DirBuilderExt as _, MetadataExt as _};
+        if std::env::var_os("XDG_RUNTIME_DIR").is_some_and(|d| std::path::Path::new(&d).is_dir()) {
+            return;
+        }
+        let uid = std::fs::metadata("/proc/self").map(|m| m.uid()).unwrap_or(0);
+        let dir = std::env::temp_dir().join(format!("pmsgp-runtime-{uid}"));
+        let made = std::fs::DirBuilder::new().mode(0o700).create(&dir);
+        if made.is_ok() || dir.is_dir() {
+            std::env::set_var("XDG_RUNTIME_DIR", &dir);
+        }
+    }
+}
+
 /// One rigid part to draw.
 #[derive(Debug, Clone)]
 pub struct RenderPart {

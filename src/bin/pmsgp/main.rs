@@ -12,6 +12,7 @@ use commands::*;
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
+    pmsgp::render::prepare_environment();
     // The last line of defence: a panic anywhere (a bug) is one line and exit 1, not a
     // backtrace; RUST_BACKTRACE=1 shows it as usual.
     let outcome = if std::env::var_os("RUST_BACKTRACE").is_some() {
