@@ -16,8 +16,9 @@ use crate::error::{Error, Result};
 use ort::session::builder::GraphOptimizationLevel;
 use ort::session::Session;
 use ort::value::{Tensor, ValueType};
+use std::collections::HashMap;
 use std::path::{Path, PathBuf};
-use std::sync::OnceLock;
+use std::sync::{Mutex, OnceLock};
 
 /// Intra-op threads of every session.
 pub const INTRA_THREADS: usize = 1;
@@ -205,6 +206,80 @@ impl Model {
         }
         Ok(out)
     }
+}
+
+/// A loaded model's identity in the [`Model::lend`] pool: the file, its length and its
+/// modification time, so a file replaced while the process runs is loaded again.
+type PoolKey = (PathBuf, u64, Option<std::time::SystemTime>);
+
+fn pool_key(file: &Path) -> PoolKey {
+    let meta = std::fs::metadata(file).ok();
+    (
+        std::fs::canonicalize(file).unwrap_or_else(|_| file.to_path_buf()),
+        meta.as_ref().map_or(0, |m| m.len()),
+        meta.and_then(|m| m.modified().ok()),
+    )
+}
+
+fn pool() -> &'static Mutex<HashMap<PoolKey, Vec<Model>>> {
+    static POOL: OnceLock<Mutex<HashMap<PoolKey, Vec<Model>>>> = OnceLock::new();
+    POOL.get_or_init(Default::default)
+}
+
+/// A model lent from the process's pool ([`Model::lend`]); back in the pool when dropped.
+pub struct Lent {
+    model: Option<Model>,
+    key: PoolKey,
+}
+
+impl std::ops::Deref for Lent {
+    type Target = Model;
+    fn deref(&self) -> &Model {
+        self.model.as_ref().expect("a lent model is there until it is dropped")
+    }
+}
+
+impl std::ops::DerefMut for Lent {
+    fn deref_mut(&mut self) -> &mut Model {
+        self.model.as_mut().expect("a lent model is there until it is dropped")
+    }
+}
+
+impl Drop for Lent {
+    fn drop(&mut self) {
+        if let (Some(model), Ok(mut pool)) = (self.model.take(), pool().lock()) {
+            pool.entry(self.key.clone()).or_default().push(model);
+        }
+    }
+}
+
+impl Model {
+    /// [`Model::load`], once per process: a trial's policy borrows a session for each model it
+    /// runs and gives it back when dropped, so later trials (on any worker) reuse it rather than
+    /// read and optimise the file again. The pool holds at most as many sessions of a file as
+    /// trials ran it at once. A session keeps no state between runs, so which one a trial gets
+    /// changes nothing it computes.
+    pub fn lend(file: &Path, what: &str) -> Result<Lent> {
+        let key = pool_key(file);
+        let pooled = pool()
+            .lock()
+            .ok()
+            .and_then(|mut p| p.get_mut(&key).and_then(Vec::pop));
+        let model = match pooled {
+            Some(m) => m,
+            None => Model::load(file, what)?,
+        };
+        Ok(Lent {
+            model: Some(model),
+            key,
+        })
+    }
+}
+
+/// Sessions of `file` waiting in the pool, none of them lent: how many trials ran it at once.
+pub fn idle_sessions(file: &Path) -> usize {
+    let key = pool_key(file);
+    pool().lock().map_or(0, |p| p.get(&key).map_or(0, Vec::len))
 }
 
 fn check_dims(file: &Path, port: &Port, want: &[i64]) -> Result<()> {

@@ -194,3 +194,35 @@ fn a_corrupt_or_missing_model_file_is_an_input_error_naming_it() {
         assert!(msg.contains(file.to_str().unwrap()) && !msg.contains('\n'), "{msg}");
     }
 }
+
+#[test]
+fn a_model_is_loaded_once_per_concurrent_use_and_lent_again_to_later_trials() {
+    // Each trial's policy borrows its sessions and gives them back when dropped: two policies at
+    // once hold two sessions, and the ones after them reuse those instead of loading the file.
+    let file = onnx_model("grconvnet-tiny.onnx");
+    let copy = tempfile::tempdir().unwrap();
+    let file = {
+        // A file of this test's own, so no other test's sessions are counted.
+        let f = copy.path().join("pooled.onnx");
+        std::fs::copy(&file, &f).unwrap();
+        f
+    };
+    let files = ModelFiles {
+        detector_model: Some(file.clone()),
+        ..Default::default()
+    };
+    assert_eq!(pmsgp::onnx::idle_sessions(&file), 0);
+    let (a, b) = (
+        detector_by_name("grconvnet-onnx", &files).unwrap(),
+        detector_by_name("grconvnet-onnx", &files).unwrap(),
+    );
+    assert_eq!(pmsgp::onnx::idle_sessions(&file), 0, "both lent");
+    drop((a, b));
+    assert_eq!(pmsgp::onnx::idle_sessions(&file), 2);
+    for _ in 0..3 {
+        let c = detector_by_name("grconvnet-onnx", &files).unwrap();
+        assert_eq!(pmsgp::onnx::idle_sessions(&file), 1, "one reused, none loaded");
+        drop(c);
+    }
+    assert_eq!(pmsgp::onnx::idle_sessions(&file), 2);
+}

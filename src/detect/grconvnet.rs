@@ -15,7 +15,7 @@
 
 use super::{DetectorInput, GraspDetector, GraspMaps};
 use crate::error::{Error, Result};
-use crate::onnx::Model;
+use crate::onnx::{Lent, Model};
 use std::path::Path;
 
 /// Input side the format fixes.
@@ -31,7 +31,7 @@ const NAMES: [[&str; 3]; 4] = [
 ];
 
 pub struct GrConvNetOnnx {
-    model: Model,
+    model: Lent,
     input: String,
     /// Whether the model's batch dimension is dynamic, so several crops run as one batch.
     batched: bool,
@@ -51,7 +51,7 @@ impl GrConvNetOnnx {
     /// Loads and checks a model: exactly one input of shape 1 x 4 x 224 x 224 (dynamic
     /// dimensions accepted), four outputs identifiable by name or order.
     pub fn load(file: &Path) -> Result<Self> {
-        let model = Model::load(file, "--detector-model")?;
+        let model = Model::lend(file, "--detector-model")?;
         let input = model.only_input(&[1, 4, SIZE as i64, SIZE as i64], "a GR-ConvNet-format model")?;
         let names: Vec<String> = model.outputs.iter().map(|p| p.name.to_ascii_lowercase()).collect();
         let by_name: Vec<Option<usize>> = NAMES

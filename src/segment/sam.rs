@@ -15,7 +15,7 @@
 
 use super::{Mask, Pixel, SegmentInput, Segmenter};
 use crate::error::{Error, Result};
-use crate::onnx::{output, Model};
+use crate::onnx::{output, Lent, Model};
 use std::path::Path;
 
 /// The encoder's input side.
@@ -33,9 +33,9 @@ const DECODER_INPUTS: [&str; 6] = [
 ];
 
 pub struct SamOnnx {
-    encoder: Model,
+    encoder: Lent,
     encoder_input: String,
-    decoder: Model,
+    decoder: Lent,
     /// The last view's fingerprint and its embedding (shape, values).
     cached: Option<(u64, Vec<i64>, Vec<f32>)>,
 }
@@ -52,12 +52,12 @@ impl std::fmt::Debug for SamOnnx {
 impl SamOnnx {
     /// Loads both files and checks their signatures.
     pub fn load(encoder: &Path, decoder: &Path) -> Result<Self> {
-        let enc = Model::load(encoder, "--sam-encoder")?;
+        let enc = Model::lend(encoder, "--sam-encoder")?;
         let encoder_input = enc.only_input(&[1, 3, SIDE as i64, SIDE as i64], "a SAM image encoder")?;
         if enc.outputs.is_empty() {
             return Err(Error::model(encoder, "has no output (expected image_embeddings)"));
         }
-        let dec = Model::load(decoder, "--sam-decoder")?;
+        let dec = Model::lend(decoder, "--sam-decoder")?;
         for name in DECODER_INPUTS {
             if !dec.inputs.iter().any(|p| p.name == name) {
                 return Err(Error::model(
