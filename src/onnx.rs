@@ -261,10 +261,7 @@ impl Model {
     /// changes nothing it computes.
     pub fn lend(file: &Path, what: &str) -> Result<Lent> {
         let key = pool_key(file);
-        let pooled = pool()
-            .lock()
-            .ok()
-            .and_then(|mut p| p.get_mut(&key).and_then(Vec::pop));
+        let pooled = pool().lock().ok().and_then(|mut p| p.get_mut(&key).and_then(Vec::pop));
         let model = match pooled {
             Some(m) => m,
             None => Model::load(file, what)?,

@@ -339,3 +339,47 @@ fn accuracy_scores_a_model_by_the_papers_rule_in_jacquards_angle_convention() {
     );
     assert_eq!(o.status.code(), Some(2), "a split with no image is an error, not 0 %");
 }
+
+#[test]
+fn a_dataset_with_a_missing_mask_a_truncated_tiff_or_a_nan_grasp_is_exit_2_naming_the_file() {
+    // The same three cases the Python reader refuses (scripts/train/tests/test_bad_input.py).
+    let tmp = tempfile::tempdir().unwrap();
+    let model = onnx_model("grconvnet-tiny.onnx");
+    for (case, file) in [
+        ("mask", "g/000000_mask.png"),
+        ("tiff", "g/000000_stereo_depth.tiff"),
+        ("nan", "g/000000_grasps.txt"),
+    ] {
+        let dir = tmp.path().join(case);
+        hand_made(&dir, -30.0);
+        let f = dir.join(file);
+        match case {
+            "mask" => std::fs::remove_file(&f).unwrap(),
+            "tiff" => {
+                let bytes = std::fs::read(&f).unwrap();
+                std::fs::write(&f, &bytes[..1000]).unwrap();
+            }
+            _ => {
+                let text = std::fs::read_to_string(&f).unwrap();
+                std::fs::write(&f, format!("NaN;10;20;30;8\n{text}")).unwrap();
+            }
+        }
+        let o = pmsgp(
+            &[
+                "accuracy",
+                "--model",
+                model.to_str().unwrap(),
+                "--dataset",
+                dir.to_str().unwrap(),
+            ],
+            &[],
+        );
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{case}: {err}");
+        assert!(
+            err.trim_end().lines().count() == 1 && err.contains(f.to_str().unwrap()),
+            "{case}: one line naming {}: {err}",
+            f.display()
+        );
+    }
+}

@@ -110,6 +110,15 @@ pub fn load(dir: &Path, row: &ManifestRow, depth: DepthSource) -> Result<Sample>
         DepthSource::Perfect => "_perfect_depth.tiff",
     });
     let depth = read_tiff_f32(&depth_file, size)?;
+    // Scoring needs no mask, but an image without one is not whole: a dataset that lost files
+    // is refused here as the trainer refuses it, rather than scored as if it were complete.
+    let mask_file = path("_mask.png");
+    if !mask_file.is_file() {
+        return Err(Error::Dataset {
+            file: mask_file,
+            message: format!("missing (image {} of the manifest)", row.id),
+        });
+    }
     let grasps_file = path("_grasps.txt");
     let text = std::fs::read_to_string(&grasps_file).map_err(|e| Error::io(&grasps_file, e))?;
     Ok(Sample {

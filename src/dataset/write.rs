@@ -50,8 +50,14 @@ pub fn parse_grasps(file: &Path, text: &str) -> Result<Vec<ImageGrasp>> {
                     file: file.to_path_buf(),
                     message: format!("line {}: `{line}`: {e}", i + 1),
                 })?;
+            if v.iter().any(|f| !f.is_finite()) {
+                return Err(Error::Dataset {
+                    file: file.to_path_buf(),
+                    message: format!("line {}: `{line}`: not a finite number", i + 1),
+                });
+            }
             match v[..] {
-                [x, y, theta, w, h] if v.iter().all(|f| f.is_finite()) => Ok(ImageGrasp {
+                [x, y, theta, w, h] => Ok(ImageGrasp {
                     x: x + 0.5,
                     y: y + 0.5,
                     w,

@@ -22,7 +22,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from .data import GraspDataset, manifest_sha256, read_manifest, rows_of_split
+from .data import DatasetError, GraspDataset, manifest_sha256, read_manifest, rows_of_split
 from .metric import AccResult, ImageResult, evaluate_maps, per_image_rows, summarise
 from .predict import Predictor, load_predictor
 
@@ -84,9 +84,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--device", default="cpu")
     p.add_argument("--batch-size", type=int, default=8)
     a = p.parse_args(argv)
-    acc, results, report = accuracy(
-        a.model, a.dataset, a.split, a.depth, a.background, a.include_empty, a.device, a.batch_size
-    )
+    try:
+        acc, results, report = accuracy(
+            a.model, a.dataset, a.split, a.depth, a.background, a.include_empty, a.device, a.batch_size
+        )
+    except DatasetError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     lo, hi = acc.wilson95
     print(
         f"Acc {acc.acc:.4f} ({acc.correct}/{acc.evaluated}), 95% Wilson [{lo:.4f}, {hi:.4f}]; "

@@ -26,13 +26,18 @@ from __future__ import annotations
 
 import csv
 import hashlib
+import logging
 import math
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Literal, Sequence
+from typing import Any, Literal, Sequence
 
 import numpy as np
 import tifffile
+
+# A truncated TIFF makes tifffile log a warning and read as an empty array; `load_raw` names the
+# file in its own one-line error, so the library's line would only be noise before it.
+logging.getLogger("tifffile").setLevel(logging.ERROR)
 from PIL import Image
 from skimage.draw import polygon
 
@@ -62,22 +67,28 @@ class ManifestRow:
 def read_manifest(root: Path) -> list[ManifestRow]:
     """Reads `root/manifest.csv` by column name (unknown columns ignored, order kept)."""
     path = Path(root) / "manifest.csv"
+    if not path.is_file():
+        raise DatasetError(f"{path}: not found: is this a `pmsgp dataset` folder?")
     with path.open(newline="") as f:
         reader = csv.DictReader(f)
         missing = [c for c in REQUIRED_COLUMNS if c not in (reader.fieldnames or [])]
         if missing:
-            raise ValueError(f"{path}: missing column(s) {', '.join(missing)}")
+            raise DatasetError(f"{path}: missing column(s) {', '.join(missing)}")
         rows = []
-        for line in reader:
-            split = line["split"].strip()
+        for n, line in enumerate(reader, 1):
+            split = (line["split"] or "").strip()
             if split not in SPLITS:
-                raise ValueError(f"{path}: image {line['id']}: unknown split {split!r}")
+                raise DatasetError(f"{path}: image {line['id']}: unknown split {split!r}")
+            try:
+                size = int(line["size"])
+            except (TypeError, ValueError):
+                raise DatasetError(f"{path}: row {n}: size {line['size']!r} is not a whole number") from None
             rows.append(
                 ManifestRow(
                     id=line["id"].strip(),
                     group=line["group"].strip(),
                     split=split,
-                    size=int(line["size"]),
+                    size=size,
                     fields={k: v for k, v in line.items() if k is not None},
                 )
             )
@@ -138,9 +149,15 @@ def rectangle_corners(x: float, y: float, gr_angle: float, length: float, jaw: f
     return np.array(pts, dtype=np.float64)
 
 
-def parse_grasps(text: str) -> list[Grasp]:
-    """Parses grasps.txt; blank lines are skipped, anything else malformed is an error (a
-    silently dropped grasp would bias the ground truth)."""
+class DatasetError(ValueError):
+    """A dataset file that is missing or malformed; the message starts with the file's path.
+    The command-line entry points print it on one line and exit with status 2."""
+
+
+def parse_grasps(text: str, file: str | Path = "grasps.txt") -> list[Grasp]:
+    """Parses grasps.txt; blank lines are skipped, anything else malformed (a wrong field count,
+    a field that is not a finite number) is an error naming `file` and the line (a silently
+    dropped grasp would bias the ground truth)."""
     out = []
     for n, line in enumerate(text.splitlines(), 1):
         line = line.strip()
@@ -148,10 +165,48 @@ def parse_grasps(text: str) -> list[Grasp]:
             continue
         parts = line.split(";")
         if len(parts) != 5:
-            raise ValueError(f"grasps line {n}: expected x;y;theta;opening;jaw_size, got {line!r}")
-        x, y, t, o, j = (float(p) for p in parts)
-        out.append(Grasp(x, y, t, o, j))
+            raise DatasetError(f"{file}: line {n}: expected x;y;theta;opening;jaw_size, got {line!r}")
+        try:
+            values = [float(p) for p in parts]
+        except ValueError:
+            raise DatasetError(f"{file}: line {n}: {line!r}: not five numbers") from None
+        if not all(math.isfinite(v) for v in values):
+            raise DatasetError(f"{file}: line {n}: {line!r}: not a finite number")
+        out.append(Grasp(*values))
     return out
+
+
+def _read(path: Path, what: str, reader: Any) -> np.ndarray:
+    """`reader(path)` as an array, any failure (missing, truncated, not an image) a DatasetError."""
+    if not path.is_file():
+        raise DatasetError(f"{path}: missing ({what})")
+    try:
+        return np.asarray(reader(path))
+    except Exception as e:  # PIL and tifffile raise many kinds; each is the file's fault here
+        raise DatasetError(f"{path}: cannot read {what}: {e}") from None
+
+
+def _png(mode: str) -> Any:
+    def read(path: Path) -> Any:
+        with Image.open(path) as img:
+            return img.convert(mode)
+
+    return read
+
+
+# Every image of a dataset has these besides its depth (the harness writes all of them).
+REQUIRED = ("RGB.png", "mask.png", "grasps.txt")
+
+
+def check_files(root: Path, rows: Sequence[ManifestRow], depth: DepthSource = "stereo") -> None:
+    """Every file the rows need exists: a missing one fails before any training or scoring,
+    naming it, rather than hours into an epoch."""
+    for row in rows:
+        base = Path(root) / row.group / row.id
+        for suffix in (*REQUIRED, f"{depth}_depth.tiff"):
+            f = Path(f"{base}_{suffix}")
+            if not f.is_file():
+                raise DatasetError(f"{f}: missing (image {row.id} of the manifest)")
 
 
 def format_grasps(grasps: Sequence[Grasp]) -> str:
@@ -207,23 +262,30 @@ def load_raw(
     """Reads one image's files and brings them to `side`, grasps scaled by side / size (a plain
     scale, as the harness's `HomeCrop::to_image` maps crop pixels back)."""
     base = Path(root) / row.group / row.id
-    rgb = np.asarray(Image.open(f"{base}_RGB.png").convert("RGB"))
-    d = tifffile.imread(f"{base}_{depth}_depth.tiff").astype(np.float32)
+    file = lambda suffix: Path(f"{base}_{suffix}")  # noqa: E731
+    rgb = _read(file("RGB.png"), "the colour image", _png("RGB"))
+    d = _read(file(f"{depth}_depth.tiff"), "the depth image", tifffile.imread).astype(np.float32)
     if d.ndim == 3:
         d = d[..., 0]
-    if rgb.shape[:2] != (row.size, row.size) or d.shape != (row.size, row.size):
-        raise ValueError(f"{base}: images are not {row.size}x{row.size} as the manifest says")
+    for f, shape in ((file("RGB.png"), rgb.shape[:2]), (file(f"{depth}_depth.tiff"), d.shape)):
+        if tuple(shape) != (row.size, row.size):
+            # A truncated TIFF reads as fewer dimensions or pixels than its header promised.
+            seen = " x ".join(str(n) for n in reversed(shape)) or "no"
+            raise DatasetError(f"{f}: {seen} pixels, the manifest says {row.size} square (truncated or not this image?)")
+    mask = _read(file("mask.png"), "the labelled objects' mask", _png("L")) > 127
     if background == "white":
         # The paper's policy paints the RGB outside the object mask white before detection.
-        mask = np.asarray(Image.open(f"{base}_mask.png").convert("L")) > 127
         rgb = np.where(mask[..., None], rgb, np.uint8(255)).astype(np.uint8)
-    grasps = parse_grasps(Path(f"{base}_grasps.txt").read_text())
-    ignore_file = Path(f"{base}_ignore.png")
+    grasps_file = file("grasps.txt")
+    if not grasps_file.is_file():
+        raise DatasetError(f"{grasps_file}: missing (the image's rectangles)")
+    grasps = parse_grasps(grasps_file.read_text(), grasps_file)
+    ignore_file = file("ignore.png")
     ignore = None
     if ignore_file.exists():
-        ignore = np.asarray(Image.open(ignore_file).convert("L")) > 127
+        ignore = _read(ignore_file, "the untried objects' mask", _png("L")) > 127
         if ignore.shape != (row.size, row.size):
-            raise ValueError(f"{ignore_file}: not {row.size}x{row.size} as the manifest says")
+            raise DatasetError(f"{ignore_file}: not {row.size}x{row.size} as the manifest says")
         ignore = resize_mask(ignore, side)
     s = side / row.size
     return RawImage(
@@ -371,6 +433,7 @@ class GraspDataset:
         self.rows = list(rows)
         self.depth: DepthSource = depth
         self.background: Background = background
+        check_files(self.root, self.rows, depth)
 
     def __len__(self) -> int:
         return len(self.rows)
@@ -381,7 +444,7 @@ class GraspDataset:
     def mask(self, i: int) -> np.ndarray:
         """Image i's labelled objects (`_mask.png`) at the network's side, as a bool array."""
         row = self.rows[i]
-        mask = np.asarray(Image.open(self.root / row.group / f"{row.id}_mask.png").convert("L")) > 127
+        mask = _read(self.root / row.group / f"{row.id}_mask.png", "the labelled objects' mask", _png("L")) > 127
         return resize_mask(mask, SIZE)
 
     def sample(self, i: int, aug: Augment | None = None) -> Sample:

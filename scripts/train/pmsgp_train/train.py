@@ -43,7 +43,7 @@ from torch.utils.data import DataLoader, Dataset
 from tqdm import tqdm
 
 from . import models, planner
-from .data import GraspDataset, ManifestRow, draw_augment, manifest_sha256, read_manifest, rows_of_split
+from .data import DatasetError, GraspDataset, ManifestRow, draw_augment, manifest_sha256, read_manifest, rows_of_split
 from .curves import write_curve
 from .metric import evaluate_maps, summarise
 
@@ -485,7 +485,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     a = parse_args(argv)
     if a.threads:
         torch.set_num_threads(a.threads)
-    result = train(
+    try:
+        result = _train_from(a, argv)
+    except DatasetError as e:
+        # A missing or malformed dataset file, named; the last checkpoint stays as it was.
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    print(f"{result.epochs_done} epochs in {result.out}; best epoch {result.best_epoch}", file=sys.stderr)
+    return 0
+
+
+def _train_from(a: argparse.Namespace, argv: Sequence[str] | None) -> TrainResult:
+    return train(
         recipe_from_args(a),
         a.dataset,
         a.out,
@@ -496,8 +507,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         argv=list(argv) if argv is not None else sys.argv[1:],
         patience=a.patience,
     )
-    print(f"{result.epochs_done} epochs in {result.out}; best epoch {result.best_epoch}", file=sys.stderr)
-    return 0
 
 
 if __name__ == "__main__":
