@@ -33,3 +33,18 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
 pub fn ensure_dir(dir: &Path) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))
 }
+
+/// `img` as a PNG file, written whole (through [`write_atomic`]).
+pub fn encode_png<P: image::Pixel<Subpixel = S>, S: image::Primitive>(
+    path: &Path,
+    img: image::ImageBuffer<P, Vec<S>>,
+) -> Result<()>
+where
+    image::DynamicImage: From<image::ImageBuffer<P, Vec<S>>>,
+{
+    let mut bytes = Vec::new();
+    image::DynamicImage::from(img)
+        .write_to(&mut std::io::Cursor::new(&mut bytes), image::ImageFormat::Png)
+        .map_err(|e| Error::Internal(format!("encoding {}: {e}", path.display())))?;
+    write_atomic(path, &bytes)
+}

@@ -3,7 +3,7 @@
 use super::pile::{resolve, PileRequest};
 use crate::camera::{sensor, Camera, Region};
 use crate::error::{Error, Result};
-use crate::output::{ensure_dir, write_atomic};
+use crate::output::{encode_png, ensure_dir, write_atomic};
 use crate::pile::build_from_scene;
 use crate::render::{self, Frame, Renderer, SceneGeometry};
 use serde::Serialize;
@@ -120,20 +120,6 @@ pub fn run(req: &RenderRequest) -> Result<RenderOutcome> {
         objects: pile.objects.len(),
         out: out.clone(),
     })
-}
-
-pub(crate) fn encode_png<P: image::Pixel<Subpixel = S>, S: image::Primitive>(
-    path: &std::path::Path,
-    img: image::ImageBuffer<P, Vec<S>>,
-) -> Result<()>
-where
-    image::DynamicImage: From<image::ImageBuffer<P, Vec<S>>>,
-{
-    let mut bytes = Vec::new();
-    image::DynamicImage::from(img)
-        .write_to(&mut std::io::Cursor::new(&mut bytes), image::ImageFormat::Png)
-        .map_err(|e| Error::Internal(format!("encoding {}: {e}", path.display())))?;
-    write_atomic(path, &bytes)
 }
 
 /// rgb.png, depth.png (sensor depth, 16-bit mm, holes 0), instances.png, depth.npy (what the

@@ -104,7 +104,7 @@ pub fn write_pictures(folder: &Path, id: &str, shot: &Shot, labelled: &[u32]) ->
     let s = shot.size;
     let rgb = image::RgbImage::from_raw(s, s, shot.rgb.iter().flatten().copied().collect())
         .ok_or_else(|| Error::Internal("dataset rgb buffer size".into()))?;
-    crate::commands::render::encode_png(&path(0), rgb)?;
+    crate::output::encode_png(&path(0), rgb)?;
     tiff_f32(&path(1), s, &shot.perfect_depth)?;
     tiff_f32(&path(2), s, &shot.stereo_depth)?;
     let mask: Vec<u8> = shot
@@ -114,7 +114,7 @@ pub fn write_pictures(folder: &Path, id: &str, shot: &Shot, labelled: &[u32]) ->
         .collect();
     let mask =
         image::GrayImage::from_raw(s, s, mask).ok_or_else(|| Error::Internal("dataset mask buffer size".into()))?;
-    crate::commands::render::encode_png(&path(3), mask)?;
+    crate::output::encode_png(&path(3), mask)?;
     let ignore: Vec<u8> = shot
         .ids
         .iter()
@@ -122,7 +122,7 @@ pub fn write_pictures(folder: &Path, id: &str, shot: &Shot, labelled: &[u32]) ->
         .collect();
     let ignore =
         image::GrayImage::from_raw(s, s, ignore).ok_or_else(|| Error::Internal("dataset ignore buffer size".into()))?;
-    crate::commands::render::encode_png(&path(4), ignore)
+    crate::output::encode_png(&path(4), ignore)
 }
 
 #[cfg(test)]

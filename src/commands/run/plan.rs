@@ -144,11 +144,11 @@ impl<'a> RunPlan<'a> {
         run_trial(&self.scene, self.source.as_ref(), trial, &mut with, &mut |row| {
             if let (Some(dir), Some(img)) = (&req.debug_dir, &row.record.debug_image) {
                 let path = dir.join(format!("trial{:02}-attempt{:03}.png", row.trial, row.attempt));
-                crate::commands::render::encode_png(&path, img.clone())?;
+                crate::output::encode_png(&path, img.clone())?;
             }
             if let (Some(dir), Some(img)) = (&req.debug_dir, &row.record.side_view) {
                 let path = dir.join(format!("trial{:02}-attempt{:03}-jaws.png", row.trial, row.attempt));
-                crate::commands::render::encode_png(&path, img.clone())?;
+                crate::output::encode_png(&path, img.clone())?;
             }
             sent(row);
             Ok(())
