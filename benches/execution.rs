@@ -18,12 +18,12 @@
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion, SamplingMode};
 use pmsgp::camera::sensor::CalibrationError;
-use pmsgp::commands::render::{choose, RendererChoice};
 use pmsgp::execution::{execute, Workspace};
 use pmsgp::grasp::GripperCommand;
 use pmsgp::pile::{build_from_scene, Pile};
 use pmsgp::policy::policy_by_name;
 use pmsgp::render::SceneGeometry;
+use pmsgp::render::{choose, RendererChoice};
 use pmsgp::scene::Scene;
 use pmsgp::trial::attempt;
 use std::time::{Duration, Instant};

@@ -17,13 +17,13 @@
 use criterion::{criterion_group, criterion_main, Criterion};
 use nalgebra::Isometry3;
 use pmsgp::camera::Camera;
-use pmsgp::commands::render::{choose, RendererChoice};
 use pmsgp::detect::{detector_by_name, DetectorInput};
 use pmsgp::onnx::ModelFiles;
 use pmsgp::pile::build_from_scene;
 use pmsgp::policy::{build_policy, policy_by_name, Observation, Policy, PolicyConfig};
 use pmsgp::render::Renderer;
 use pmsgp::render::SceneGeometry;
+use pmsgp::render::{choose, RendererChoice};
 use pmsgp::scene::{GripperSpec, Scene};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};

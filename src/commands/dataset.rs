@@ -8,7 +8,6 @@
 //! rewritten in id order at the end, so the folder is the same on any number of threads and
 //! whether or not it was resumed.
 
-use super::render::{choose, RendererChoice};
 use crate::catalog::store::MeshStore;
 use crate::catalog::{source_for, ObjectSource};
 use crate::dataset::label::Labels;
@@ -16,6 +15,7 @@ use crate::dataset::{make, scene_for, see, write, DatasetSpec, Image, ImagePlan,
 use crate::error::{Error, Result};
 use crate::output::{ensure_dir, write_atomic};
 use crate::provenance::Build;
+use crate::render::{choose, RendererChoice};
 use crate::scene::Scene;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};

@@ -5,21 +5,9 @@ use crate::camera::{sensor, Camera, Region};
 use crate::error::{Error, Result};
 use crate::output::{encode_png, ensure_dir, write_atomic};
 use crate::pile::build_from_scene;
-use crate::render::{self, Frame, Renderer, SceneGeometry};
+use crate::render::{choose, Frame, RendererChoice, SceneGeometry};
 use serde::Serialize;
 use std::path::PathBuf;
-
-/// Which renderer the user asked for.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, serde::Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum RendererChoice {
-    /// The GPU, or the CPU reference (saying so on stderr) when no adapter exists.
-    #[default]
-    Auto,
-    /// The GPU or an error.
-    Gpu,
-    Cpu,
-}
 
 #[derive(Debug, Clone)]
 pub struct RenderRequest {
@@ -53,24 +41,6 @@ struct CameraJson {
     /// Row-major 4x4.
     world_from_camera: [[f32; 4]; 4],
     renderer: String,
-}
-
-/// The renderer for a choice, with the fallback line when Auto fell back.
-pub fn choose(choice: RendererChoice) -> Result<(Box<dyn Renderer>, Option<String>)> {
-    match choice {
-        RendererChoice::Cpu => Ok((Box::new(render::cpu::CpuRenderer::new()), None)),
-        RendererChoice::Gpu => Ok((Box::new(render::gpu::GpuRenderer::new()?), None)),
-        RendererChoice::Auto => match render::gpu::GpuRenderer::new() {
-            Ok(r) => Ok((Box::new(r), None)),
-            Err(Error::NoAdapter(detail)) => Ok((
-                Box::new(render::cpu::CpuRenderer::new()),
-                Some(format!(
-                    "{detail}: rendering on the CPU reference renderer (scripts/setup.sh installs the Vulkan driver)"
-                )),
-            )),
-            Err(e) => Err(e),
-        },
-    }
 }
 
 pub fn run(req: &RenderRequest) -> Result<RenderOutcome> {

@@ -13,7 +13,6 @@
 //! ```
 
 use super::accuracy::{experiment_accuracy, AccuracyOutcome};
-use super::render::RendererChoice;
 use super::run::{
     check_runs, check_shard, plan_experiment, unsharded, ExperimentOptions, ExperimentPlan, InputFiles, Progress,
     RunOutcome, RunRequest, Shard, ShardOf, ShardOutcome, ShardedRequest, QUICK_TRIALS,
@@ -21,6 +20,7 @@ use super::run::{
 use crate::error::{Error, Result};
 use crate::experiment::{AccuracySource, Experiment};
 use crate::output::{ensure_dir, write_atomic};
+use crate::render::RendererChoice;
 use crate::report::effects::{effects_markdown, Effect};
 use crate::report::plot::{self, FailureSeries, GsrBar};
 use crate::report::{markdown_table, RowResult, TableRow};

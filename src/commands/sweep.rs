@@ -9,13 +9,13 @@
 //! ```
 
 use super::pile::PileRequest;
-use super::render::RendererChoice;
 use super::run::{
     check_runs, check_shard, unsharded, Progress, RunOutcome, RunRequest, Shard, ShardOf, ShardOutcome, ShardedRequest,
 };
 use crate::error::{Error, Result};
 use crate::output::{ensure_dir, write_atomic};
 use crate::policy::PolicyConfig;
+use crate::render::RendererChoice;
 use crate::report::plot::{self, SweepSeries};
 use serde::Serialize;
 use std::path::PathBuf;

@@ -12,11 +12,41 @@ pub mod texture;
 
 use crate::camera::{Camera, Region};
 use crate::catalog::{Appearance, VisualMesh};
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::pile::Pile;
 use crate::scene::TableSpec;
 use nalgebra::Isometry3;
 use std::sync::Arc;
+
+/// Which renderer the user asked for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RendererChoice {
+    /// The GPU, or the CPU reference (saying so on stderr) when no adapter exists.
+    #[default]
+    Auto,
+    /// The GPU or an error.
+    Gpu,
+    Cpu,
+}
+
+/// The renderer for a choice, with the fallback line when Auto fell back.
+pub fn choose(choice: RendererChoice) -> Result<(Box<dyn Renderer>, Option<String>)> {
+    match choice {
+        RendererChoice::Cpu => Ok((Box::new(cpu::CpuRenderer::new()), None)),
+        RendererChoice::Gpu => Ok((Box::new(gpu::GpuRenderer::new()?), None)),
+        RendererChoice::Auto => match gpu::GpuRenderer::new() {
+            Ok(r) => Ok((Box::new(r), None)),
+            Err(Error::NoAdapter(detail)) => Ok((
+                Box::new(cpu::CpuRenderer::new()),
+                Some(format!(
+                    "{detail}: rendering on the CPU reference renderer (scripts/setup.sh installs the Vulkan driver)"
+                )),
+            )),
+            Err(e) => Err(e),
+        },
+    }
+}
 
 /// Gives Mesa's Vulkan driver the runtime folder it looks for. Headless machines often run
 /// without `XDG_RUNTIME_DIR`, and llvmpipe then prints "XDG_RUNTIME_DIR is invalid or not set"

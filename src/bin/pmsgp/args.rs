@@ -4,8 +4,8 @@
 use clap::{Args, Parser, Subcommand};
 use pmsgp::catalog::store::MeshStore;
 use pmsgp::commands::pile::PileRequest;
-use pmsgp::commands::render::RendererChoice;
 use pmsgp::dataset::DatasetSpec;
+use pmsgp::render::RendererChoice;
 use std::path::PathBuf;
 
 #[derive(Parser)]

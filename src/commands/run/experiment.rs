@@ -2,9 +2,9 @@
 //! files are missing skipped.
 
 use crate::commands::pile::PileRequest;
-use crate::commands::render::RendererChoice;
 use crate::error::{Error, Result};
 use crate::output::{ensure_dir, write_atomic};
+use crate::render::RendererChoice;
 use std::path::{Path, PathBuf};
 
 use super::{check_runs, check_shard, unsharded, Progress, RunOutcome, RunRequest};

@@ -19,11 +19,11 @@ pub use experiment::*;
 pub use shard::*;
 
 use crate::commands::pile::PileRequest;
-use crate::commands::render::{choose, RendererChoice};
 use crate::commands::resume::RunJson;
 use crate::error::{Error, Result};
 use crate::policy::PolicyConfig;
 use crate::provenance::FileHashes;
+use crate::render::{choose, RendererChoice};
 use crate::trial::{AttemptRow, Metrics, TrialResult};
 use std::path::PathBuf;
 

@@ -2,12 +2,12 @@
 
 use crate::catalog::source_for;
 use crate::commands::pile::resolve;
-use crate::commands::render::{choose, RendererChoice};
 use crate::commands::resume::{resumed, ResumeRules, RunIdentity, RunJson};
 use crate::error::{Error, Result};
 use crate::execution::GripperSpec;
 use crate::policy::build_policy;
 use crate::provenance::FileHashes;
+use crate::render::{choose, RendererChoice};
 use crate::trial::{run_trial, AttemptRow, Clearing, ProtocolSpec, TrialResult};
 use serde::Serialize;
 use std::collections::BTreeMap;

@@ -10,11 +10,11 @@
 //! from (the run's seed, the trial index) only, so it gives the same rows in any shard.
 
 use super::{CheckedRuns, Progress, RunRequest};
-use crate::commands::render::RendererChoice;
 use crate::error::{Error, Result};
 use crate::output::{ensure_dir, write_atomic};
 use crate::policy::PolicyConfig;
 use crate::provenance::{sha256, Build};
+use crate::render::RendererChoice;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
