@@ -257,26 +257,7 @@ impl Experiment {
                 sam_decoder: p.sam_decoder.as_ref().map(|f| base.join(f)),
                 detector_model: p.detector_model.as_ref().map(|f| base.join(f)),
             };
-            let config = PolicyConfig {
-                segmenter: p.segmenter.clone().unwrap_or_else(|| {
-                    if models.sam_encoder.is_some() {
-                        "sam-onnx"
-                    } else {
-                        "rgbd-grow"
-                    }
-                    .into()
-                }),
-                detector: p.detector.clone().unwrap_or_else(|| {
-                    if models.detector_model.is_some() {
-                        "grconvnet-onnx"
-                    } else {
-                        "antipodal"
-                    }
-                    .into()
-                }),
-                models,
-                crop: p.crop,
-            };
+            let config = PolicyConfig::resolve(p.segmenter.clone(), p.detector.clone(), models, p.crop);
             entries.push(Entry {
                 label: p.label.clone().unwrap_or_else(|| id.clone()),
                 id,

@@ -242,11 +242,42 @@ pub struct PolicyConfig {
 
 impl Default for PolicyConfig {
     fn default() -> Self {
+        PolicyConfig::resolve(None, None, Default::default(), None)
+    }
+}
+
+impl PolicyConfig {
+    /// The configuration a user's choices mean, the one place that defaults them (the CLI's
+    /// flags and an experiment file's keys both come through here): a back-end named is used;
+    /// else a model file picks its back-end (a SAM encoder `sam-onnx`, a detector model
+    /// `grconvnet-onnx`); else the model-free ones (`rgbd-grow`, `antipodal`).
+    pub fn resolve(
+        segmenter: Option<String>,
+        detector: Option<String>,
+        models: crate::onnx::ModelFiles,
+        crop: Option<u32>,
+    ) -> PolicyConfig {
+        let segmenter = segmenter.unwrap_or_else(|| {
+            if models.sam_encoder.is_some() {
+                "sam-onnx"
+            } else {
+                "rgbd-grow"
+            }
+            .into()
+        });
+        let detector = detector.unwrap_or_else(|| {
+            if models.detector_model.is_some() {
+                "grconvnet-onnx"
+            } else {
+                "antipodal"
+            }
+            .into()
+        });
         PolicyConfig {
-            segmenter: "rgbd-grow".into(),
-            detector: "antipodal".into(),
-            models: Default::default(),
-            crop: None,
+            segmenter,
+            detector,
+            models,
+            crop,
         }
     }
 }

@@ -115,30 +115,16 @@ pub(crate) struct PolicyArgs {
 impl PolicyArgs {
     /// A model file picks its back-end unless a name is given.
     pub(crate) fn config(self) -> pmsgp::policy::PolicyConfig {
-        pmsgp::policy::PolicyConfig {
-            segmenter: self.segmenter.unwrap_or_else(|| {
-                if self.sam_encoder.is_some() {
-                    "sam-onnx"
-                } else {
-                    "rgbd-grow"
-                }
-                .into()
-            }),
-            detector: self.detector.unwrap_or_else(|| {
-                if self.detector_model.is_some() {
-                    "grconvnet-onnx"
-                } else {
-                    "antipodal"
-                }
-                .into()
-            }),
-            models: pmsgp::onnx::ModelFiles {
+        pmsgp::policy::PolicyConfig::resolve(
+            self.segmenter,
+            self.detector,
+            pmsgp::onnx::ModelFiles {
                 sam_encoder: self.sam_encoder,
                 sam_decoder: self.sam_decoder,
                 detector_model: self.detector_model,
             },
-            crop: self.crop,
-        }
+            self.crop,
+        )
     }
 }
 
