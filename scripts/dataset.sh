@@ -46,6 +46,17 @@ if [ "${SAVE:-0}" = 1 ]; then
     mkdir -p "$tmp"
     cp "$dir/dataset.json" "$dir/manifest.csv" "$tmp/"
     (cd "$dir" && find . -name '*_grasps.txt' -print0 | tar -c --null -T - -f -) | tar -x -C "$tmp" -f -
+    cat > "$tmp/README.md" <<EOF
+# The label record of \`$dir\`
+
+Written by \`SAVE=1 scripts/dataset.sh\`: the dataset's request and build (dataset.json), its
+manifest and every finished image's \`_grasps.txt\`: the physics' outcome, which is nearly all
+of the dataset's cost. The pictures are not kept (about 200 KB an image); on a machine without
+the dataset, \`RESUME=1 scripts/dataset.sh\` builds the revision dataset.json names, makes
+them again without their physics (each checked against its manifest row), and labels the
+images not yet made. Manifest rows here: $(($(wc -l < "$tmp/manifest.csv") - 1)) (a row cut
+short at the manifest's end does not count; its image is made again).
+EOF
     rm -rf "$record"
     mv "$tmp" "$record"
     echo "dataset.sh: $(find "$record" -name '*_grasps.txt' | wc -l) labelled images' record in $record ($(du -sh "$record" | cut -f1))"
@@ -78,6 +89,7 @@ if [ "${RESUME:-0}" = 1 ] && { [ -f "$dir/dataset.json" ] || [ -f "$record/datas
     if [ ! -f "$dir/dataset.json" ]; then
         mkdir -p "$dir"
         cp -r "$record/." "$dir/"
+        rm -f "$dir/README.md"
     fi
     if [ ! -x "$bin" ]; then
         build_revision "$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["build"]["revision"])' "$dir/dataset.json")"
