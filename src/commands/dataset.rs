@@ -348,19 +348,11 @@ fn resumed(out: &Path, json: &DatasetJson) -> Result<BTreeMap<String, ManifestRo
         ..old
     };
     if &old != json {
-        let old_v = serde_json::to_value(&old).unwrap_or_default();
-        let new_v = serde_json::to_value(json).unwrap_or_default();
-        // The first differing key (serde_json orders them alphabetically).
-        let key = new_v
-            .as_object()
-            .and_then(|o| o.keys().find(|k| old_v.get(k.as_str()) != new_v.get(k.as_str())))
-            .map_or("request", |k| k.as_str());
+        let (key, asked, here) = first_difference(json, &old, "request");
         return Err(Error::Dataset {
             file,
             message: format!(
-                "made with a different `{key}` ({} here, {} asked): --resume carries on only the same request with the same build",
-                old_v.get(key).map(|v| v.to_string()).unwrap_or_default(),
-                new_v.get(key).map(|v| v.to_string()).unwrap_or_default()
+                "made with a different `{key}` ({here} here, {asked} asked): --resume carries on only the same request with the same build"
             ),
         });
     }
@@ -418,26 +410,32 @@ fn picture_again(
     let image = see(scene, source, plan, &req.spec, renderer)?.with(plan, labels);
     let row = row_of(&image, scene, plan);
     if csv_line(&row, true)? != csv_line(kept, true)? {
-        let (now, then) = (
-            serde_json::to_value(&row).unwrap_or_default(),
-            serde_json::to_value(kept).unwrap_or_default(),
-        );
-        let key = now
-            .as_object()
-            .and_then(|o| o.keys().find(|k| now.get(k.as_str()) != then.get(k.as_str())))
-            .map_or("row", |k| k.as_str());
+        let (key, now, then) = first_difference(&row, kept, "row");
         return Err(Error::Dataset {
             file: manifest.to_path_buf(),
             message: format!(
-                "image {}: seen again, its `{key}` is {} where the labels were made on {}: its pictures need the build that labelled it (dataset.json's `build`)",
-                kept.id,
-                now.get(key).map(|v| v.to_string()).unwrap_or_default(),
-                then.get(key).map(|v| v.to_string()).unwrap_or_default()
+                "image {}: seen again, its `{key}` is {now} where the labels were made on {then}: its pictures need the build that labelled it (dataset.json's `build`)",
+                kept.id
             ),
         });
     }
     ensure_dir(&folder)?;
     write::write_pictures(&folder, &kept.id, &image.shot, &image.labelled)
+}
+
+/// The first key (alphabetically, as serde_json orders them) where `a` and `b` differ, with
+/// each one's value as JSON; `whole` names it when no single key does.
+fn first_difference<T: Serialize>(a: &T, b: &T, whole: &str) -> (String, String, String) {
+    let (a, b) = (
+        serde_json::to_value(a).unwrap_or_default(),
+        serde_json::to_value(b).unwrap_or_default(),
+    );
+    let key = a
+        .as_object()
+        .and_then(|o| o.keys().find(|k| a.get(k.as_str()) != b.get(k.as_str())))
+        .map_or(whole.to_string(), |k| k.clone());
+    let value = |v: &serde_json::Value| v.get(&key).map(|v| v.to_string()).unwrap_or_default();
+    (key.clone(), value(&a), value(&b))
 }
 
 /// Opens the manifest for appending, rewritten with `rows` (a header and the finished images).
