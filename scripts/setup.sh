@@ -70,3 +70,11 @@ if [ ! -f "$MODELS/.stamp" ] || [ "$ROOT/scripts/make_onnx_models.py" -nt "$MODE
     python3 "$ROOT/scripts/make_onnx_models.py" "$MODELS"
     touch "$MODELS/.stamp"
 fi
+
+# The Python package's environment (<repo>/.venv): maturin, numpy, pytest, pinned in
+# python/requirements.txt. `scripts/python.sh` builds the package into it (`pip install .`).
+if need python3 && python3 -c 'import venv, ensurepip' >/dev/null 2>&1; then
+    "$ROOT/scripts/venv.sh" "$ROOT/.venv" "$ROOT/python/requirements.txt"
+else
+    echo "setup: python3 with venv and ensurepip not found; skipping .venv (the Python package)" >&2
+fi

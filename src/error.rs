@@ -85,6 +85,22 @@ pub enum Error {
         seed: u64,
         message: String,
     },
+    /// A policy from outside the harness (a Python callable) failed while it planned: its own
+    /// error, with the traceback it gave. A failed grasp is an outcome; this is the policy's code
+    /// raising, which ends the trial.
+    #[error("policy {policy} raised: {message}")]
+    PolicyRaised { policy: String, message: String },
+    /// A trial ended by [`Error::PolicyRaised`]: the trials finished before it are written, and a
+    /// resumed run re-runs this one.
+    #[error(
+        "run {run}: trial {trial} (seed {seed}): the policy raised: {message}; the trials before it are written, resuming re-runs it"
+    )]
+    TrialRaised {
+        run: String,
+        trial: u32,
+        seed: u64,
+        message: String,
+    },
     /// A bug or an impossible state inside the harness, not the user's input.
     #[error("internal error: {0}")]
     Internal(String),

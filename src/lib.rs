@@ -33,6 +33,8 @@ pub mod physics;
 pub mod pile;
 pub mod policy;
 pub mod provenance;
+#[cfg(feature = "python")]
+pub mod python;
 pub mod render;
 pub mod report;
 pub mod rng;

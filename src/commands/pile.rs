@@ -37,17 +37,7 @@ pub struct PileOutcome {
 
 /// Resolves the request into a scene: the file, then the command-line overrides.
 pub fn resolve(req: &PileRequest) -> Result<Scene> {
-    let mut scene = Scene::load(&req.scene)?;
-    if let Some(seed) = req.seed {
-        scene = scene.with_seed(seed);
-    }
-    if let Some(n) = req.objects {
-        scene = scene.with_object_count(n)?;
-    }
-    if let Some(dir) = &req.mesh_dir {
-        scene = scene.with_mesh_dir(dir.clone());
-    }
-    Ok(scene)
+    Scene::load(&req.scene)?.with_overrides(req.seed, req.objects, req.mesh_dir.clone())
 }
 
 /// Runs the command. Everything that can be wrong with the input is found before the output

@@ -163,6 +163,7 @@ pub fn plan(req: &SweepRequest) -> Result<SweepPlan> {
                 },
                 policy: policy.clone(),
                 policy_config: req.policy_config.clone(),
+                custom_policy: None,
                 trials: req.trials,
                 renderer: req.renderer,
                 debug_dir: None,

@@ -298,6 +298,81 @@ pub const POLICIES: [&str; 12] = [
     "random-antipodal",
 ];
 
+/// A policy made by code outside the registry: a Python callable through the bindings, or a
+/// user's own Rust type. Runs make one per trial with [`CustomPolicy::build`], as they build a
+/// registered one by name, so a custom policy is run by the same protocol on the same threads.
+#[derive(Clone)]
+pub struct CustomPolicy {
+    name: &'static str,
+    build: std::sync::Arc<dyn Fn(&'static str) -> Result<Box<dyn Policy>> + Send + Sync>,
+}
+
+impl std::fmt::Debug for CustomPolicy {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("CustomPolicy").field("name", &self.name).finish()
+    }
+}
+
+impl CustomPolicy {
+    /// A custom policy called `name` in result files, made by `build(name)`, which must build a
+    /// policy of that name. The name is refused when
+    /// it is a registered policy's (two policies would share a column value) or not of
+    /// lower-case letters, digits, `-` and `_` (it becomes a folder and a CSV cell).
+    pub fn try_new(
+        name: &str,
+        build: impl Fn(&'static str) -> Result<Box<dyn Policy>> + Send + Sync + 'static,
+    ) -> Result<CustomPolicy> {
+        let bad = |message: String| Error::Argument {
+            flag: "policy name".into(),
+            message,
+        };
+        if name.is_empty() || !name.chars().all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '-' || c == '_') {
+            return Err(bad(format!("`{name}`: use lower-case letters, digits, `-` and `_`")));
+        }
+        if POLICIES.contains(&name) || name == fault::NAME {
+            return Err(bad(format!("`{name}` is a registered policy's name; give yours another")));
+        }
+        // Policy::name is 'static, as the registry's are; one small string per custom policy.
+        let name: &'static str = Box::leak(name.to_string().into_boxed_str());
+        Ok(CustomPolicy {
+            name,
+            build: std::sync::Arc::new(build),
+        })
+    }
+
+    pub fn name(&self) -> &'static str {
+        self.name
+    }
+
+    /// A new instance (one per trial), checked as [`checked`] checks a registered one.
+    pub fn build(&self) -> Result<Box<dyn Policy>> {
+        let policy = (self.build)(self.name)?;
+        if policy.name() != self.name {
+            return Err(Error::Internal(format!(
+                "the custom policy `{}` built a policy called `{}`",
+                self.name,
+                policy.name()
+            )));
+        }
+        checked(policy)
+    }
+}
+
+/// A policy that reads ground truth must say so in its name (`oracle`), so no result file can
+/// show an oracle's numbers under a policy's name.
+pub fn checked(policy: Box<dyn Policy>) -> Result<Box<dyn Policy>> {
+    if policy.is_oracle() && !policy.name().contains("oracle") {
+        return Err(Error::Argument {
+            flag: "policy name".into(),
+            message: format!(
+                "`{}` reads ground truth but its name does not say `oracle`",
+                policy.name()
+            ),
+        });
+    }
+    Ok(policy)
+}
+
 /// A policy by its registry name, with the default segmenter and detector.
 pub fn policy_by_name(name: &str) -> Result<Box<dyn Policy>> {
     build_policy(name, &PolicyConfig::default())

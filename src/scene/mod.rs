@@ -121,6 +121,21 @@ impl Scene {
         self
     }
 
+    /// The scene a request means: this file's, then the request's seed, object count and mesh
+    /// folder where it gives them (the CLI's flags, the Python bindings' keywords).
+    pub fn with_overrides(mut self, seed: Option<u64>, objects: Option<u32>, mesh_dir: Option<PathBuf>) -> Result<Self> {
+        if let Some(seed) = seed {
+            self = self.with_seed(seed);
+        }
+        if let Some(n) = objects {
+            self = self.with_object_count(n)?;
+        }
+        if let Some(dir) = mesh_dir {
+            self = self.with_mesh_dir(dir);
+        }
+        Ok(self)
+    }
+
     /// The resolved spec as TOML, written beside results so a run can be repeated.
     pub fn resolved_toml(&self) -> Result<String> {
         toml::to_string(&self.spec).map_err(|e| Error::Internal(format!("serialising scene: {e}")))

@@ -8,7 +8,7 @@ use crate::error::Result;
 use crate::execution::{execute_traced, GripperSpec, Mechanism, Outcome, Trace, Workspace};
 use crate::grasp::{to_gripper, GripperCommand, ImageGrasp, WidthAngleMap};
 use crate::pile::Pile;
-use crate::policy::{Observation, Policy};
+use crate::policy::{Observation, Policy, View};
 use crate::render::{Renderer, SceneGeometry};
 use crate::scene::Scene;
 use std::time::{Duration, Instant};
@@ -75,7 +75,7 @@ pub fn attempt(
         gripper,
     );
     let grasp = policy.plan(&mut obs)?;
-    let mut render = obs.render_time;
+    let render = obs.render_time;
     let plan = start.elapsed().saturating_sub(render);
     let view = obs.last_view().cloned();
     drop(obs);
@@ -99,27 +99,75 @@ pub fn attempt(
             exec: Duration::ZERO,
         });
     };
+    let planned = Planned { plan, render, debug_image };
+    execute_in_view(scene, pile, renderer, &g, &view, calibration, gripper, side_view, planned)
+}
+
+/// What planning took and drew, carried into the record of the grasp it planned.
+#[derive(Default)]
+pub struct Planned {
+    pub plan: Duration,
+    pub render: Duration,
+    pub debug_image: Option<image::RgbImage>,
+}
+
+/// Executes the image grasp `g`, planned in `view` (its centre's depth is read there), as an
+/// attempt does after planning: eq. 1-3 through `calibration`, then the gripper in the pile's
+/// world. `renderer` must have been prepared with the pile's geometry.
+#[allow(clippy::too_many_arguments)]
+pub fn execute_in_view(
+    scene: &Scene,
+    pile: &mut Pile,
+    renderer: &mut dyn Renderer,
+    g: &ImageGrasp,
+    view: &View,
+    calibration: &CalibrationError,
+    gripper: &GripperSpec,
+    side_view: bool,
+    mut planned: Planned,
+) -> Result<AttemptRecord> {
     // Bookkeeping: the true instance under the grasp centre, from a one-pixel render.
     let t = Instant::now();
-    let (px, py) = (g.x.max(0.0) as u32, g.y.max(0.0) as u32);
     let k = &view.camera.intrinsics;
+    let (px, py) = (g.x.max(0.0) as u32, g.y.max(0.0) as u32);
+    let target = object_at(renderer, pile, &view.camera, px.min(k.width - 1), py.min(k.height - 1))?;
+    planned.render += t.elapsed();
+    let (ix, iy) = (
+        (g.x - view.region.x as f32).max(0.0) as usize,
+        (g.y - view.region.y as f32).max(0.0) as usize,
+    );
+    let depth = view.depth[iy.min(view.region.height as usize - 1) * view.width() + ix.min(view.width() - 1)];
+    let command = to_gripper(g, depth, &view.camera, calibration, &WidthAngleMap::default());
+    let mut record = execute_command(scene, pile, &command, target, gripper, side_view, planned);
+    record.grasp = Some(*g);
+    Ok(record)
+}
+
+/// The object under pixel (`x`, `y`) of `camera`'s image (ground truth, bookkeeping only).
+pub fn object_at(renderer: &mut dyn Renderer, pile: &Pile, camera: &Camera, x: u32, y: u32) -> Result<Option<u32>> {
+    let poses = SceneGeometry::poses(pile);
     let pixel = Region {
-        x: px.min(k.width - 1),
-        y: py.min(k.height - 1),
+        x,
+        y,
         width: 1,
         height: 1,
     };
-    let truth = renderer.render(&view.camera, &poses, pixel)?;
-    render += t.elapsed();
-    let target = truth.ids.first().copied().filter(|&id| id != 0);
-    let (ix, iy) = (
-        (g.x - view.region.x as f32) as usize,
-        (g.y - view.region.y as f32) as usize,
-    );
-    let depth = view.depth[iy.min(view.region.height as usize - 1) * view.width() + ix.min(view.width() - 1)];
-    let command = to_gripper(&g, depth, &view.camera, calibration, &WidthAngleMap::default());
-    let t = Instant::now();
+    let truth = renderer.render(camera, &poses, pixel)?;
+    Ok(truth.ids.first().copied().filter(|&id| id != 0))
+}
 
+/// Executes a gripper command in the pile's world, as an attempt does: `target` is the object
+/// under it (ground truth, for the simulation's neighbourhood and the record's mechanism).
+pub fn execute_command(
+    scene: &Scene,
+    pile: &mut Pile,
+    command: &GripperCommand,
+    target: Option<u32>,
+    gripper: &GripperSpec,
+    side_view: bool,
+    planned: Planned,
+) -> AttemptRecord {
+    let t = Instant::now();
     let workspace = Workspace::of(&scene.spec);
     let margin = scene.spec.physics.grasp_neighbourhood;
     if margin > 0.0 {
@@ -128,10 +176,10 @@ pub fn attempt(
         let [x, y, _] = command.position;
         pile.hold_still_beyond([x, y], gripper.reach(), target, margin);
     }
-    let done = execute_traced(&mut pile.world, &command, target, &workspace, gripper, side_view);
-    Ok(AttemptRecord {
-        grasp: Some(g),
-        command: Some(command),
+    let done = execute_traced(&mut pile.world, command, target, &workspace, gripper, side_view);
+    AttemptRecord {
+        grasp: None,
+        command: Some(*command),
         target,
         outcome: done.outcome,
         lifted: done.lifted,
@@ -141,11 +189,11 @@ pub fn attempt(
         trace: done.trace,
         mechanism: done.mechanism,
         side_view: done.side_view,
-        debug_image,
-        plan,
-        render,
+        debug_image: planned.debug_image,
+        plan: planned.plan,
+        render: planned.render,
         exec: t.elapsed(),
-    })
+    }
 }
 
 #[cfg(test)]

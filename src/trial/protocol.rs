@@ -172,15 +172,7 @@ pub fn clear_pile(
     let settle_steps = (protocol.settle_s * spec.physics.step_hz).ceil() as u32;
     let pile_settled = pile.settled;
 
-    let fallen: Vec<u32> = pile.off_table.iter().map(|o| o.id).collect();
-    let mut rng = rng_for(seed, Stream::PutBack, 0);
-    for &id in &fallen {
-        pile.put_back(id, &spec.drop, &mut rng);
-    }
-    if !fallen.is_empty() {
-        pile.resettle(&spec.physics, settle_steps);
-    }
-    pile.objects.sort_by_key(|o| o.id);
+    let fallen = ready(scene, &mut pile, protocol);
     with.renderer.prepare(&SceneGeometry::of_pile(&pile, &spec.table))?;
     let objects = pile.objects.len();
     let calibration = CalibrationError::sample(&spec.sensor, seed, 0);
@@ -275,6 +267,23 @@ pub fn clear_pile(
     })
 }
 
+/// Before the first attempt: objects that fell off while the pile was built are put back and
+/// the pile settles again. Returns them.
+pub fn ready(scene: &Scene, pile: &mut Pile, protocol: &ProtocolSpec) -> Vec<u32> {
+    let spec = &scene.spec;
+    let settle_steps = (protocol.settle_s * spec.physics.step_hz).ceil() as u32;
+    let fallen: Vec<u32> = pile.off_table.iter().map(|o| o.id).collect();
+    let mut rng = rng_for(spec.seed, Stream::PutBack, 0);
+    for &id in &fallen {
+        pile.put_back(id, &spec.drop, &mut rng);
+    }
+    if !fallen.is_empty() {
+        pile.resettle(&spec.physics, settle_steps);
+    }
+    pile.objects.sort_by_key(|o| o.id);
+    fallen
+}
+
 /// What the protocol counts between attempts to decide manual removals.
 #[derive(Default)]
 struct FailureCounts {
@@ -315,7 +324,8 @@ fn judge(
 }
 
 /// Phase 5: settle, put strays back into the pile area, settle again; returns what was put back.
-fn tidy(pile: &mut Pile, scene: &Scene, settle_steps: u32, index: u32) -> Vec<u32> {
+/// `index` is the attempt's, which seeds where strays go.
+pub fn tidy(pile: &mut Pile, scene: &Scene, settle_steps: u32, index: u32) -> Vec<u32> {
     let spec = &scene.spec;
     // Also releases what the grasp held still (`physics.grasp_neighbourhood`) once the
     // neighbourhood has settled, before strays are put back anywhere on the pile.

@@ -154,6 +154,7 @@ pub(crate) fn run_command(
         pile: overrides.request(scene, store),
         policy,
         policy_config: parts.config(),
+        custom_policy: None,
         trials: trials.unwrap_or(5),
         renderer,
         debug_dir,

@@ -123,6 +123,7 @@ pub fn plan_experiment(
                     },
                     policy: e.policy.clone(),
                     policy_config: e.config.clone(),
+                    custom_policy: None,
                     trials,
                     renderer: opts.renderer,
                     debug_dir: None,

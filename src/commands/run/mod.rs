@@ -21,7 +21,7 @@ pub use shard::*;
 use crate::commands::pile::PileRequest;
 use crate::commands::resume::RunJson;
 use crate::error::{Error, Result};
-use crate::policy::PolicyConfig;
+use crate::policy::{CustomPolicy, PolicyConfig};
 use crate::provenance::FileHashes;
 use crate::render::{choose, RendererChoice};
 use crate::trial::{AttemptRow, Metrics, TrialResult};
@@ -38,6 +38,9 @@ pub struct RunRequest {
     pub policy: String,
     /// The segmenter and detector of policies that use them.
     pub policy_config: PolicyConfig,
+    /// A policy from outside the registry (the Python bindings' callables); `policy` is then
+    /// its name.
+    pub custom_policy: Option<CustomPolicy>,
     pub trials: u32,
     pub renderer: RendererChoice,
     /// Where to write a picture of every plan (policies that draw one: pmsgp and its ablations).
@@ -47,6 +50,21 @@ pub struct RunRequest {
     pub resume: bool,
     /// With `resume`: carry on a run whose trials another build of pmsgp made (recorded).
     pub resume_any_build: bool,
+}
+
+impl RunRequest {
+    /// A new instance of the run's policy: the custom one, or the registry's by name.
+    pub fn build_policy(&self) -> Result<Box<dyn crate::policy::Policy>> {
+        match &self.custom_policy {
+            Some(custom) if custom.name() != self.policy => Err(Error::Internal(format!(
+                "a run of `{}` was given the custom policy `{}`",
+                self.policy,
+                custom.name()
+            ))),
+            Some(custom) => custom.build(),
+            None => crate::policy::checked(crate::policy::build_policy(&self.policy, &self.policy_config)?),
+        }
+    }
 }
 
 /// What a run reports while it goes, for a progress display.

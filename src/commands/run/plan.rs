@@ -5,7 +5,6 @@ use crate::commands::pile::resolve;
 use crate::commands::resume::{resumed, ResumeRules, RunIdentity, RunJson};
 use crate::error::{Error, Result};
 use crate::execution::GripperSpec;
-use crate::policy::build_policy;
 use crate::provenance::FileHashes;
 use crate::render::{choose, RendererChoice};
 use crate::trial::{run_trial, AttemptRow, Clearing, ProtocolSpec, TrialResult};
@@ -52,7 +51,7 @@ impl<'a> RunPlan<'a> {
                 message: "0 trials: give at least 1".into(),
             });
         }
-        let policy = build_policy(&req.policy, &req.policy_config)?;
+        let policy = req.build_policy()?;
         let scene = resolve(&req.pile)?;
         let source = source_for(&scene, &req.pile.cache)?;
         let resolved = scene.resolved_toml()?;
@@ -116,22 +115,40 @@ impl<'a> RunPlan<'a> {
     /// The error of trial `trial`'s unit, which panicked.
     pub(super) fn panicked(&self, trial: u32, p: crate::guard::Panic) -> Error {
         Error::TrialPanicked {
-            run: format!(
-                "{} on {} ({})",
-                self.req.policy,
-                self.scene.name,
-                self.req.pile.out.display()
-            ),
+            run: self.title(),
             trial,
             seed: crate::trial::trial_seed(self.scene.spec.seed, trial),
             message: p.to_string(),
         }
     }
 
-    /// One trial, as one unit of work: its own policy and renderer.
+    /// The run as errors name it.
+    fn title(&self) -> String {
+        format!(
+            "{} on {} ({})",
+            self.req.policy,
+            self.scene.name,
+            self.req.pile.out.display()
+        )
+    }
+
+    /// One trial, as one unit of work: its own policy and renderer. A policy's own error
+    /// ([`Error::PolicyRaised`]) comes back naming the run and the trial.
     pub(super) fn trial(&self, trial: u32, sent: &mut dyn FnMut(&AttemptRow)) -> Result<TrialResult> {
+        self.clear_trial(trial, sent).map_err(|e| match e {
+            Error::PolicyRaised { message, .. } => Error::TrialRaised {
+                run: self.title(),
+                trial,
+                seed: crate::trial::trial_seed(self.scene.spec.seed, trial),
+                message,
+            },
+            e => e,
+        })
+    }
+
+    fn clear_trial(&self, trial: u32, sent: &mut dyn FnMut(&AttemptRow)) -> Result<TrialResult> {
         let req = self.req;
-        let mut policy = build_policy(&req.policy, &req.policy_config)?;
+        let mut policy = req.build_policy()?;
         policy.set_debug(req.debug_dir.is_some());
         let (mut renderer, _) = choose(self.renderer.choice)?;
         let mut with = Clearing {

@@ -1,0 +1,55 @@
+"""pmsgp: the PMSGP grasping harness in Python.
+
+The same piles, camera, gripper, protocol and result files as the ``pmsgp`` command line, with
+your own policy as a Python callable::
+
+    import pmsgp
+
+    def centre_grasp(obs: pmsgp.Observation) -> pmsgp.ImageGrasp | None:
+        view = obs.render()
+        h, w = view.depth.shape
+        return pmsgp.ImageGrasp(x=w / 2, y=h / 2, width=40.0, angle=0.0)
+
+    metrics = pmsgp.run("scenes/mid-clutter.toml", centre_grasp, trials=2, out="out/centre")
+    print(metrics["gsr_paper"]["value"])
+
+Single piles and grasps: :class:`Scene`, :class:`Pile` (``observe``, ``execute``,
+``execute_world``). Built-in policies: :class:`BuiltinPolicy` and :data:`POLICIES`. A thin
+Gymnasium-style environment: :mod:`pmsgp.env`.
+"""
+
+from ._pmsgp import (
+    POLICIES,
+    BuiltinPolicy,
+    ImageGrasp,
+    InputError,
+    InternalError,
+    Observation,
+    Outcome,
+    Pile,
+    PmsgpError,
+    Policy,
+    PolicyError,
+    Scene,
+    View,
+    __version__,
+    run,
+)
+
+__all__ = [
+    "POLICIES",
+    "BuiltinPolicy",
+    "ImageGrasp",
+    "InputError",
+    "InternalError",
+    "Observation",
+    "Outcome",
+    "Pile",
+    "PmsgpError",
+    "Policy",
+    "PolicyError",
+    "Scene",
+    "View",
+    "__version__",
+    "run",
+]

@@ -1,0 +1,134 @@
+"""Whole runs with Python policies: the same files as `pmsgp run`, the same results from both
+doors, errors as exceptions."""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import pmsgp
+
+from conftest import ROOT, cli_binary
+
+TIMING = {"plan_ms", "render_ms", "exec_ms", "settle_ms", "wall_ms"}
+
+
+def rows(path: Path, drop: set[str] = TIMING) -> list[dict[str, str]]:
+    with open(path / "attempts.csv", newline="") as f:
+        return [{k: v for k, v in r.items() if k not in drop} for r in csv.DictReader(f)]
+
+
+def deepest_point(obs: pmsgp.Observation) -> pmsgp.ImageGrasp | None:
+    """A numpy policy: close across the nearest point to the camera."""
+    view = obs.render()
+    y, x = np.unravel_index(np.argmin(np.where(view.depth > 0, view.depth, np.inf)), view.depth.shape)
+    return pmsgp.ImageGrasp(float(x), float(y), 80.0, 0.0)
+
+
+def test_a_numpy_policy_writes_what_pmsgp_run_writes(scene: pmsgp.Scene, tmp_path: Path) -> None:
+    m = pmsgp.run(scene, deepest_point, trials=2, out=tmp_path, renderer="cpu")
+    assert m["trials"] == 2 and m["policy"] == "python" and m["attempts"] >= 8
+    for f in ["attempts.csv", "trials.csv", "summary.json", "scene.toml"]:
+        assert (tmp_path / f).exists(), f
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["policy"]["name"] == "python"
+    assert summary["policy"]["parameters"]["python_callable"] == "deepest_point"
+    assert {r["policy"] for r in rows(tmp_path)} == {"python"}
+
+
+def test_the_same_seed_gives_the_same_rows(scene: pmsgp.Scene, tmp_path: Path) -> None:
+    a, b = tmp_path / "a", tmp_path / "b"
+    pmsgp.run(scene, deepest_point, trials=2, out=a, renderer="cpu")
+    pmsgp.run(scene, deepest_point, trials=2, out=b, renderer="cpu")
+    assert rows(a) == rows(b)
+
+
+def test_a_python_policy_calling_the_oracle_matches_the_cli_oracle(scene: pmsgp.Scene, tmp_path: Path) -> None:
+    oracle = pmsgp.BuiltinPolicy("oracle")
+    mine = pmsgp.Policy(lambda obs: oracle.plan(obs), name="py-oracle", oracle=True)
+    pmsgp.run(scene, mine, trials=2, out=tmp_path / "py", renderer="cpu")
+    cli = tmp_path / "cli"
+    subprocess.run(
+        [str(cli_binary()), "run", "--scene", str(scene.path), "--seed", "3", "--objects", "4",
+         "--policy", "oracle", "--trials", "2", "--renderer", "cpu", "--out", str(cli)],
+        check=True, cwd=ROOT, capture_output=True,
+    )
+    py_rows, cli_rows = rows(tmp_path / "py", TIMING | {"policy"}), rows(cli, TIMING | {"policy"})
+    assert len(py_rows) >= 8
+    assert py_rows == cli_rows
+
+
+def test_a_built_in_runs_by_name_as_on_the_cli(scene: pmsgp.Scene, tmp_path: Path) -> None:
+    m = pmsgp.run(scene, "oracle", trials=1, out=tmp_path, renderer="cpu")
+    assert m["policy"] == "oracle" and m["gsr_paper"]["n"] >= 4
+
+
+def test_a_raising_policy_ends_its_trial_with_the_traceback_and_resumes(scene: pmsgp.Scene, tmp_path: Path) -> None:
+    calls = {"n": 0, "fail_on_trial": 1}
+    seeds: list[int] = []
+
+    def flaky(obs: pmsgp.Observation) -> pmsgp.ImageGrasp | None:
+        if not seeds or seeds[-1] != obs.seed:
+            seeds.append(obs.seed)
+        if len(seeds) - 1 == calls["fail_on_trial"]:
+            raise ValueError("the detector fell over")
+        return deepest_point(obs)
+
+    with pytest.raises(pmsgp.PolicyError) as e:
+        pmsgp.run(scene, flaky, trials=2, out=tmp_path, renderer="cpu")
+    message = str(e.value)
+    assert "ValueError: the detector fell over" in message
+    assert "in flaky" in message and "Traceback" in message
+    assert "trial 1" in message
+    # Trial 0 is written; resuming with the fault gone runs trial 1 only.
+    assert (tmp_path / "trials" / "trial-000.json").exists()
+    calls["fail_on_trial"] = -1
+    m = pmsgp.run(scene, flaky, trials=2, out=tmp_path, renderer="cpu", resume=True)
+    assert m["resumed"] == 1 and m["trials"] == 2
+
+
+def test_a_policy_returning_something_else_is_a_policy_error(scene: pmsgp.Scene, tmp_path: Path) -> None:
+    with pytest.raises(pmsgp.PolicyError, match="returned a tuple, not a pmsgp.ImageGrasp"):
+        pmsgp.run(scene, lambda obs: (1, 2), trials=1, out=tmp_path, renderer="cpu")
+
+
+def test_an_observation_kept_past_its_call_cannot_be_used(scene: pmsgp.Scene, tmp_path: Path) -> None:
+    kept: list[pmsgp.Observation] = []
+
+    def keeper(obs: pmsgp.Observation) -> None:
+        kept.append(obs)
+        return None
+
+    pmsgp.run(scene, keeper, trials=1, out=tmp_path, renderer="cpu")
+    with pytest.raises(pmsgp.PmsgpError, match="attempt that has ended"):
+        kept[0].render()
+
+
+def test_ground_truth_is_for_oracles_only(scene: pmsgp.Scene, tmp_path: Path) -> None:
+    def peeker(obs: pmsgp.Observation) -> None:
+        obs.render()
+        obs.ground_truth_ids()
+
+    with pytest.raises(pmsgp.PolicyError, match="not an oracle asked for ground truth"):
+        pmsgp.run(scene, peeker, trials=1, out=tmp_path / "a", renderer="cpu")
+    oracle = pmsgp.BuiltinPolicy("oracle")
+    with pytest.raises(pmsgp.PolicyError, match="ground truth"):
+        pmsgp.run(scene, lambda obs: oracle.plan(obs), trials=1, out=tmp_path / "b", renderer="cpu")
+    with pytest.raises(pmsgp.InputError, match="does not say `oracle`"):
+        pmsgp.Policy(peeker, name="peeker", oracle=True)
+
+
+def test_bad_policies_and_names_are_input_errors() -> None:
+    with pytest.raises(pmsgp.InputError, match="unknown policy `gqcnn`"):
+        pmsgp.BuiltinPolicy("gqcnn")
+    with pytest.raises(pmsgp.InputError, match="registered policy"):
+        pmsgp.Policy(deepest_point, name="pmsgp")
+    with pytest.raises(pmsgp.InputError, match="lower-case"):
+        pmsgp.Policy(deepest_point, name="My Policy")
+    with pytest.raises(pmsgp.InputError, match="not callable"):
+        pmsgp.Policy(42)  # type: ignore[arg-type]

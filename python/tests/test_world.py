@@ -1,0 +1,98 @@
+"""Scenes, piles, views and single grasps."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import pmsgp
+
+
+def test_a_missing_scene_is_an_input_error_naming_the_file() -> None:
+    with pytest.raises(pmsgp.InputError, match="no-such-scene.toml"):
+        pmsgp.Scene("no-such-scene.toml")
+
+
+def test_an_object_count_out_of_range_is_an_input_error() -> None:
+    with pytest.raises(pmsgp.InputError, match="0 is out of range"):
+        pmsgp.Scene("scenes/mid-clutter.toml", objects=0)
+
+
+def test_overrides_reach_the_resolved_scene(scene: pmsgp.Scene) -> None:
+    assert (scene.seed, scene.objects, scene.name) == (3, 4, "mid-clutter")
+    assert "count = 4" in scene.resolved_toml()
+
+
+def test_a_view_is_numpy_arrays_of_the_image_and_its_camera(scene: pmsgp.Scene) -> None:
+    pile = pmsgp.Pile(scene, renderer="cpu")
+    assert pile.ids == [1, 2, 3, 4]
+    view = pile.observe()
+    h, w = view.depth.shape
+    assert view.rgb.shape == (h, w, 3) and view.rgb.dtype == np.uint8
+    assert view.depth.dtype == np.float32
+    assert view.region == (0, 0, w, h)
+    k = view.intrinsics
+    assert k.shape == (3, 3) and k[2, 2] == 1.0 and abs(k[0, 2] - w / 2) < 1
+    t = view.world_from_camera
+    assert t.shape == (4, 4)
+    # Looking straight down from above the table: camera z is world -z.
+    assert t[2, 2] == pytest.approx(-1.0) and t[2, 3] > 0.2
+    # The table is in view: depths are about the camera's height.
+    assert np.median(view.depth) == pytest.approx(t[2, 3], abs=0.05)
+
+
+def test_the_sensor_model_adds_noise_and_exact_depth_does_not(scene: pmsgp.Scene) -> None:
+    pile = pmsgp.Pile(scene, renderer="cpu")
+    exact, noisy = pile.observe(exact=True), pile.observe()
+    assert exact.exact and not noisy.exact
+    assert not np.array_equal(exact.depth, noisy.depth)
+    assert np.abs(exact.depth - noisy.depth).mean() < 0.01
+    again = pile.observe(exact=True)
+    np.testing.assert_array_equal(exact.depth, again.depth)
+
+
+def _pixel_of(view: pmsgp.View, p: tuple[float, float, float]) -> tuple[float, float]:
+    """World point p into view's image, through its intrinsics and pose."""
+    camera_from_world = np.linalg.inv(view.world_from_camera)
+    c = camera_from_world @ np.array([*p, 1.0])
+    uv = view.intrinsics @ (c[:3] / c[2])
+    return float(uv[0]), float(uv[1])
+
+
+def test_a_grasp_at_an_objects_projected_centre_targets_that_object(scene: pmsgp.Scene) -> None:
+    """The intrinsics and the pose are the ones the executor uses: an object's true centre,
+    projected with them, is where the grasp lands (ground truth read by the test, not a policy)."""
+    pile = pmsgp.Pile(scene, renderer="cpu")
+    view = pile.observe(exact=True)
+    ids_before = pile.ids
+    # The highest object: nothing covers it.
+    oid, centre = max(pile.true_positions(), key=lambda e: e[1][2])
+    x, y = _pixel_of(view, centre)
+    outcome = pile.execute(pmsgp.ImageGrasp(x, y, 120.0, 0.0), view)
+    assert outcome.target == oid
+    assert outcome.command is not None
+    cx, cy = outcome.command[:2]
+    assert (cx, cy) == pytest.approx(centre[:2], abs=0.01)
+    # What came up is taken away; the rest is still on the table.
+    assert set(outcome.objects_left) == set(ids_before) - set(outcome.lifted)
+    assert pile.ids == outcome.objects_left
+    if outcome.success:
+        assert outcome.cause is None and oid in outcome.lifted
+    else:
+        assert outcome.cause is not None
+
+
+def test_a_world_grasp_on_bare_table_finds_no_target(scene: pmsgp.Scene) -> None:
+    pile = pmsgp.Pile(scene, renderer="cpu")
+    outcome = pile.execute_world(0.4, 0.3, 0.01, 0.0, 0.05)
+    assert outcome.target is None and not outcome.success and outcome.lifted == []
+
+
+def test_bad_grasps_are_input_errors(scene: pmsgp.Scene) -> None:
+    pile = pmsgp.Pile(scene, renderer="cpu")
+    with pytest.raises(pmsgp.InputError, match="opening"):
+        pile.execute_world(0.0, 0.0, 0.0, 0.0, -1.0)
+    with pytest.raises(pmsgp.InputError, match="positive width"):
+        pmsgp.ImageGrasp(1.0, 2.0, float("nan"), 0.0)
+    with pytest.raises(pmsgp.InputError, match="renderer"):
+        pmsgp.Pile(scene, renderer="vulkan")

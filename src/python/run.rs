@@ -1,0 +1,120 @@
+//! Whole experiments from Python: a built-in policy or a Python callable through the paper's
+//! protocol, writing what `pmsgp run` writes.
+
+use super::errors::{guarded, InputError};
+use super::policy::{BuiltinPolicy, Policy};
+use super::world::{mesh_store, renderer_choice, Scene};
+use crate::commands::pile::PileRequest;
+use crate::commands::run::{Progress, RunRequest};
+use crate::onnx::ModelFiles;
+use crate::policy::PolicyConfig;
+use pyo3::prelude::*;
+use std::path::PathBuf;
+
+/// Runs `trials` trials of `policy` on `scene` by the paper's protocol and writes attempts.csv,
+/// trials.csv, summary.json and trials/ into `out`, as `pmsgp run` does; returns summary.json's
+/// metrics as a dict.
+///
+/// `scene` is a Scene or a scene file's path. `policy` is a built-in's name (`pmsgp.POLICIES`),
+/// a BuiltinPolicy, a Policy, or any callable `f(observation) -> ImageGrasp | None` (run as a
+/// Policy named `python`). Trials run in parallel on the harness's threads; the interpreter is
+/// let go while the physics and the renderer work, so a callable's own Python runs beside
+/// them. A callable that raises ends its trial: PolicyError carries the traceback, the trials
+/// before it are written, and `resume=True` carries the run on.
+#[pyfunction]
+#[pyo3(signature = (scene, policy, *, out, trials = 1, resume = false, renderer = "auto", segmenter = None, detector = None, detector_model = None, progress = false, cache_dir = None))]
+#[allow(clippy::too_many_arguments)]
+pub fn run(
+    py: Python<'_>,
+    scene: &Bound<'_, PyAny>,
+    policy: &Bound<'_, PyAny>,
+    out: PathBuf,
+    trials: u32,
+    resume: bool,
+    renderer: &str,
+    segmenter: Option<String>,
+    detector: Option<String>,
+    detector_model: Option<PathBuf>,
+    progress: bool,
+    cache_dir: Option<PathBuf>,
+) -> PyResult<Py<PyAny>> {
+    let pile = match scene.extract::<PyRef<'_, Scene>>() {
+        Ok(s) => PileRequest {
+            scene: s.path.clone(),
+            seed: s.seed,
+            objects: s.objects,
+            mesh_dir: s.mesh_dir.clone(),
+            out: out.clone(),
+            cache: mesh_store(cache_dir),
+        },
+        Err(_) => PileRequest {
+            scene: scene
+                .extract::<PathBuf>()
+                .map_err(|_| InputError::new_err("run: scene: give a pmsgp.Scene or a scene file's path"))?,
+            seed: None,
+            objects: None,
+            mesh_dir: None,
+            out: out.clone(),
+            cache: mesh_store(cache_dir),
+        },
+    };
+    let models = ModelFiles {
+        detector_model,
+        ..ModelFiles::default()
+    };
+    let mut config = PolicyConfig::resolve(segmenter, detector, models, None);
+    let (name, custom) = if let Ok(name) = policy.extract::<String>() {
+        (name, None)
+    } else if let Ok(b) = policy.extract::<PyRef<'_, BuiltinPolicy>>() {
+        config = b.config.clone();
+        (b.name().to_string(), None)
+    } else if let Ok(p) = policy.extract::<PyRef<'_, Policy>>() {
+        (p.custom.name().to_string(), Some(p.custom.clone()))
+    } else if policy.is_callable() {
+        let p = Policy::wrap(py, policy.clone().unbind(), "python", false)?;
+        (p.custom.name().to_string(), Some(p.custom))
+    } else {
+        return Err(InputError::new_err(
+            "run: policy: give a built-in's name, a pmsgp.BuiltinPolicy, a pmsgp.Policy or a callable",
+        ));
+    };
+    let req = RunRequest {
+        pile,
+        policy: name,
+        policy_config: config,
+        custom_policy: custom,
+        trials,
+        renderer: renderer_choice(renderer)?,
+        debug_dir: None,
+        resume,
+        resume_any_build: false,
+    };
+    let outcome = py.detach(|| {
+        guarded(|| {
+            crate::commands::run::run(&req, &mut |p| {
+                if let (true, Progress::TrialDone { trial }) = (progress, p) {
+                    eprintln!(
+                        "{} on {}: trial {} {} after {} attempts",
+                        req.policy,
+                        req.pile.scene.display(),
+                        trial.trial,
+                        trial.end.name(),
+                        trial.rows.len()
+                    );
+                }
+            })
+        })
+    })?;
+    if let Some(line) = &outcome.fallback {
+        eprintln!("note: {line}");
+    }
+    let json = serde_json::to_string(&outcome.metrics)
+        .map_err(|e| super::errors::InternalError::new_err(format!("internal error: metrics: {e}")))?;
+    let metrics = py.import("json")?.call_method1("loads", (json,))?;
+    metrics.set_item("out", outcome.out.display().to_string())?;
+    metrics.set_item("policy", &outcome.policy)?;
+    metrics.set_item("scene", &outcome.scene)?;
+    metrics.set_item("renderer", outcome.renderer)?;
+    metrics.set_item("resumed", outcome.resumed)?;
+    Ok(metrics.unbind())
+}
