@@ -14,12 +14,14 @@ your own policy as a Python callable::
     print(metrics["gsr_paper"]["value"])
 
 Single piles and grasps: :class:`Scene`, :class:`Pile` (``observe``, ``execute``,
-``execute_world``). Built-in policies: :class:`BuiltinPolicy` and :data:`POLICIES`. A thin
-Gymnasium-style environment: :mod:`pmsgp.env`.
+``execute_world``). Built-in policies: :class:`BuiltinPolicy` and :data:`POLICIES`; built-in
+detectors on a crop: :class:`Detector`. A thin Gymnasium-style environment: :mod:`pmsgp.env`.
 """
 
 from ._pmsgp import (
+    DETECTORS,
     POLICIES,
+    Detector,
     BuiltinPolicy,
     ImageGrasp,
     InputError,
@@ -34,10 +36,13 @@ from ._pmsgp import (
     View,
     __version__,
     run,
+    trial_seed,
 )
 
 __all__ = [
+    "DETECTORS",
     "POLICIES",
+    "Detector",
     "BuiltinPolicy",
     "ImageGrasp",
     "InputError",
@@ -52,4 +57,5 @@ __all__ = [
     "View",
     "__version__",
     "run",
+    "trial_seed",
 ]

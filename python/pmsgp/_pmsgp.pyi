@@ -8,6 +8,10 @@ import numpy.typing as npt
 
 __version__: str
 POLICIES: list[str]
+DETECTORS: list[str]
+
+def trial_seed(seed: int, trial: int) -> int:
+    """The seed of trial `trial` of a run at experiment seed `seed`."""
 
 class PmsgpError(Exception):
     """Any error of the harness, with the one-line message the CLI prints."""
@@ -119,14 +123,32 @@ class Outcome:
 class Pile:
     """A settled pile of a scene, ready for its first attempt."""
 
-    def __init__(self, scene: Scene, *, renderer: str = "auto", cache_dir: Optional[_Path] = None) -> None: ...
+    def __init__(
+        self,
+        scene: Scene,
+        *,
+        trial: Optional[int] = None,
+        renderer: str = "auto",
+        cache_dir: Optional[_Path] = None,
+    ) -> None: ...
+    @property
+    def seed(self) -> int: ...
+    @property
+    def attempt_cap(self) -> int: ...
     @property
     def ids(self) -> list[int]: ...
     @property
     def renderer(self) -> str: ...
     def true_positions(self) -> list[tuple[int, tuple[float, float, float]]]:
         """Ground truth: for oracles, tests and bookkeeping only."""
-    def observe(self, x: Optional[float] = None, y: Optional[float] = None, *, exact: bool = False) -> View: ...
+    def observe(
+        self,
+        x: Optional[float] = None,
+        y: Optional[float] = None,
+        *,
+        pose: Optional[npt.NDArray[np.float64]] = None,
+        exact: bool = False,
+    ) -> View: ...
     def execute(self, grasp: ImageGrasp, view: View) -> Outcome: ...
     def execute_world(self, x: float, y: float, z: float, yaw: float, opening: float) -> Outcome: ...
 
@@ -175,6 +197,21 @@ class BuiltinPolicy:
     @property
     def name(self) -> str: ...
     def plan(self, observation: Observation) -> Optional[ImageGrasp]: ...
+
+class Detector:
+    """A built-in grasp detector (DETECTORS) on a square crop."""
+
+    def __init__(self, name: str = "antipodal", *, model: Optional[_Path] = None) -> None: ...
+    @property
+    def name(self) -> str: ...
+    def maps(
+        self, rgb: npt.NDArray[np.uint8], depth: npt.NDArray[np.float32], fx: float
+    ) -> dict[str, npt.NDArray[np.float32]]:
+        """quality, angle and width, each size x size."""
+    def candidates(
+        self, rgb: npt.NDArray[np.uint8], depth: npt.NDArray[np.float32], fx: float
+    ) -> list[ImageGrasp]:
+        """Best first, in the crop's pixels."""
 
 def run(
     scene: Union[Scene, _Path],

@@ -69,13 +69,10 @@ def test_a_built_in_runs_by_name_as_on_the_cli(scene: pmsgp.Scene, tmp_path: Pat
 
 
 def test_a_raising_policy_ends_its_trial_with_the_traceback_and_resumes(scene: pmsgp.Scene, tmp_path: Path) -> None:
-    calls = {"n": 0, "fail_on_trial": 1}
-    seeds: list[int] = []
+    failing = {pmsgp.trial_seed(scene.seed, 1)}
 
     def flaky(obs: pmsgp.Observation) -> pmsgp.ImageGrasp | None:
-        if not seeds or seeds[-1] != obs.seed:
-            seeds.append(obs.seed)
-        if len(seeds) - 1 == calls["fail_on_trial"]:
+        if obs.seed in failing:
             raise ValueError("the detector fell over")
         return deepest_point(obs)
 
@@ -85,9 +82,10 @@ def test_a_raising_policy_ends_its_trial_with_the_traceback_and_resumes(scene: p
     assert "ValueError: the detector fell over" in message
     assert "in flaky" in message and "Traceback" in message
     assert "trial 1" in message
-    # Trial 0 is written; resuming with the fault gone runs trial 1 only.
+    # Trial 0 is written (trials run in parallel; one still running when another fails
+    # finishes); resuming with the fault gone runs trial 1 only.
     assert (tmp_path / "trials" / "trial-000.json").exists()
-    calls["fail_on_trial"] = -1
+    failing.clear()
     m = pmsgp.run(scene, flaky, trials=2, out=tmp_path, renderer="cpu", resume=True)
     assert m["resumed"] == 1 and m["trials"] == 2
 

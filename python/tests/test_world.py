@@ -96,3 +96,48 @@ def test_bad_grasps_are_input_errors(scene: pmsgp.Scene) -> None:
         pmsgp.ImageGrasp(1.0, 2.0, float("nan"), 0.0)
     with pytest.raises(pmsgp.InputError, match="renderer"):
         pmsgp.Pile(scene, renderer="vulkan")
+
+
+def test_a_pose_puts_the_camera_anywhere_and_bad_poses_are_refused(scene: pmsgp.Scene) -> None:
+    pile = pmsgp.Pile(scene, renderer="cpu")
+    home = pile.observe(exact=True)
+    same = pile.observe(pose=home.world_from_camera, exact=True)
+    np.testing.assert_allclose(same.depth, home.depth, atol=1e-5)
+    lower = home.world_from_camera.copy()
+    lower[2, 3] -= 0.1
+    closer = pile.observe(pose=lower, exact=True)
+    assert np.median(closer.depth) == pytest.approx(np.median(home.depth) - 0.1, abs=0.01)
+    sheared = home.world_from_camera.copy()
+    sheared[0, 1] = 0.5
+    with pytest.raises(pmsgp.InputError, match="not a rigid transform"):
+        pile.observe(pose=sheared)
+    with pytest.raises(pmsgp.InputError, match="4 x 4"):
+        pile.observe(pose=np.eye(3))
+
+
+def test_a_trials_pile_is_seeded_as_runs_trial(scene: pmsgp.Scene) -> None:
+    assert pmsgp.Pile(scene, trial=2, renderer="cpu").seed == pmsgp.trial_seed(3, 2)
+    assert pmsgp.Pile(scene, renderer="cpu").seed == 3
+
+
+def test_the_model_free_detector_finds_a_grasp_across_a_box() -> None:
+    """A 40 px wide bar 3 cm tall on a table 40 cm away (too low a bar gives the fingers nothing
+    to close on: no candidate at 1 cm): the antipodal detector's best candidate lies on it and
+    closes across it (along image x)."""
+    n = 224
+    depth = np.full((n, n), 0.40, np.float32)
+    depth[60:164, 92:132] = 0.37
+    rgb = np.full((n, n, 3), 200, np.uint8)
+    detector = pmsgp.Detector("antipodal")
+    maps = detector.maps(rgb, depth, fx=645.0)
+    assert set(maps) == {"quality", "angle", "width"} and maps["quality"].shape == (n, n)
+    low = depth.copy()
+    low[60:164, 92:132] = 0.39
+    assert detector.candidates(rgb, low, fx=645.0) == []
+    best = detector.candidates(rgb, depth, fx=645.0)[0]
+    assert 92 <= best.x <= 132 and 60 <= best.y <= 164
+    assert abs(np.cos(best.angle)) > 0.9
+    with pytest.raises(pmsgp.InputError, match="square"):
+        detector.maps(rgb[:, :100], depth, fx=645.0)
+    with pytest.raises(pmsgp.InputError, match="grconvnet-onnx needs the model file"):
+        pmsgp.Detector("grconvnet-onnx")

@@ -282,21 +282,116 @@ impl PolicyConfig {
     }
 }
 
-/// Names of the registered policies.
-pub const POLICIES: [&str; 12] = [
-    "oracle",
-    "pmsgp",
-    "pmsgp-no-tva",
-    "pmsgp-no-cps",
-    "pmsgp-no-msp",
-    "pmsgp-no-gac",
-    "pmsgp-no-ogr",
-    "quality-argmax",
-    "dexnet4-style",
-    "graspnet-planar-style",
-    "mask-guided",
-    "random-antipodal",
-];
+/// How a registered policy is made from its configuration.
+#[derive(Clone, Copy)]
+enum Make {
+    /// A policy of its own type, from the configuration and the baselines' home-view crop.
+    With(fn(&PolicyConfig, baselines::CropSpec) -> Result<Box<dyn Policy>>),
+    /// PMSGP with these stages, on the configuration's segmenter and detector.
+    Pmsgp(pmsgp::Stages),
+}
+
+/// A registered policy: the name configs, the CLI and result files use, and how it is made.
+#[derive(Clone, Copy)]
+pub struct Registered {
+    pub name: &'static str,
+    make: Make,
+}
+
+const fn pmsgp_with(name: &'static str, stages: pmsgp::Stages) -> Registered {
+    Registered {
+        name,
+        make: Make::Pmsgp(stages),
+    }
+}
+
+/// The registry: every policy a name can ask for, in the order `--help` lists them. The one
+/// table [`POLICIES`] and [`build_policy`] both come from.
+pub const REGISTRY: [Registered; 12] = {
+    use pmsgp::Stages;
+    let all = Stages::ALL;
+    [
+        Registered {
+            name: "oracle",
+            make: Make::With(|_, _| Ok(Box::new(oracle::OraclePolicy::default()))),
+        },
+        pmsgp_with("pmsgp", all),
+        pmsgp_with("pmsgp-no-tva", Stages { tva: false, ..all }),
+        pmsgp_with("pmsgp-no-cps", Stages { cps: false, ..all }),
+        pmsgp_with(
+            "pmsgp-no-msp",
+            Stages {
+                msp: false,
+                gac: false,
+                ogr: false,
+                ..all
+            },
+        ),
+        pmsgp_with("pmsgp-no-gac", Stages { gac: false, ..all }),
+        pmsgp_with("pmsgp-no-ogr", Stages { ogr: false, ..all }),
+        Registered {
+            name: "quality-argmax",
+            make: Make::With(|c, crop| {
+                let mut p = baselines::quality_argmax::QualityArgmax::new(detector_of(c)?);
+                p.crop = crop;
+                Ok(Box::new(p))
+            }),
+        },
+        Registered {
+            name: "dexnet4-style",
+            make: Make::With(|_, crop| {
+                Ok(Box::new(baselines::dexnet::Dexnet4Style {
+                    crop,
+                    ..Default::default()
+                }))
+            }),
+        },
+        Registered {
+            name: "graspnet-planar-style",
+            make: Make::With(|c, crop| {
+                let mut p = baselines::planar::GraspnetPlanar::new(detector_of(c)?);
+                p.crop = crop;
+                Ok(Box::new(p))
+            }),
+        },
+        Registered {
+            name: "mask-guided",
+            make: Make::With(|c, crop| {
+                let mut p = baselines::mask_guided::MaskGuided::new(segmenter_of(c)?, detector_of(c)?);
+                p.crop = crop;
+                Ok(Box::new(p))
+            }),
+        },
+        Registered {
+            name: "random-antipodal",
+            make: Make::With(|_, crop| {
+                Ok(Box::new(baselines::random::RandomAntipodal {
+                    crop,
+                    ..Default::default()
+                }))
+            }),
+        },
+    ]
+};
+
+/// Names of the registered policies, in [`REGISTRY`]'s order.
+pub const POLICIES: [&str; REGISTRY.len()] = {
+    let mut names = [""; REGISTRY.len()];
+    let mut i = 0;
+    while i < REGISTRY.len() {
+        names[i] = REGISTRY[i].name;
+        i += 1;
+    }
+    names
+};
+
+fn segmenter_of(c: &PolicyConfig) -> Result<Box<dyn crate::segment::Segmenter>> {
+    crate::segment::segmenter_by_name(&c.segmenter, &c.models)
+}
+
+fn detector_of(c: &PolicyConfig) -> Result<Box<dyn crate::detect::GraspDetector>> {
+    crate::detect::detector_by_name(&c.detector, &c.models)
+}
 
 /// A policy made by code outside the registry: a Python callable through the bindings, or a
 /// user's own Rust type. Runs make one per trial with [`CustomPolicy::build`], as they build a
@@ -326,11 +421,17 @@ impl CustomPolicy {
             flag: "policy name".into(),
             message,
         };
-        if name.is_empty() || !name.chars().all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '-' || c == '_') {
+        if name.is_empty()
+            || !name
+                .chars()
+                .all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '-' || c == '_')
+        {
             return Err(bad(format!("`{name}`: use lower-case letters, digits, `-` and `_`")));
         }
         if POLICIES.contains(&name) || name == fault::NAME {
-            return Err(bad(format!("`{name}` is a registered policy's name; give yours another")));
+            return Err(bad(format!(
+                "`{name}` is a registered policy's name; give yours another"
+            )));
         }
         // Policy::name is 'static, as the registry's are; one small string per custom policy.
         let name: &'static str = Box::leak(name.to_string().into_boxed_str());
@@ -358,8 +459,9 @@ impl CustomPolicy {
     }
 }
 
-/// A policy that reads ground truth must say so in its name (`oracle`), so no result file can
-/// show an oracle's numbers under a policy's name.
+/// A custom policy that reads ground truth must say so in its name (`oracle`), so no result
+/// file can show an oracle's numbers under a policy's name. (A registered policy run with the
+/// `oracle` segmenter reads it too; its configuration, in every result file, says so.)
 pub fn checked(policy: Box<dyn Policy>) -> Result<Box<dyn Policy>> {
     if policy.is_oracle() && !policy.name().contains("oracle") {
         return Err(Error::Argument {
@@ -380,18 +482,18 @@ pub fn policy_by_name(name: &str) -> Result<Box<dyn Policy>> {
 
 /// A policy by its registry name, built with `config`.
 pub fn build_policy(name: &str, config: &PolicyConfig) -> Result<Box<dyn Policy>> {
-    if name == "oracle" {
-        return Ok(Box::new(oracle::OraclePolicy::default()));
-    }
     if name == fault::NAME {
         return Ok(Box::new(fault::PanicAt::default()));
     }
-    use baselines::*;
-    let segmenter = || crate::segment::segmenter_by_name(&config.segmenter, &config.models);
-    let detector = || crate::detect::detector_by_name(&config.detector, &config.models);
-    let crop = CropSpec {
-        crop: config.crop.unwrap_or(CropSpec::default().crop),
-        ..CropSpec::default()
+    let Some(entry) = REGISTRY.iter().find(|r| r.name == name) else {
+        return Err(Error::Argument {
+            flag: "--policy".into(),
+            message: format!("unknown policy `{name}`; known: {}", POLICIES.join(", ")),
+        });
+    };
+    let crop = baselines::CropSpec {
+        crop: config.crop.unwrap_or(baselines::CropSpec::default().crop),
+        ..baselines::CropSpec::default()
     };
     if crop.crop < crop.input {
         return Err(Error::Argument {
@@ -402,46 +504,13 @@ pub fn build_policy(name: &str, config: &PolicyConfig) -> Result<Box<dyn Policy>
             ),
         });
     }
-    match name {
-        "quality-argmax" => {
-            let mut p = quality_argmax::QualityArgmax::new(detector()?);
-            p.crop = crop;
-            return Ok(Box::new(p));
-        }
-        "dexnet4-style" => {
-            return Ok(Box::new(dexnet::Dexnet4Style {
-                crop,
-                ..Default::default()
-            }))
-        }
-        "graspnet-planar-style" => {
-            let mut p = planar::GraspnetPlanar::new(detector()?);
-            p.crop = crop;
-            return Ok(Box::new(p));
-        }
-        "mask-guided" => {
-            let mut p = mask_guided::MaskGuided::new(segmenter()?, detector()?);
-            p.crop = crop;
-            return Ok(Box::new(p));
-        }
-        "random-antipodal" => {
-            return Ok(Box::new(random::RandomAntipodal {
-                crop,
-                ..Default::default()
-            }))
-        }
-        _ => {}
-    }
-    if let Some(&(n, stages)) = pmsgp::VARIANTS.iter().find(|(n, _)| *n == name) {
-        return Ok(Box::new(pmsgp::PmsgpPolicy::new(
-            n,
+    match entry.make {
+        Make::With(make) => make(config, crop),
+        Make::Pmsgp(stages) => Ok(Box::new(pmsgp::PmsgpPolicy::new(
+            entry.name,
             stages,
-            crate::segment::segmenter_by_name(&config.segmenter, &config.models)?,
-            crate::detect::detector_by_name(&config.detector, &config.models)?,
-        )));
+            segmenter_of(config)?,
+            detector_of(config)?,
+        ))),
     }
-    Err(Error::Argument {
-        flag: "--policy".into(),
-        message: format!("unknown policy `{name}`; known: {}", POLICIES.join(", ")),
-    })
 }

@@ -7,7 +7,7 @@
 //! 4. grasp detection on the block with the RGB outside M_r painted white;
 //! 5. MSP: GAC on every candidate, MGA's mask and depth tests, g* nearest the camera, OGR.
 //!
-//! Ablations: `pmsgp-no-tva` (no camera moves; the prompt is the best-quality pixel of the
+//! Ablations (each a [`super::REGISTRY`] entry with its stages): `pmsgp-no-tva` (no camera moves; the prompt is the best-quality pixel of the
 //! detector on the home view's centre crop over the pile, and the block is the home image's
 //! 224 around it), `pmsgp-no-cps` (M_r = M_f), `pmsgp-no-msp` (the best-quality
 //! candidate, no GAC, MGA or OGR), `pmsgp-no-gac`, `pmsgp-no-ogr`.
@@ -44,48 +44,6 @@ impl Stages {
         ogr: true,
     };
 }
-
-/// The policy names this module answers to, with their stages.
-pub const VARIANTS: [(&str, Stages); 6] = [
-    ("pmsgp", Stages::ALL),
-    (
-        "pmsgp-no-tva",
-        Stages {
-            tva: false,
-            ..Stages::ALL
-        },
-    ),
-    (
-        "pmsgp-no-cps",
-        Stages {
-            cps: false,
-            ..Stages::ALL
-        },
-    ),
-    (
-        "pmsgp-no-msp",
-        Stages {
-            msp: false,
-            gac: false,
-            ogr: false,
-            ..Stages::ALL
-        },
-    ),
-    (
-        "pmsgp-no-gac",
-        Stages {
-            gac: false,
-            ..Stages::ALL
-        },
-    ),
-    (
-        "pmsgp-no-ogr",
-        Stages {
-            ogr: false,
-            ..Stages::ALL
-        },
-    ),
-];
 
 pub struct PmsgpPolicy {
     pub name: &'static str,

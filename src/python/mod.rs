@@ -6,9 +6,11 @@
 //! One file per concern: [`errors`] turns the library's errors into Python exceptions;
 //! [`world`] the scene, its pile, views and single grasps; [`policy`] a Python callable as a
 //! [`crate::policy::Policy`], the live observation it is handed and the built-in policies;
-//! [`run`] whole experiments by the paper's protocol. The library does the work; these files
+//! [`detect`] the built-in detectors on a crop; [`run`] whole experiments by the paper's
+//! protocol. The library does the work; these files
 //! only convert, and release the GIL wherever the physics or the renderer runs long.
 
+mod detect;
 mod errors;
 mod policy;
 mod run;
@@ -27,6 +29,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("PolicyError", py.get_type::<errors::PolicyError>())?;
     m.add("InternalError", py.get_type::<errors::InternalError>())?;
     m.add("POLICIES", crate::policy::POLICIES.to_vec())?;
+    m.add("DETECTORS", crate::detect::DETECTORS.to_vec())?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add_class::<world::Scene>()?;
     m.add_class::<world::Pile>()?;
@@ -36,6 +39,8 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<policy::Observation>()?;
     m.add_class::<policy::Policy>()?;
     m.add_class::<policy::BuiltinPolicy>()?;
+    m.add_class::<detect::Detector>()?;
+    m.add_function(wrap_pyfunction!(world::trial_seed, m)?)?;
     m.add_function(wrap_pyfunction!(run::run, m)?)?;
     Ok(())
 }

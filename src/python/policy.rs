@@ -175,32 +175,33 @@ impl Observation {
     /// of it, through the sensor model (holes filled as the paper does).
     #[pyo3(signature = (region = None))]
     fn render(&self, py: Python<'_>, region: Option<(u32, u32, u32, u32)>) -> PyResult<View> {
-        let (camera, region, rgb, depth) = self.with(|obs| {
-            let k = obs.camera().intrinsics;
-            let region = match region {
-                None => crate::camera::Region::full(&k),
-                Some((x, y, width, height)) => crate::camera::Region { x, y, width, height },
-            };
-            if region.width == 0
-                || region.height == 0
-                || region.x + region.width > k.width
-                || region.y + region.height > k.height
-            {
-                return Err(Error::Argument {
-                    flag: "render region".into(),
-                    message: format!("{region:?} does not lie inside the {}x{} image", k.width, k.height),
+        let (camera, region, rgb, depth) = self
+            .with(|obs| {
+                let k = obs.camera().intrinsics;
+                let region = match region {
+                    None => crate::camera::Region::full(&k),
+                    Some((x, y, width, height)) => crate::camera::Region { x, y, width, height },
+                };
+                if region.width == 0
+                    || region.height == 0
+                    || region.x + region.width > k.width
+                    || region.y + region.height > k.height
+                {
+                    return Err(Error::Argument {
+                        flag: "render region".into(),
+                        message: format!("{region:?} does not lie inside the {}x{} image", k.width, k.height),
+                    });
+                }
+                let obs = SameThread(obs);
+                // The GIL is let go while the renderer works, so other trials' Python runs.
+                let view = py.detach(move || {
+                    let o = obs;
+                    guarded(|| o.0.render(region).cloned())
                 });
-            }
-            let obs = SameThread(obs);
-            // The GIL is let go while the renderer works, so other trials' Python runs.
-            let view = py.detach(move || {
-                let o = obs;
-                guarded(|| o.0.render(region).cloned())
-            });
-            view.map_err(|e| Error::Internal(e.to_string()))
-                .map(|v| (v.camera, v.region, v.rgb, v.depth))
-        })?
-        .map_err(to_py)?;
+                view.map_err(|e| Error::Internal(e.to_string()))
+                    .map(|v| (v.camera, v.region, v.rgb, v.depth))
+            })?
+            .map_err(to_py)?;
         View::new(py, camera, region, rgb, depth, false)
     }
 
@@ -253,12 +254,14 @@ impl Observation {
         let (ids, h, w) = self
             .with(|obs| {
                 let ids = obs.ground_truth_ids()?.to_vec();
-                let view = obs.last_view().ok_or_else(|| Error::Internal("no view rendered yet".into()))?;
+                let view = obs
+                    .last_view()
+                    .ok_or_else(|| Error::Internal("no view rendered yet".into()))?;
                 Ok::<_, Error>((ids, view.region.height as usize, view.region.width as usize))
             })?
             .map_err(to_py)?;
         use numpy::PyArrayMethods;
-        Ok(numpy::PyArray1::from_vec(py, ids).reshape([h, w])?)
+        numpy::PyArray1::from_vec(py, ids).reshape([h, w])
     }
 }
 
@@ -390,11 +393,14 @@ impl Policy {
 
 static NEXT_BUILTIN: AtomicU64 = AtomicU64::new(0);
 
+/// A built-in's instance, with the trial seed it was made for.
+type Instance = (u64, Box<dyn crate::policy::Policy>);
+
 thread_local! {
     /// Each built-in's instance on this thread, with the trial seed it was made for: a trial
     /// gets a fresh instance, as `pmsgp run` builds one per trial, so a Python policy that
     /// calls a built-in plans exactly as the built-in does on its own.
-    static INSTANCES: RefCell<HashMap<u64, (u64, Box<dyn crate::policy::Policy>)>> = RefCell::new(HashMap::new());
+    static INSTANCES: RefCell<HashMap<u64, Instance>> = RefCell::new(HashMap::new());
 }
 
 /// A built-in policy by its registry name (`pmsgp.POLICIES`), with the segmenter, detector and
@@ -444,8 +450,30 @@ impl BuiltinPolicy {
 
     /// Plans on `observation` as the built-in would (for a Python policy that compares with it
     /// or builds on it); the grasp is in the last view the built-in rendered.
-    fn plan(&self, observation: &Bound<'_, Observation>) -> PyResult<Option<ImageGrasp>> {
-        let planned = observation.borrow().with(|obs| {
+    fn plan(&self, py: Python<'_>, observation: &Bound<'_, Observation>) -> PyResult<Option<ImageGrasp>> {
+        let planned = observation.get().with(|obs| {
+            // The interpreter is let go while the built-in plans (its renders and forwards).
+            let obs = SameThread(obs);
+            py.detach(move || {
+                let obs = obs;
+                self.plan_here(obs.0)
+            })
+        })?;
+        Ok(planned.map_err(to_py)?.map(|g| ImageGrasp::of(&g)))
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "BuiltinPolicy({:?}, segmenter={:?}, detector={:?})",
+            self.name, self.config.segmenter, self.config.detector
+        )
+    }
+}
+
+impl BuiltinPolicy {
+    /// Plans with this thread's instance for the observation's trial.
+    fn plan_here(&self, obs: &mut crate::policy::Observation<'_>) -> crate::Result<Option<crate::grasp::ImageGrasp>> {
+        crate::guard::catch(|| {
             INSTANCES.with(|all| {
                 let mut all = all.borrow_mut();
                 let fresh = all.get(&self.id).is_none_or(|(seed, _)| *seed != obs.seed());
@@ -458,14 +486,12 @@ impl BuiltinPolicy {
                     .ok_or_else(|| Error::Internal("built-in instance just made".into()))?;
                 policy.plan(obs)
             })
-        })?;
-        Ok(planned.map_err(to_py)?.map(|g| ImageGrasp::of(&g)))
-    }
-
-    fn __repr__(&self) -> String {
-        format!(
-            "BuiltinPolicy({:?}, segmenter={:?}, detector={:?})",
-            self.name, self.config.segmenter, self.config.detector
-        )
+        })
+        .unwrap_or_else(|p| {
+            Err(Error::Internal(format!(
+                "built-in policy `{}` panicked: {p}",
+                self.name
+            )))
+        })
     }
 }

@@ -10,7 +10,7 @@ use crate::render::{Renderer, RendererChoice, SceneGeometry};
 use crate::trial::attempt::{execute_command, execute_in_view, object_at, AttemptRecord, Planned};
 use crate::trial::protocol::{ready, tidy};
 use crate::trial::ProtocolSpec;
-use numpy::{PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray2};
+use numpy::{PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use std::path::PathBuf;
 
@@ -150,14 +150,51 @@ impl View {
     pub(crate) fn to_rust(&self, py: Python<'_>) -> PyResult<crate::policy::View> {
         let depth: PyReadonlyArray2<f32> = self.depth.bind(py).readonly();
         let depth = depth.as_slice()?.to_vec();
-        Ok(crate::policy::View::new(self.camera, self.rust_region, Vec::new(), depth))
+        Ok(crate::policy::View::new(
+            self.camera,
+            self.rust_region,
+            Vec::new(),
+            depth,
+        ))
     }
+}
+
+/// A 4 x 4 rigid transform as an isometry: a rotation (orthonormal, determinant 1, to 1e-4)
+/// and a translation, with the last row 0 0 0 1.
+fn isometry(m: &PyReadonlyArray2<'_, f64>) -> PyResult<nalgebra::Isometry3<f32>> {
+    let bad = |why: &str| super::errors::InputError::new_err(format!("observe: pose: {why}"));
+    if m.shape() != [4, 4] {
+        return Err(bad(&format!("shape {:?}, not 4 x 4", m.shape())));
+    }
+    let a = m.as_array();
+    let r = nalgebra::Matrix3::from_fn(|i, j| a[[i, j]]);
+    let t = nalgebra::Vector3::new(a[[0, 3]], a[[1, 3]], a[[2, 3]]);
+    let last_row_ok = (a[[3, 0]], a[[3, 1]], a[[3, 2]], a[[3, 3]]) == (0.0, 0.0, 0.0, 1.0);
+    let orthonormal =
+        (r.transpose() * r - nalgebra::Matrix3::identity()).abs().max() < 1e-4 && (r.determinant() - 1.0).abs() < 1e-4;
+    if !last_row_ok || !orthonormal || !t.iter().all(|v| v.is_finite()) {
+        return Err(bad(
+            "not a rigid transform (a rotation, a finite translation, last row 0 0 0 1)",
+        ));
+    }
+    let rotation = nalgebra::UnitQuaternion::from_matrix(&r.cast::<f32>());
+    Ok(nalgebra::Isometry3::from_parts(
+        nalgebra::Translation3::from(t.cast::<f32>()),
+        rotation,
+    ))
+}
+
+/// The seed of trial `trial` of a run whose experiment seed is `seed`: its pile, sensor noise
+/// and calibration.
+#[pyfunction]
+pub fn trial_seed(seed: u64, trial: u32) -> u64 {
+    crate::trial::trial_seed(seed, trial)
 }
 
 /// A row-major `rows` x `cols` array of `values`.
 fn matrix<'py>(py: Python<'py>, values: &[f32], rows: usize, cols: usize) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let v: Vec<f64> = values.iter().map(|&x| x as f64).collect();
-    Ok(PyArray1::from_vec(py, v).reshape([rows, cols])?)
+    PyArray1::from_vec(py, v).reshape([rows, cols])
 }
 
 #[pymethods]
@@ -230,7 +267,9 @@ impl Outcome {
             lifted: record.lifted.clone(),
             held: record.held.clone(),
             objects_left,
-            command: record.command.map(|c| (c.position[0], c.position[1], c.position[2], c.width, c.yaw)),
+            command: record
+                .command
+                .map(|c| (c.position[0], c.position[1], c.position[2], c.width, c.yaw)),
             stopped_short: record.stopped_short,
         }
     }
@@ -263,13 +302,24 @@ pub struct Pile {
 
 #[pymethods]
 impl Pile {
-    /// Drops and settles the pile of `scene` (its seed is the pile's). `renderer`: auto, gpu or
-    /// cpu; `cache_dir`: where imported meshes' decompositions are kept.
+    /// Drops and settles the pile of `scene`: seeded by the scene's seed, or with `trial` the
+    /// pile of that trial of a run of the scene (seeded by [`trial_seed`], the same pile, sensor
+    /// noise and calibration as `pmsgp.run`'s trial). `renderer`: auto, gpu or cpu;
+    /// `cache_dir`: where imported meshes' decompositions are kept.
     #[new]
-    #[pyo3(signature = (scene, *, renderer = "auto", cache_dir = None))]
-    fn new(py: Python<'_>, scene: &Scene, renderer: &str, cache_dir: Option<PathBuf>) -> PyResult<Self> {
+    #[pyo3(signature = (scene, *, trial = None, renderer = "auto", cache_dir = None))]
+    fn new(
+        py: Python<'_>,
+        scene: &Scene,
+        trial: Option<u32>,
+        renderer: &str,
+        cache_dir: Option<PathBuf>,
+    ) -> PyResult<Self> {
         let choice = renderer_choice(renderer)?;
-        let scene = scene.scene.clone();
+        let mut scene = scene.scene.clone();
+        if let Some(t) = trial {
+            scene = scene.clone().with_seed(crate::trial::trial_seed(scene.spec.seed, t));
+        }
         let store = mesh_store(cache_dir);
         let protocol = ProtocolSpec::default();
         let pile = py.detach(|| {
@@ -292,6 +342,19 @@ impl Pile {
             attempts: 0,
             views: 0,
         })
+    }
+
+    /// The protocol's attempt cap for this pile (4 x objects + 10): where `pmsgp.run` ends a
+    /// trial that has not cleared the table.
+    #[getter]
+    fn attempt_cap(&self) -> usize {
+        self.protocol.cap(self.pile.objects.len())
+    }
+
+    /// The pile's seed (a trial's seed when built with `trial`).
+    #[getter]
+    fn seed(&self) -> u64 {
+        self.scene.spec.seed
     }
 
     /// The ids of the objects on the table.
@@ -319,13 +382,30 @@ impl Pile {
     /// What the eye-in-hand camera sees from its home pose, or moved to world (`x`, `y`) at the
     /// home height: the full image through the scene's sensor model (holes filled as the paper
     /// does), or the renderer's exact depth with `exact=True`.
-    #[pyo3(signature = (x = None, y = None, *, exact = false))]
-    fn observe(&mut self, py: Python<'_>, x: Option<f32>, y: Option<f32>, exact: bool) -> PyResult<View> {
+    /// `pose`, a 4 x 4 world-from-camera transform (camera x right, y down, z along the view),
+    /// puts the camera anywhere instead.
+    #[pyo3(signature = (x = None, y = None, *, pose = None, exact = false))]
+    fn observe(
+        &mut self,
+        py: Python<'_>,
+        x: Option<f32>,
+        y: Option<f32>,
+        pose: Option<PyReadonlyArray2<'_, f64>>,
+        exact: bool,
+    ) -> PyResult<View> {
         let home = Camera::home(&self.scene.spec.camera);
-        let camera = match (x, y) {
-            (None, None) => home,
-            (Some(x), Some(y)) => home.moved_to_xy(x, y),
-            _ => return Err(super::errors::InputError::new_err("observe: give both x and y, or neither")),
+        let camera = match (x, y, pose) {
+            (None, None, None) => home,
+            (Some(x), Some(y), None) => home.moved_to_xy(x, y),
+            (None, None, Some(pose)) => Camera {
+                intrinsics: home.intrinsics,
+                world_from_camera: isometry(&pose)?,
+            },
+            _ => {
+                return Err(super::errors::InputError::new_err(
+                    "observe: give x and y, or pose, or neither",
+                ))
+            }
         };
         let region = Region::full(&camera.intrinsics);
         let poses = SceneGeometry::poses(&self.pile);
@@ -365,7 +445,19 @@ impl Pile {
         let (pile, renderer) = (SameThread(pile), SameThread(renderer));
         let record = py.detach(move || {
             let (p, r) = (pile, renderer);
-            guarded(|| execute_in_view(scene, p.0, r.0.as_mut(), &g, &view, calibration, gripper, false, Planned::default()))
+            guarded(|| {
+                execute_in_view(
+                    scene,
+                    p.0,
+                    r.0.as_mut(),
+                    &g,
+                    &view,
+                    calibration,
+                    gripper,
+                    false,
+                    Planned::default(),
+                )
+            })
         })?;
         Ok(self.settle(py, record))
     }
@@ -393,7 +485,17 @@ impl Pile {
         let pile = SameThread(pile);
         let record = py.detach(move || {
             let p = pile;
-            guarded(|| Ok(execute_command(scene, p.0, &command, target, gripper, false, Planned::default())))
+            guarded(|| {
+                Ok(execute_command(
+                    scene,
+                    p.0,
+                    &command,
+                    target,
+                    gripper,
+                    false,
+                    Planned::default(),
+                ))
+            })
         })?;
         Ok(self.settle(py, record))
     }

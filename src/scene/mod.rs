@@ -123,7 +123,12 @@ impl Scene {
 
     /// The scene a request means: this file's, then the request's seed, object count and mesh
     /// folder where it gives them (the CLI's flags, the Python bindings' keywords).
-    pub fn with_overrides(mut self, seed: Option<u64>, objects: Option<u32>, mesh_dir: Option<PathBuf>) -> Result<Self> {
+    pub fn with_overrides(
+        mut self,
+        seed: Option<u64>,
+        objects: Option<u32>,
+        mesh_dir: Option<PathBuf>,
+    ) -> Result<Self> {
         if let Some(seed) = seed {
             self = self.with_seed(seed);
         }

@@ -99,8 +99,22 @@ pub fn attempt(
             exec: Duration::ZERO,
         });
     };
-    let planned = Planned { plan, render, debug_image };
-    execute_in_view(scene, pile, renderer, &g, &view, calibration, gripper, side_view, planned)
+    let planned = Planned {
+        plan,
+        render,
+        debug_image,
+    };
+    execute_in_view(
+        scene,
+        pile,
+        renderer,
+        &g,
+        &view,
+        calibration,
+        gripper,
+        side_view,
+        planned,
+    )
 }
 
 /// What planning took and drew, carried into the record of the grasp it planned.

@@ -27,7 +27,7 @@ use crate::camera::sensor::CalibrationError;
 use crate::camera::Camera;
 use crate::catalog::ObjectSource;
 use crate::error::{Error, Result};
-use crate::execution::{FailureCause, GripperSpec, Outcome};
+use crate::execution::{FailureCause, Outcome};
 use crate::pile::{build_with, Pile};
 use crate::policy::Policy;
 use crate::render::{Renderer, SceneGeometry};
@@ -132,10 +132,9 @@ pub fn trial_seed(seed: u64, trial: u32) -> u64 {
     derive_seed(seed, Stream::Trial, trial as u64)
 }
 
-/// What clears a pile: the gripper and the protocol's rules, and the renderer and policy that
-/// see and plan.
+/// What clears a pile: the protocol's rules, and the renderer and policy that see and plan (the
+/// gripper is the scene's).
 pub struct Clearing<'a> {
-    pub gripper: &'a GripperSpec,
     pub protocol: &'a ProtocolSpec,
     pub renderer: &'a mut dyn Renderer,
     pub policy: &'a mut dyn Policy,
@@ -166,7 +165,7 @@ pub fn clear_pile(
     with: &mut Clearing,
     on_attempt: &mut dyn FnMut(&AttemptRow) -> Result<()>,
 ) -> Result<TrialResult> {
-    let (gripper, protocol) = (with.gripper, with.protocol);
+    let (gripper, protocol) = (&scene.spec.gripper, with.protocol);
     let spec = &scene.spec;
     let seed = spec.seed;
     let settle_steps = (protocol.settle_s * spec.physics.step_hz).ceil() as u32;

@@ -62,7 +62,7 @@ impl RunRequest {
                 custom.name()
             ))),
             Some(custom) => custom.build(),
-            None => crate::policy::checked(crate::policy::build_policy(&self.policy, &self.policy_config)?),
+            None => crate::policy::build_policy(&self.policy, &self.policy_config),
         }
     }
 }

@@ -4,7 +4,6 @@ use crate::catalog::source_for;
 use crate::commands::pile::resolve;
 use crate::commands::resume::{resumed, ResumeRules, RunIdentity, RunJson};
 use crate::error::{Error, Result};
-use crate::execution::GripperSpec;
 use crate::provenance::FileHashes;
 use crate::render::{choose, RendererChoice};
 use crate::trial::{run_trial, AttemptRow, Clearing, ProtocolSpec, TrialResult};
@@ -22,7 +21,6 @@ pub(super) struct RunPlan<'a> {
     pub(super) req: &'a RunRequest,
     pub(super) scene: crate::scene::Scene,
     pub(super) source: Box<dyn crate::catalog::ObjectSource>,
-    pub(super) gripper: GripperSpec,
     pub(super) protocol: ProtocolSpec,
     pub(super) resolved: String,
     /// What decides the results and the build, as trials/run.json records them; a resumed run
@@ -55,7 +53,7 @@ impl<'a> RunPlan<'a> {
         let scene = resolve(&req.pile)?;
         let source = source_for(&scene, &req.pile.cache)?;
         let resolved = scene.resolved_toml()?;
-        let (gripper, protocol) = (scene.spec.gripper.clone(), ProtocolSpec::default());
+        let protocol = ProtocolSpec::default();
         let mut models = BTreeMap::new();
         let m = &req.policy_config.models;
         for path in [&m.sam_encoder, &m.sam_decoder, &m.detector_model]
@@ -68,7 +66,7 @@ impl<'a> RunPlan<'a> {
             scene: resolved.clone(),
             policy: req.policy.clone(),
             config: json_text(&req.policy_config)?,
-            gripper: json_text(&gripper)?,
+            gripper: json_text(&scene.spec.gripper)?,
             protocol: json_text(&protocol)?,
             models,
             objects: source.inputs(),
@@ -77,7 +75,6 @@ impl<'a> RunPlan<'a> {
             req,
             scene,
             source,
-            gripper,
             protocol,
             resolved,
             run_json: RunJson::new(identity),
@@ -153,7 +150,6 @@ impl<'a> RunPlan<'a> {
         let (mut renderer, _) = choose(self.renderer.choice)?;
         let mut with = Clearing {
             side_view: req.debug_dir.is_some(),
-            gripper: &self.gripper,
             protocol: &self.protocol,
             renderer: renderer.as_mut(),
             policy: policy.as_mut(),

@@ -133,7 +133,7 @@ impl RunWriter {
             },
             seed: scene.spec.seed,
             trials: req.trials,
-            gripper: &plan.gripper,
+            gripper: &plan.scene.spec.gripper,
             protocol: &plan.protocol,
             metrics,
             per_trial: self

@@ -1,5 +1,6 @@
 use super::*;
 use crate::error::Result;
+use crate::execution::GripperSpec;
 use crate::grasp::ImageGrasp;
 use crate::policy::{policy_by_name, Observation};
 use crate::render::cpu::CpuRenderer;
@@ -70,11 +71,11 @@ fn clear_with_gripper(
     gripper: &GripperSpec,
     on: &mut dyn FnMut(&AttemptRow) -> Result<()>,
 ) -> TrialResult {
-    let scene = default_scene();
+    let mut scene = default_scene();
+    scene.spec.gripper = gripper.clone();
     let mut renderer = CpuRenderer::new();
     let mut with = Clearing {
         side_view: false,
-        gripper,
         protocol,
         renderer: &mut renderer,
         policy,
