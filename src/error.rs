@@ -101,6 +101,9 @@ pub enum Error {
         seed: u64,
         message: String,
     },
+    /// The user interrupted a run (Ctrl-C in Python): the trials finished are written.
+    #[error("interrupted: the trials finished are written; resuming runs the rest")]
+    Interrupted,
     /// A bug or an impossible state inside the harness, not the user's input.
     #[error("internal error: {0}")]
     Internal(String),

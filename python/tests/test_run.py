@@ -130,3 +130,25 @@ def test_bad_policies_and_names_are_input_errors() -> None:
         pmsgp.Policy(deepest_point, name="My Policy")
     with pytest.raises(pmsgp.InputError, match="not callable"):
         pmsgp.Policy(42)  # type: ignore[arg-type]
+
+
+def test_ctrl_c_stops_a_run_resumably(scene: pmsgp.Scene, tmp_path: Path) -> None:
+    """An interrupt (SIGINT, as Ctrl-C sends) while trials run: no new trial starts, those
+    running are written, KeyboardInterrupt is raised, and resuming finishes the run."""
+    import os
+    import signal
+
+    sent: list[bool] = []
+
+    def interrupting(obs: pmsgp.Observation) -> pmsgp.ImageGrasp | None:
+        if not sent:
+            sent.append(True)
+            os.kill(os.getpid(), signal.SIGINT)
+        return deepest_point(obs)
+
+    with pytest.raises(KeyboardInterrupt):
+        pmsgp.run(scene, interrupting, trials=6, out=tmp_path, renderer="cpu")
+    written = sorted((tmp_path / "trials").glob("trial-*.json"))
+    assert 1 <= len(written) < 6
+    m = pmsgp.run(scene, interrupting, trials=6, out=tmp_path, renderer="cpu", resume=True)
+    assert m["resumed"] == len(written) and m["trials"] == 6

@@ -37,6 +37,7 @@ pub(crate) fn to_py(e: Error) -> PyErr {
     let message = e.to_string();
     match e {
         Error::PolicyRaised { .. } | Error::TrialRaised { .. } => PolicyError::new_err(message),
+        Error::Interrupted => pyo3::exceptions::PyKeyboardInterrupt::new_err(message),
         e if e.is_input_error() => InputError::new_err(message),
         _ => InternalError::new_err(message),
     }

@@ -10,6 +10,7 @@ use crate::onnx::ModelFiles;
 use crate::policy::PolicyConfig;
 use pyo3::prelude::*;
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 /// Runs `trials` trials of `policy` on `scene` by the paper's protocol and writes attempts.csv,
 /// trials.csv, summary.json and trials/ into `out`, as `pmsgp run` does; returns summary.json's
@@ -89,20 +90,34 @@ pub fn run(
         resume,
         resume_any_build: false,
     };
+    // Ctrl-C: the interpreter notes the signal; each progress event (every attempt) asks for it,
+    // and a run told to stop starts no new trial (KeyboardInterrupt once those running are
+    // written; resume=True carries on).
+    let stop = AtomicBool::new(false);
     let outcome = py.detach(|| {
         guarded(|| {
-            crate::commands::run::run(&req, &mut |p| {
-                if let (true, Progress::TrialDone { trial }) = (progress, p) {
-                    eprintln!(
-                        "{} on {}: trial {} {} after {} attempts",
-                        req.policy,
-                        req.pile.scene.display(),
-                        trial.trial,
-                        trial.end.name(),
-                        trial.rows.len()
-                    );
-                }
-            })
+            let runs = crate::commands::run::check_runs(std::slice::from_ref(&req))?;
+            let done = runs.run_until(
+                &mut |p| {
+                    if !stop.load(Ordering::Relaxed) && Python::attach(|py| py.check_signals()).is_err() {
+                        stop.store(true, Ordering::Relaxed);
+                    }
+                    if let (true, Progress::TrialDone { trial }) = (progress, p) {
+                        eprintln!(
+                            "{} on {}: trial {} {} after {} attempts",
+                            req.policy,
+                            req.pile.scene.display(),
+                            trial.trial,
+                            trial.end.name(),
+                            trial.rows.len()
+                        );
+                    }
+                },
+                &stop,
+            )?;
+            done.into_iter()
+                .next()
+                .ok_or_else(|| crate::Error::Internal("a run ended without an outcome".into()))
         })
     })?;
     if let Some(line) = &outcome.fallback {

@@ -225,6 +225,17 @@ impl CheckedRuns<'_> {
 
     /// Prepares every folder, then runs every unit; see [`run_many`].
     pub fn run(self, progress: &mut dyn FnMut(Progress)) -> Result<Vec<RunOutcome>> {
+        self.run_until(progress, &std::sync::atomic::AtomicBool::new(false))
+    }
+
+    /// As [`CheckedRuns::run`], until `stop` is set (by `progress`, or another thread, on a
+    /// user's interrupt): then no new trial starts, those running finish and are written, and
+    /// the run ends as [`Error::Interrupted`], resumable.
+    pub fn run_until(
+        self,
+        progress: &mut dyn FnMut(Progress),
+        stop: &std::sync::atomic::AtomicBool,
+    ) -> Result<Vec<RunOutcome>> {
         let CheckedRuns { plans, policies, done } = self;
         let mut writers: Vec<RunWriter> = plans
             .iter()
@@ -232,7 +243,7 @@ impl CheckedRuns<'_> {
             .zip(done)
             .map(|((p, policy), done)| RunWriter::open(p, policy, done))
             .collect::<Result<_>>()?;
-        run_units(&plans, &mut writers, progress)?;
+        run_units(&plans, &mut writers, progress, stop)?;
         plans.iter().zip(writers).map(|(p, w)| w.finish(p)).collect()
     }
 }

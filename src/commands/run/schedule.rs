@@ -13,10 +13,13 @@ use super::Progress;
 /// A trial's stack: the main thread's usual 8 MiB rather than a spawned thread's 2 MiB.
 pub(super) const UNIT_STACK: usize = 8 << 20;
 
+/// Runs every unit not yet finished. Once `stop` is set (a user's interrupt), no new unit
+/// starts; those running finish and are written, and the run ends as [`Error::Interrupted`].
 pub(super) fn run_units(
     plans: &[RunPlan],
     writers: &mut [RunWriter],
     progress: &mut dyn FnMut(Progress),
+    stop: &AtomicBool,
 ) -> Result<()> {
     progress(Progress::Started {
         trials: plans.iter().map(|p| p.held.len() as u32).sum(),
@@ -50,7 +53,7 @@ pub(super) fn run_units(
                 .stack_size(UNIT_STACK)
                 .spawn_scoped(s, move || {
                     while let Some(&(run, trial)) = units.get(next.fetch_add(1, Ordering::Relaxed)) {
-                        if cancel.load(Ordering::Relaxed) {
+                        if cancel.load(Ordering::Relaxed) || stop.load(Ordering::Relaxed) {
                             break;
                         }
                         // A panic in the unit (the physics engine, a policy, ONNX Runtime) ends
@@ -101,8 +104,10 @@ pub(super) fn run_units(
         }
         Ok(())
     })?;
+    let unfinished = writers.iter().zip(plans).any(|(w, p)| w.results.len() < p.held.len());
     match failure {
         Some(e) => Err(e),
+        None if unfinished && stop.load(Ordering::Relaxed) => Err(Error::Interrupted),
         None => Ok(()),
     }
 }
