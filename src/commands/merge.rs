@@ -10,7 +10,7 @@
 //! resumed run writes its finished trials.
 
 use super::reproduce::{self, Made, ReproduceOutcome, ReproduceRequest};
-use super::resume::{resumed, ResumeRules};
+use super::run::resume::{resumed, ResumeRules};
 use super::run::{
     assign, check_runs_to_merge, plan_experiment, request_hash, short, sizes, unsharded, CheckedRuns,
     ExperimentOptions, ExperimentOutcome, InputFiles, ManifestRun, RendererUsed, RunRequest, ShardManifest,

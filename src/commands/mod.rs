@@ -8,6 +8,5 @@ pub mod merge;
 pub mod pile;
 pub mod render;
 pub mod reproduce;
-pub mod resume;
 pub mod run;
 pub mod sweep;

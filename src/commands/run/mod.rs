@@ -7,10 +7,12 @@
 //! unit); [`schedule`] runs the units on threads and hands finished trials to the writers in
 //! order; [`write`] the files (attempts.csv, trials.csv, summary.json, trials/); [`experiment`]
 //! turns an experiment file into runs; [`shard`] deals a request's units out to `--shard K/N`
-//! and records what a shard holds.
+//! and records what a shard holds; [`resume`] what a run is, for carrying it on (`--resume`,
+//! and `pmsgp merge`'s check of shards).
 
 mod experiment;
 mod plan;
+pub mod resume;
 mod schedule;
 mod shard;
 mod write;
@@ -19,12 +21,12 @@ pub use experiment::*;
 pub use shard::*;
 
 use crate::commands::pile::PileRequest;
-use crate::commands::resume::RunJson;
 use crate::error::{Error, Result};
 use crate::policy::{CustomPolicy, PolicyConfig};
 use crate::provenance::FileHashes;
 use crate::render::{choose, RendererChoice};
 use crate::trial::{AttemptRow, Metrics, TrialResult};
+use resume::RunJson;
 use std::path::PathBuf;
 
 use plan::{RendererInfo, RunPlan};

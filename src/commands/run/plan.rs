@@ -1,8 +1,8 @@
 //! What the units of a run share, checked before anything is written, and one trial as a unit.
 
+use super::resume::{resumed, ResumeRules, RunIdentity, RunJson};
 use crate::catalog::source_for;
 use crate::commands::pile::resolve;
-use crate::commands::resume::{resumed, ResumeRules, RunIdentity, RunJson};
 use crate::error::{Error, Result};
 use crate::provenance::FileHashes;
 use crate::render::{choose, RendererChoice};
