@@ -152,3 +152,27 @@ def test_ctrl_c_stops_a_run_resumably(scene: pmsgp.Scene, tmp_path: Path) -> Non
     assert 1 <= len(written) < 6
     m = pmsgp.run(scene, interrupting, trials=6, out=tmp_path, renderer="cpu", resume=True)
     assert m["resumed"] == len(written) and m["trials"] == 6
+
+
+def test_a_python_policy_gives_the_same_rows_on_one_thread_as_on_two(tmp_path: Path) -> None:
+    """Trials run in parallel (the interpreter let go during physics and rendering); the rows do
+    not depend on how many threads ran them. The thread count is the process's, so each run is
+    its own process."""
+    script = (
+        "import sys, numpy as np, pmsgp\n"
+        "def deepest(obs):\n"
+        "    v = obs.render()\n"
+        "    d = np.where(v.depth > 0, v.depth, np.inf)\n"
+        "    y, x = np.unravel_index(np.argmin(d), d.shape)\n"
+        "    return pmsgp.ImageGrasp(float(x), float(y), 80.0, 0.0)\n"
+        "pmsgp.run(pmsgp.Scene('scenes/mid-clutter.toml', seed=3, objects=4), deepest, trials=3,"
+        " out=sys.argv[1], renderer='cpu')\n"
+    )
+    import os
+    import sys
+
+    for n in (1, 2):
+        env = dict(os.environ, RAYON_NUM_THREADS=str(n))
+        subprocess.run([sys.executable, "-c", script, str(tmp_path / str(n))], cwd=ROOT, env=env, check=True)
+    assert len(rows(tmp_path / "1")) >= 12
+    assert rows(tmp_path / "1") == rows(tmp_path / "2")
