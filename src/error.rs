@@ -43,9 +43,11 @@ pub enum Error {
     /// A folder of user objects that is missing or holds no usable file.
     #[error("{}: {message}", dir.display())]
     MeshDir { dir: PathBuf, message: String },
-    /// An invalid value given on the command line (it overrides a scene key).
-    #[error("{flag}: {message}")]
-    Argument { flag: String, message: String },
+    /// An invalid value of a request (it overrides a scene key): `name` is the value's name as
+    /// the library knows it (`objects`, `trials`, `detector`, `image_size`), which the CLI
+    /// shows as its flag (`--objects`, `--image-size`) and Python as its keyword.
+    #[error("{name}: {message}")]
+    Argument { name: String, message: String },
     /// Reading or writing a file failed at the operating-system level. The cause is part of
     /// the message, not a chained source, so that the message stays one line.
     #[error("{}: {cause}", path.display())]

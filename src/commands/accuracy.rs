@@ -63,7 +63,7 @@ struct PerImage {
 pub fn run(req: &AccuracyRequest) -> Result<AccuracyOutcome> {
     if !SPLITS.contains(&req.split.as_str()) {
         return Err(Error::Argument {
-            flag: "--split".into(),
+            name: "split".into(),
             message: format!("`{}` is not a split ({})", req.split, SPLITS.join(", ")),
         });
     }

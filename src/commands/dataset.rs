@@ -232,36 +232,33 @@ pub fn run(req: &DatasetRequest, progress: &(dyn Fn(Progress) + Sync)) -> Result
 
 /// The request's scenes, loaded, and its numbers checked.
 fn check(req: &DatasetRequest) -> Result<Vec<Scene>> {
-    let bad = |flag: &str, message: String| Error::Argument {
-        flag: flag.into(),
+    let bad = |name: &str, message: String| Error::Argument {
+        name: name.into(),
         message,
     };
     if req.scenes.is_empty() {
-        return Err(bad("--scenes", "give at least one scene file".into()));
+        return Err(bad("scenes", "give at least one scene file".into()));
     }
     if req.images == 0 && req.mesh_images == 0 {
-        return Err(bad("--images", "must be at least 1".into()));
+        return Err(bad("images", "must be at least 1".into()));
     }
     if req.mesh_images > 0 && req.mesh_dir.is_none() {
-        return Err(bad("--mesh-images", "needs --mesh-dir".into()));
+        return Err(bad("mesh_images", "needs --mesh-dir".into()));
     }
     let s = &req.spec;
     if !(32..=2048).contains(&s.image_size) {
-        return Err(bad(
-            "--image-size",
-            format!("{} is outside 32-2048 pixels", s.image_size),
-        ));
+        return Err(bad("image_size", format!("{} is outside 32-2048 pixels", s.image_size)));
     }
     if s.candidates == 0 {
-        return Err(bad("--candidates", "must be at least 1".into()));
+        return Err(bad("candidates", "must be at least 1".into()));
     }
-    for (flag, v) in [
-        ("--lone-fraction", s.lone_fraction),
-        ("--aligned-fraction", s.aligned_fraction),
+    for (name, v) in [
+        ("lone_fraction", s.lone_fraction),
+        ("aligned_fraction", s.aligned_fraction),
         ("coverage", s.coverage),
     ] {
         if !(0.0..=1.0).contains(&v) {
-            return Err(bad(flag, format!("{v} is not a fraction in [0, 1]")));
+            return Err(bad(name, format!("{v} is not a fraction in [0, 1]")));
         }
     }
     let scenes = req.scenes.iter().map(Scene::load).collect::<Result<Vec<_>>>()?;

@@ -164,7 +164,7 @@ fn read_shards(req: &MergeRequest) -> Result<Vec<Given>> {
     for dir in &req.shards {
         if out.is_some() && std::fs::canonicalize(dir).ok() == out {
             return Err(Error::Argument {
-                flag: "--out".into(),
+                name: "out".into(),
                 message: format!("{}: is one of the shards; merge into another folder", req.out.display()),
             });
         }
@@ -175,7 +175,7 @@ fn read_shards(req: &MergeRequest) -> Result<Vec<Given>> {
     }
     let Some(first) = shards.first() else {
         return Err(Error::Argument {
-            flag: "merge".into(),
+            name: "merge".into(),
             message: "no shard folder given".into(),
         });
     };
@@ -260,7 +260,7 @@ fn read_shards(req: &MergeRequest) -> Result<Vec<Given>> {
     for k in 0..m0.shard.n {
         if !shards.iter().any(|s| s.manifest.shard.k == k) {
             return Err(Error::Argument {
-                flag: "merge".into(),
+                name: "merge".into(),
                 message: format!(
                     "shard {k}/{} is missing: {}; give its folder too",
                     m0.shard.n,

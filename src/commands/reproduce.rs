@@ -77,7 +77,7 @@ pub fn parse_only(text: &str) -> Result<Vec<usize>> {
             .map(|i| i + 1)
             .or_else(|| part.parse::<usize>().ok().filter(|n| (1..=TABLES.len()).contains(n)))
             .ok_or_else(|| Error::Argument {
-                flag: "--only".into(),
+                name: "only".into(),
                 message: format!("`{part}` is not a table; give I, II, III, IV, V (or 1-5), comma-separated"),
             })?;
         if !tables.contains(&n) {
@@ -86,7 +86,7 @@ pub fn parse_only(text: &str) -> Result<Vec<usize>> {
     }
     if tables.is_empty() {
         return Err(Error::Argument {
-            flag: "--only".into(),
+            name: "only".into(),
             message: "no table given; e.g. --only I,III".into(),
         });
     }
@@ -756,7 +756,7 @@ mod tests {
         assert_eq!(parse_only("v, 2 ,ii").unwrap(), vec![2, 5]);
         for bad in ["VI", "0", "table-1", ",", ""] {
             let e = parse_only(bad).unwrap_err();
-            assert!(e.to_string().contains("--only"), "{bad}: {e}");
+            assert!(e.to_string().starts_with("only: "), "{bad}: {e}");
         }
     }
 }

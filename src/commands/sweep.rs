@@ -68,9 +68,9 @@ pub struct SweepOutcome {
     pub svg: PathBuf,
 }
 
-fn argument(flag: &str, message: String) -> Error {
+fn argument(name: &str, message: String) -> Error {
     Error::Argument {
-        flag: flag.into(),
+        name: name.into(),
         message,
     }
 }
@@ -126,14 +126,14 @@ pub fn run_shard(
 /// Checks the policies and counts and plans a run per point.
 pub fn plan(req: &SweepRequest) -> Result<SweepPlan> {
     if req.policies.is_empty() {
-        return Err(argument("--policies", "no policy given".into()));
+        return Err(argument("policies", "no policy given".into()));
     }
     if req.densities.is_empty() {
-        return Err(argument("--densities", "no object count given".into()));
+        return Err(argument("densities", "no object count given".into()));
     }
     for (i, p) in req.policies.iter().enumerate() {
         if req.policies[..i].contains(p) {
-            return Err(argument("--policies", format!("`{p}` is given twice")));
+            return Err(argument("policies", format!("`{p}` is given twice")));
         }
     }
     for (i, &n) in req.densities.iter().enumerate() {
@@ -144,7 +144,7 @@ pub fn plan(req: &SweepRequest) -> Result<SweepPlan> {
             ));
         }
         if req.densities[..i].contains(&n) {
-            return Err(argument("--densities", format!("{n} is given twice")));
+            return Err(argument("densities", format!("{n} is given twice")));
         }
     }
     let mut densities = req.densities.clone();

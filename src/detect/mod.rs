@@ -194,12 +194,12 @@ pub fn detector_by_name(name: &str, models: &crate::onnx::ModelFiles) -> Result<
         "grconvnet-onnx" => match &models.detector_model {
             Some(file) => Ok(Box::new(grconvnet::GrConvNetOnnx::load(file)?)),
             None => Err(Error::Argument {
-                flag: "--detector".into(),
+                name: "detector".into(),
                 message: "grconvnet-onnx needs the model file: --detector-model FILE".into(),
             }),
         },
         _ => Err(Error::Argument {
-            flag: "--detector".into(),
+            name: "detector".into(),
             message: format!("unknown detector `{name}`; known: {}", DETECTORS.join(", ")),
         }),
     }

@@ -418,7 +418,7 @@ impl CustomPolicy {
         build: impl Fn(&'static str) -> Result<Box<dyn Policy>> + Send + Sync + 'static,
     ) -> Result<CustomPolicy> {
         let bad = |message: String| Error::Argument {
-            flag: "policy name".into(),
+            name: "policy name".into(),
             message,
         };
         if name.is_empty()
@@ -465,7 +465,7 @@ impl CustomPolicy {
 pub fn checked(policy: Box<dyn Policy>) -> Result<Box<dyn Policy>> {
     if policy.is_oracle() && !policy.name().contains("oracle") {
         return Err(Error::Argument {
-            flag: "policy name".into(),
+            name: "policy name".into(),
             message: format!(
                 "`{}` reads ground truth but its name does not say `oracle`",
                 policy.name()
@@ -487,7 +487,7 @@ pub fn build_policy(name: &str, config: &PolicyConfig) -> Result<Box<dyn Policy>
     }
     let Some(entry) = REGISTRY.iter().find(|r| r.name == name) else {
         return Err(Error::Argument {
-            flag: "--policy".into(),
+            name: "policy".into(),
             message: format!("unknown policy `{name}`; known: {}", POLICIES.join(", ")),
         });
     };
@@ -497,7 +497,7 @@ pub fn build_policy(name: &str, config: &PolicyConfig) -> Result<Box<dyn Policy>
     };
     if crop.crop < crop.input {
         return Err(Error::Argument {
-            flag: "--crop".into(),
+            name: "crop".into(),
             message: format!(
                 "{} px is smaller than the detector's {} px input",
                 crop.crop, crop.input

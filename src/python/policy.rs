@@ -188,7 +188,7 @@ impl Observation {
                     || region.y + region.height > k.height
                 {
                     return Err(Error::Argument {
-                        flag: "render region".into(),
+                        name: "render region".into(),
                         message: format!("{region:?} does not lie inside the {}x{} image", k.width, k.height),
                     });
                 }

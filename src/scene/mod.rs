@@ -105,7 +105,7 @@ impl Scene {
     pub fn with_object_count(mut self, count: u32) -> Result<Self> {
         if count == 0 || count > MAX_OBJECTS {
             return Err(Error::Argument {
-                flag: "--objects".into(),
+                name: "objects".into(),
                 message: format!("{count} is out of range: give 1 to {MAX_OBJECTS}"),
             });
         }

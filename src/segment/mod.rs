@@ -90,7 +90,7 @@ pub fn segmenter_by_name(name: &str, models: &crate::onnx::ModelFiles) -> Result
         "sam-onnx" => match (&models.sam_encoder, &models.sam_decoder) {
             (Some(e), Some(d)) => Ok(Box::new(sam::SamOnnx::load(e, d)?)),
             (e, _) => Err(Error::Argument {
-                flag: "--segmenter".into(),
+                name: "segmenter".into(),
                 message: format!(
                     "sam-onnx needs the model files --sam-encoder FILE and --sam-decoder FILE; missing: {}",
                     if e.is_none() { "--sam-encoder" } else { "--sam-decoder" }
@@ -98,7 +98,7 @@ pub fn segmenter_by_name(name: &str, models: &crate::onnx::ModelFiles) -> Result
             }),
         },
         _ => Err(Error::Argument {
-            flag: "--segmenter".into(),
+            name: "segmenter".into(),
             message: format!("unknown segmenter `{name}`; known: {}", SEGMENTERS.join(", ")),
         }),
     }
@@ -133,7 +133,7 @@ mod tests {
             .unwrap()
             .to_string();
         assert!(
-            e.contains("--segmenter") && e.contains("rgbd-grow") && e.contains("oracle"),
+            e.starts_with("segmenter: ") && e.contains("rgbd-grow") && e.contains("oracle"),
             "{e}"
         );
     }

@@ -314,6 +314,6 @@ mod tests {
     #[test]
     fn unknown_policies_are_named_with_the_known_ones() {
         let e = policy_by_name("gqcnn").err().unwrap().to_string();
-        assert!(e.contains("--policy") && e.contains("oracle"), "{e}");
+        assert!(e.starts_with("policy: ") && e.contains("oracle"), "{e}");
     }
 }

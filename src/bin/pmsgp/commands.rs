@@ -134,7 +134,7 @@ pub(crate) fn run_command(
     }
     let (Some(scene), Some(policy)) = (scene, policy) else {
         return Err(pmsgp::Error::Argument {
-            flag: "--scene/--policy".into(),
+            name: "--scene/--policy".into(),
             message: "give --scene and --policy, or --experiment".into(),
         }
         .into());
@@ -143,7 +143,7 @@ pub(crate) fn run_command(
         // A run of one scene and policy is not cut into shards; an experiment file of that
         // scene and policy can be.
         return Err(pmsgp::Error::Argument {
-            flag: "--shard".into(),
+            name: "shard".into(),
             message: "shards a request of many runs: give --experiment (an experiment file with this scene and \
                       policy), or shard reproduce or sweep"
                 .into(),

@@ -25,7 +25,7 @@ fn main() -> ExitCode {
         Ok(Err(e)) => {
             let input = e.downcast_ref::<pmsgp::Error>().is_some_and(|e| e.is_input_error());
             // Messages quote what the user gave; a 200 kB value is still one readable line.
-            eprintln!("error: {}", pmsgp::error::shorten(format!("{e:#}"), 1500));
+            eprintln!("error: {}", pmsgp::error::shorten(as_flags(&e), 1500));
             ExitCode::from(if input { 2 } else { 1 })
         }
         Err(p) => {
@@ -56,4 +56,22 @@ fn run() -> anyhow::Result<()> {
         }
     }
     Ok(())
+}
+
+/// The error's message with a request value's name as the flag that gives it: the library names
+/// the value (`image_size: ...`), the command line shows `--image-size: ...`.
+fn as_flags(e: &anyhow::Error) -> String {
+    let full = format!("{e:#}");
+    let Some(pmsgp::Error::Argument { name, message }) = e.downcast_ref::<pmsgp::Error>() else {
+        return full;
+    };
+    let flag = name.replace('_', "-");
+    let is_flag = <Cli as clap::CommandFactory>::command()
+        .get_subcommands()
+        .flat_map(|c| c.get_arguments())
+        .any(|a| a.get_long() == Some(flag.as_str()));
+    if !is_flag {
+        return full;
+    }
+    full.replacen(&format!("{name}: {message}"), &format!("--{flag}: {message}"), 1)
 }

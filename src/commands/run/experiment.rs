@@ -94,7 +94,7 @@ pub fn plan_experiment(
         if let Ok(previous) = std::fs::read(out.join("experiment.toml")) {
             if previous != text {
                 return Err(Error::Argument {
-                    flag: "--resume".into(),
+                    name: "resume".into(),
                     message: format!("{}: holds another experiment; use another --out", out.display()),
                 });
             }

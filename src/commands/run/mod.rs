@@ -152,7 +152,7 @@ fn plan_runs(reqs: &[RunRequest], renderer: bool) -> Result<CheckedRuns<'_>> {
     for (i, r) in reqs.iter().enumerate() {
         if reqs[..i].iter().any(|o| o.pile.out == r.pile.out) {
             return Err(Error::Argument {
-                flag: "--out".into(),
+                name: "out".into(),
                 message: format!("{}: two runs would write this folder", r.pile.out.display()),
             });
         }

@@ -45,7 +45,7 @@ impl<'a> RunPlan<'a> {
     pub(super) fn new(req: &'a RunRequest, hashes: &mut FileHashes) -> Result<(Self, Box<dyn crate::policy::Policy>)> {
         if req.trials == 0 {
             return Err(Error::Argument {
-                flag: "--trials".into(),
+                name: "trials".into(),
                 message: "0 trials: give at least 1".into(),
             });
         }

@@ -84,7 +84,7 @@ pub fn resumed(state: &Path, run: &mut RunJson, rules: ResumeRules) -> Result<Ve
             }
         } else {
             Error::Argument {
-                flag: "--resume".into(),
+                name: "resume".into(),
                 message: format!("{}: {why}; run without --resume or use another --out", state.display()),
             }
         }
@@ -107,7 +107,7 @@ pub fn resumed(state: &Path, run: &mut RunJson, rules: ResumeRules) -> Result<Ve
                 ("--resume-any-build", "carry on")
             };
             return Err(Error::Argument {
-                flag: if rules.merging { "merge" } else { "--resume" }.into(),
+                name: if rules.merging { "merge" } else { "resume" }.into(),
                 message: format!(
                     "{}: its trials were made by {}, this is {}; pass {flag} to {doing} anyway (recorded)",
                     state.display(),

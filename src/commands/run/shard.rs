@@ -37,7 +37,7 @@ impl Shard {
     /// `K/N` as given to `--shard`.
     pub fn parse(text: &str) -> Result<Shard> {
         let bad = |why: String| Error::Argument {
-            flag: "--shard".into(),
+            name: "shard".into(),
             message: format!("`{text}`: {why}; give K/N, shard K (from 0) of N, e.g. --shard 0/4"),
         };
         let (k, n) = text.split_once('/').ok_or_else(|| bad("not of the form K/N".into()))?;
@@ -414,7 +414,7 @@ mod tests {
         for bad in ["3/2", "2/2", "x", "0/0", "1", "-1/2", "1/x", "/", ""] {
             let e = Shard::parse(bad).unwrap_err().to_string();
             assert!(
-                e.starts_with("--shard: ") && e.contains(&format!("`{bad}`")),
+                e.starts_with("shard: ") && e.contains(&format!("`{bad}`")),
                 "{bad}: {e}"
             );
         }
