@@ -61,6 +61,52 @@ PY
     mv "$ORT_LIB.part" "$ORT_LIB"
 fi
 
+# - ONNX Runtime's GPU build, where there is an NVIDIA GPU (`nvidia-smi` answers; PMSGP_ORT_GPU=1
+#   forces it, =0 skips it): the libraries of PyPI's onnxruntime-gpu wheel (the same version,
+#   built for CUDA 13) and of NVIDIA's CUDA 13 and cuDNN 9 wheels that its CUDA provider needs,
+#   all in one folder, .cache/onnxruntime-gpu/ (about 2 GB), where `--ort-provider cuda` (and
+#   `auto` on a machine with a GPU) looks. pip download + unzip again: nothing is installed.
+ORT_GPU_WHEELS=(
+    "onnxruntime-gpu==$ORT_VERSION"
+    nvidia-cuda-runtime==13.5.76
+    nvidia-cublas==13.11.0.59
+    nvidia-cuda-nvrtc==13.5.79
+    nvidia-curand==10.4.5.76
+    nvidia-cufft==12.5.0.65
+    nvidia-cudnn-cu13==9.29.0.40
+)
+ORT_GPU_DIR="$ROOT/.cache/onnxruntime-gpu"
+gpu=${PMSGP_ORT_GPU:-}
+if [ -z "$gpu" ]; then
+    gpu=0
+    need nvidia-smi && nvidia-smi -L >/dev/null 2>&1 && gpu=1
+fi
+if [ "$gpu" = 1 ] && [ "$(cat "$ORT_GPU_DIR/.stamp" 2>/dev/null)" != "${ORT_GPU_WHEELS[*]}" ]; then
+    PIP=""
+    if need pip3; then PIP="pip3"; elif need pip; then PIP="pip"; elif need python3; then PIP="python3 -m pip"; fi
+    [ -n "$PIP" ] || { echo "setup: pip not found; cannot fetch the GPU runtime" >&2; exit 1; }
+    gtmp="$(mktemp -d)"
+    $PIP download --quiet --no-deps --only-binary :all: "${ORT_GPU_WHEELS[@]}" -d "$gtmp" >&2
+    rm -rf "$ORT_GPU_DIR.part"
+    mkdir -p "$ORT_GPU_DIR.part"
+    python3 - "$ORT_GPU_DIR.part" "$gtmp"/*.whl <<'PY'
+import os, sys, zipfile
+out = sys.argv[1]
+for wheel in sys.argv[2:]:
+    with zipfile.ZipFile(wheel) as z:
+        for name in z.namelist():
+            base = os.path.basename(name)
+            # The shared libraries only (the Python extension of onnxruntime-gpu is not needed).
+            if ".so" in base and not base.endswith(".py") and "pybind11" not in base:
+                with z.open(name) as src, open(os.path.join(out, base), "wb") as dst:
+                    dst.write(src.read())
+PY
+    rm -rf "$gtmp"
+    echo "${ORT_GPU_WHEELS[*]}" > "$ORT_GPU_DIR.part/.stamp"
+    rm -rf "$ORT_GPU_DIR"
+    mv "$ORT_GPU_DIR.part" "$ORT_GPU_DIR"
+fi
+
 # - Small ONNX models with the signatures of SAM's encoder and decoder and of GR-ConvNet (and a
 #   full-size GR-ConvNet with random weights for the inference benchmark), for the tests of the
 #   learned back-ends: no such weights can be downloaded here. Standard-library Python only;

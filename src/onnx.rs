@@ -11,6 +11,15 @@
 //! trials, and one thread makes a model's outputs independent of the machine's core count. Graph
 //! optimisation is ONNX Runtime's highest level ([`OPTIMIZATION`], its default, set explicitly
 //! so that it is what the benchmarks record).
+//!
+//! Where the models run is the process's [`Provider`] (`--ort-provider`), chosen once before
+//! the first model loads ([`use_provider`]): `cpu` is the CPU build above; `cuda` is the GPU
+//! build of the same version (PyPI's `onnxruntime-gpu` wheel, with the CUDA and cuDNN
+//! libraries of NVIDIA's wheels, all put in `.cache/onnxruntime-gpu/` by `scripts/setup.sh`
+//! when it finds an NVIDIA driver), every session on ONNX Runtime's CUDA execution provider;
+//! `auto` (the default) is `cuda` where that runtime is installed and a GPU answers, else `cpu`.
+//! The provider is the runtime's, not the policy's: results may differ in the last bits of a
+//! network's outputs between the two, as between two CPUs, so summary.json records it.
 
 use crate::error::{Error, Result};
 use ort::session::builder::GraphOptimizationLevel;
@@ -32,6 +41,86 @@ fn library_name() -> String {
     format!("libonnxruntime.so.{RUNTIME_VERSION}")
 }
 
+/// Where the models of this process run (`--ort-provider`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum Provider {
+    /// `cuda` where the GPU runtime is installed and a GPU answers, else `cpu` (with a note).
+    #[default]
+    Auto,
+    Cpu,
+    Cuda,
+}
+
+impl Provider {
+    pub const NAMES: [&'static str; 3] = ["auto", "cpu", "cuda"];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Provider::Auto => "auto",
+            Provider::Cpu => "cpu",
+            Provider::Cuda => "cuda",
+        }
+    }
+}
+
+impl std::str::FromStr for Provider {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Provider> {
+        match s {
+            "auto" => Ok(Provider::Auto),
+            "cpu" => Ok(Provider::Cpu),
+            "cuda" => Ok(Provider::Cuda),
+            other => Err(Error::Argument {
+                name: "ort-provider".into(),
+                message: format!("`{other}`: one of auto, cpu, cuda"),
+            }),
+        }
+    }
+}
+
+static PROVIDER: OnceLock<Provider> = OnceLock::new();
+
+/// Chooses where this process's models run; call it before the first model loads. Choosing
+/// again is allowed only with the same choice (the runtime is loaded once per process).
+pub fn use_provider(p: Provider) -> Result<()> {
+    let chosen = *PROVIDER.get_or_init(|| p);
+    if chosen == p {
+        Ok(())
+    } else {
+        Err(Error::Argument {
+            name: "ort-provider".into(),
+            message: format!(
+                "this process already runs its models with `{}`; the ONNX Runtime provider is chosen once per process",
+                chosen.name()
+            ),
+        })
+    }
+}
+
+/// The folder of the GPU runtime (`scripts/setup.sh` with an NVIDIA driver), found as
+/// [`library_path`] finds the CPU one.
+fn gpu_runtime_dir() -> Option<PathBuf> {
+    let relative = Path::new(".cache").join("onnxruntime-gpu");
+    checkout_roots()
+        .into_iter()
+        .map(|r| r.join(&relative))
+        .find(|d| d.join(library_name()).is_file())
+}
+
+fn checkout_roots() -> Vec<PathBuf> {
+    let mut roots: Vec<PathBuf> = Vec::new();
+    if let Ok(exe) = std::env::current_exe() {
+        roots.extend(exe.ancestors().skip(1).map(Path::to_path_buf));
+    }
+    roots.push(PathBuf::from(env!("CARGO_MANIFEST_DIR")));
+    roots
+}
+
+/// Whether an NVIDIA GPU is there to run on: the kernel driver's device node.
+fn gpu_present() -> bool {
+    Path::new("/dev/nvidiactl").exists() || Path::new("/dev/nvidia0").exists()
+}
+
 /// Where the runtime library is: `ORT_DYLIB_PATH`, else `.cache/onnxruntime/` in the checkout
 /// (found from the executable's folder upwards, as `target/release/pmsgp` sits in it, then the
 /// folder the crate was built from).
@@ -49,12 +138,7 @@ pub fn library_path() -> Result<PathBuf> {
         };
     }
     let relative = Path::new(".cache").join("onnxruntime").join(library_name());
-    let mut roots: Vec<PathBuf> = Vec::new();
-    if let Ok(exe) = std::env::current_exe() {
-        roots.extend(exe.ancestors().skip(1).map(Path::to_path_buf));
-    }
-    roots.push(PathBuf::from(env!("CARGO_MANIFEST_DIR")));
-    roots
+    checkout_roots()
         .iter()
         .map(|r| r.join(&relative))
         .find(|p| p.is_file())
@@ -66,24 +150,84 @@ pub fn library_path() -> Result<PathBuf> {
         })
 }
 
-fn environment() -> Result<&'static ort::environment::Environment> {
-    static ENV: OnceLock<std::result::Result<ort::environment::Environment, String>> = OnceLock::new();
-    ENV.get_or_init(|| {
-        let path = library_path().map_err(|e| e.to_string())?;
-        ort::init_from(&path)
-            .map_err(|e| {
-                format!(
-                    "{}: cannot load ONNX Runtime: {e}; run scripts/setup.sh",
-                    path.display()
-                )
-            })?
-            .with_name("pmsgp")
-            .build()
-            .map_err(|e| format!("{}: cannot start ONNX Runtime: {e}", path.display()))
-    })
-    .as_ref()
-    .map_err(|e| Error::Runtime(e.clone()))
+/// The started runtime: its environment and the provider its sessions use.
+struct Runtime {
+    env: ort::environment::Environment,
+    provider: Provider,
 }
+
+/// The CUDA runtime's libraries, loaded from `dir` before ONNX Runtime's CUDA provider looks for
+/// them (the wheels' libraries carry no search path to each other), in ort's dependency order.
+fn preload_cuda(dir: &Path) -> std::result::Result<(), String> {
+    ort::ep::cuda::preload_dylibs(Some(dir), Some(dir)).map_err(|e| {
+        format!(
+            "{}: {e}; run scripts/setup.sh on a machine with an NVIDIA driver, or use --ort-provider cpu",
+            dir.display()
+        )
+    })
+}
+
+/// Starts ONNX Runtime once per process, with the library the provider needs. `auto` becomes
+/// `cuda` only where the GPU runtime is installed, a GPU is there and its libraries load; else
+/// `cpu`, which needs nothing more than the CPU build.
+fn runtime() -> Result<&'static Runtime> {
+    static RUNTIME: OnceLock<std::result::Result<Runtime, String>> = OnceLock::new();
+    RUNTIME
+        .get_or_init(|| {
+            let asked = *PROVIDER.get_or_init(Provider::default);
+            let (path, provider) = match asked {
+                Provider::Cpu => (library_path().map_err(|e| e.to_string())?, Provider::Cpu),
+                Provider::Cuda => {
+                    let dir = match std::env::var_os("ORT_DYLIB_PATH") {
+                        Some(p) => PathBuf::from(p).parent().map(Path::to_path_buf).unwrap_or_default(),
+                        None => gpu_runtime_dir().ok_or_else(|| {
+                            format!(
+                                "--ort-provider cuda: the GPU build of ONNX Runtime ({}) is not in .cache/onnxruntime-gpu/; \
+                                 run scripts/setup.sh on a machine with an NVIDIA driver, or set ORT_DYLIB_PATH",
+                                library_name()
+                            )
+                        })?,
+                    };
+                    preload_cuda(&dir).map_err(|e| format!("--ort-provider cuda: {e}"))?;
+                    let lib = std::env::var_os("ORT_DYLIB_PATH")
+                        .map(PathBuf::from)
+                        .unwrap_or_else(|| dir.join(library_name()));
+                    (lib, Provider::Cuda)
+                }
+                Provider::Auto => match gpu_runtime_dir().filter(|_| gpu_present()) {
+                    Some(dir) if std::env::var_os("ORT_DYLIB_PATH").is_none() && preload_cuda(&dir).is_ok() => {
+                        (dir.join(library_name()), Provider::Cuda)
+                    }
+                    _ => (library_path().map_err(|e| e.to_string())?, Provider::Cpu),
+                },
+            };
+            let env = ort::init_from(&path)
+                .map_err(|e| {
+                    format!(
+                        "{}: cannot load ONNX Runtime: {e}; run scripts/setup.sh",
+                        path.display()
+                    )
+                })?
+                .with_name("pmsgp")
+                .build()
+                .map_err(|e| format!("{}: cannot start ONNX Runtime: {e}", path.display()))?;
+            Ok(Runtime { env, provider })
+        })
+        .as_ref()
+        .map_err(|e| Error::Runtime(e.clone()))
+}
+
+/// The provider this process's models run on, once one has loaded (`None` before: a run
+/// without a network never starts the runtime).
+pub fn provider_in_use() -> Option<Provider> {
+    if STARTED.load(std::sync::atomic::Ordering::Relaxed) {
+        runtime().ok().map(|r| r.provider)
+    } else {
+        None
+    }
+}
+
+static STARTED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
 
 /// One input or output as the model declares it; -1 for a dynamic dimension.
 #[derive(Debug, Clone, PartialEq)]
@@ -122,20 +266,37 @@ impl Model {
         if !file.is_file() {
             return Err(Error::model(file, format!("no such file (given as {what})")));
         }
-        let env = environment()?;
-        let session = Session::builder(env)
+        let rt = runtime()?;
+        STARTED.store(true, std::sync::atomic::Ordering::Relaxed);
+        let builder = Session::builder(&rt.env)
             .and_then(|b| b.with_intra_threads(INTRA_THREADS).map_err(Into::into))
             .and_then(|b| {
                 b.with_optimization_level(GraphOptimizationLevel::All)
                     .map_err(Into::into)
             })
-            .and_then(|mut b| b.commit_from_file(file))
             .map_err(|e| {
-                Error::model(
-                    file,
-                    format!("not a usable ONNX model ({what}): {}", one_line(&e.to_string())),
-                )
+                Error::Runtime(format!(
+                    "cannot configure an ONNX Runtime session: {}",
+                    one_line(&e.to_string())
+                ))
             })?;
+        let builder = match rt.provider {
+            Provider::Cuda => builder
+                .with_execution_providers([ort::ep::CUDA::default().build().error_on_failure()])
+                .map_err(|e| {
+                    Error::Runtime(format!(
+                        "--ort-provider cuda: ONNX Runtime's CUDA provider did not start ({}); use --ort-provider cpu",
+                        one_line(&e.to_string())
+                    ))
+                })?,
+            _ => builder,
+        };
+        let session = { builder }.commit_from_file(file).map_err(|e| {
+            Error::model(
+                file,
+                format!("not a usable ONNX model ({what}): {}", one_line(&e.to_string())),
+            )
+        })?;
         let inputs = ports(session.inputs());
         let outputs = ports(session.outputs());
         Ok(Model {

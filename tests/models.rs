@@ -150,4 +150,38 @@ fn table_one_as_committed_runs_every_committed_network_and_scores_it() {
         let n = acc["rows"][id]["acc"]["n"].as_u64();
         assert!(n.is_some_and(|n| n > 0), "no Acc for {id}: {acc}");
     }
+    // Where the networks ran is recorded beside each row that ran one (CI has no GPU, so the
+    // default `auto` is the CPU), and absent from the model-free rows.
+    let table = out.join("table-1");
+    let summaries: Vec<(String, serde_json::Value)> = std::fs::read_dir(&table)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.path().is_dir())
+        .flat_map(|scene| std::fs::read_dir(scene.path()).unwrap().filter_map(|e| e.ok()))
+        .filter(|run| run.path().join("summary.json").is_file())
+        .map(|run| {
+            let id = run.file_name().into_string().unwrap();
+            (
+                id,
+                serde_json::from_str(&read(&run.path().join("summary.json"))).unwrap(),
+            )
+        })
+        .collect();
+    for (_, id) in crate::committed() {
+        let (_, s) = summaries
+            .iter()
+            .find(|(r, _)| r == id)
+            .unwrap_or_else(|| panic!("no summary.json for {id}"));
+        assert_eq!(s["inference"]["provider"], "cpu", "{id}: {}", s["inference"]);
+        assert_eq!(s["inference"]["runtime"], "onnxruntime 1.32.0", "{id}");
+    }
+    // A run's summary says where its networks ran exactly when it ran one (its run.json names
+    // model files).
+    for (id, s) in &summaries {
+        let scene = s["scene_name"].as_str().unwrap();
+        let run: serde_json::Value =
+            serde_json::from_str(&read(&table.join(scene).join(id).join("trials").join("run.json"))).unwrap();
+        let has_models = run["identity"]["models"].as_object().is_some_and(|m| !m.is_empty());
+        assert_eq!(s.get("inference").is_some(), has_models, "{id}: {}", s["inference"]);
+    }
 }

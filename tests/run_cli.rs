@@ -319,6 +319,40 @@ fn a_missing_onnx_runtime_library_is_rejected_with_the_fix() {
 }
 
 #[test]
+fn the_cuda_provider_without_its_runtime_is_rejected_naming_the_flag_and_the_fix() {
+    // ORT_DYLIB_PATH at the CPU build: its folder holds no CUDA libraries on any machine, so
+    // `cuda` fails the same way with or without a GPU, before the output folder is touched.
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("out");
+    let scene_path = scene("mid-clutter");
+    let model = onnx_model("grconvnet-tiny.onnx");
+    let cpu_build = repo()
+        .join(".cache")
+        .join("onnxruntime")
+        .join("libonnxruntime.so.1.32.0");
+    let args = [
+        "--ort-provider",
+        "cuda",
+        "run",
+        "--scene",
+        scene_path.to_str().unwrap(),
+        "--policy",
+        "pmsgp",
+        "--detector-model",
+        model.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    let o = pmsgp(&args, &[("ORT_DYLIB_PATH", cpu_build.to_str().unwrap())]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    assert!(err.starts_with("error: --ort-provider cuda: "), "{err}");
+    assert!(err.contains("libcudart") && err.contains("--ort-provider cpu"), "{err}");
+    assert!(!out.exists());
+}
+
+#[test]
 fn pmsgp_runs_end_to_end_on_sam_onnx_and_grconvnet_onnx() {
     let d = tempfile::tempdir().unwrap();
     let out = d.path().join("onnx");

@@ -19,6 +19,12 @@ pub(crate) struct Cli {
     pub(crate) command: Command,
     #[command(flatten)]
     pub(crate) cache: CacheArgs,
+    /// Where the networks run (every command that loads one): `cpu`, `cuda` (ONNX Runtime's
+    /// CUDA provider; scripts/setup.sh installs the GPU runtime where it finds an NVIDIA
+    /// driver), or `auto`, the default: cuda where that runtime is installed and a GPU is
+    /// there, else cpu. summary.json records which ran.
+    #[arg(long, global = true, value_name = "NAME", value_parser = pmsgp::onnx::Provider::NAMES, default_value = "auto")]
+    pub(crate) ort_provider: String,
 }
 
 /// Where imported meshes' convex decompositions are kept between runs (every command).

@@ -38,6 +38,7 @@ fn main() -> ExitCode {
 fn run() -> anyhow::Result<()> {
     let cli = Cli::parse();
     let store = cli.cache.store();
+    pmsgp::onnx::use_provider(cli.ort_provider.parse()?)?;
     match cli.command {
         Command::Pile(args) => pile_command(args, store)?,
         Command::Render(args) => render_command(args, store)?,
@@ -66,9 +67,10 @@ fn as_flags(e: &anyhow::Error) -> String {
         return full;
     };
     let flag = name.replace('_', "-");
-    let is_flag = <Cli as clap::CommandFactory>::command()
-        .get_subcommands()
-        .flat_map(|c| c.get_arguments())
+    let cli = <Cli as clap::CommandFactory>::command();
+    let is_flag = cli
+        .get_arguments()
+        .chain(cli.get_subcommands().flat_map(|c| c.get_arguments()))
         .any(|a| a.get_long() == Some(flag.as_str()));
     if !is_flag {
         return full;

@@ -131,6 +131,16 @@ impl RunWriter {
                 name: self.renderer,
                 device: self.device.clone(),
             },
+            inference: if plan.run_json.identity.models.is_empty() {
+                None
+            } else {
+                crate::onnx::provider_in_use().map(|p| InferenceJson {
+                    runtime: format!("onnxruntime {}", crate::onnx::RUNTIME_VERSION),
+                    provider: p.name(),
+                    intra_threads: crate::onnx::INTRA_THREADS,
+                    optimization: crate::onnx::OPTIMIZATION,
+                })
+            },
             seed: scene.spec.seed,
             trials: req.trials,
             gripper: &plan.scene.spec.gripper,
@@ -423,6 +433,14 @@ struct RendererJson {
 }
 
 #[derive(Serialize)]
+struct InferenceJson {
+    runtime: String,
+    provider: &'static str,
+    intra_threads: usize,
+    optimization: &'static str,
+}
+
+#[derive(Serialize)]
 struct TrialJson {
     trial: u32,
     seed: u64,
@@ -451,6 +469,9 @@ struct Summary<'a> {
     /// Object files whose collision shape needed a fallback, and what was used.
     collision_fallbacks: Vec<String>,
     renderer: RendererJson,
+    /// Where the run's networks ran (absent for a run without one).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    inference: Option<InferenceJson>,
     seed: u64,
     trials: u32,
     gripper: &'a GripperSpec,
