@@ -137,7 +137,10 @@ fn a_batch_of_crops_gives_each_crop_the_maps_it_gets_alone() {
         }
     }
     let batch = det.detect_batch(&[input(&a), input(&b)]).unwrap();
-    let alone = [det.detect(&input(&a)).unwrap(), det.detect(&input(&b)).unwrap()];
+    // A detector of its own for the crops alone: `det` remembers what it ran on and would serve
+    // them from its memo.
+    let mut fresh = detector_by_name("grconvnet-onnx", &files).unwrap();
+    let alone = [fresh.detect(&input(&a)).unwrap(), fresh.detect(&input(&b)).unwrap()];
     assert_eq!(batch.len(), 2);
     assert_ne!(alone[0].quality, alone[1].quality);
     for (got, want) in batch.iter().zip(&alone) {
@@ -225,4 +228,55 @@ fn a_model_is_loaded_once_per_concurrent_use_and_lent_again_to_later_trials() {
         drop(c);
     }
     assert_eq!(pmsgp::onnx::idle_sessions(&file), 2);
+}
+
+#[test]
+fn a_crop_whose_pixels_did_not_change_is_served_its_maps_without_another_forward() {
+    let mut det = pmsgp::detect::grconvnet::GrConvNetOnnx::load(&onnx_model("grconvnet-tiny.onnx")).unwrap();
+    let n = 224u32;
+    let gripper = GripperSpec::default();
+    let depth: Vec<f32> = (0..n * n)
+        .map(|k| if (60..100).contains(&(k / n)) { 0.47 } else { 0.5 })
+        .collect();
+    let rgb: Vec<[u8; 3]> = (0..n * n)
+        .map(|k| {
+            if (60..100).contains(&(k / n)) {
+                [20; 3]
+            } else {
+                [255; 3]
+            }
+        })
+        .collect();
+    let mut moved = depth.clone();
+    moved[5 * n as usize + 7] += 1e-4;
+    fn input<'a>(depth: &'a [f32], rgb: &'a [[u8; 3]], gripper: &'a GripperSpec) -> DetectorInput<'a> {
+        DetectorInput {
+            size: 224,
+            rgb,
+            depth,
+            fx: 600.0,
+            gripper,
+            focus: None,
+        }
+    }
+    let gripper = &gripper;
+    use pmsgp::detect::GraspDetector as _;
+    let (depth, rgb, moved) = (&depth[..], &rgb[..], &moved[..]);
+    let first = det.detect(&input(depth, rgb, gripper)).unwrap();
+    assert_eq!(det.forwards(), 1);
+    let again = det.detect(&input(depth, rgb, gripper)).unwrap();
+    assert_eq!(det.forwards(), 1, "the same pixels ran the network again");
+    assert_eq!(again, first);
+    // One depth value a tenth of a millimetre off is another input: it runs, and its maps are
+    // what a detector that never saw the first crop computes.
+    let other = det.detect(&input(moved, rgb, gripper)).unwrap();
+    assert_eq!(det.forwards(), 2);
+    let mut fresh = pmsgp::detect::grconvnet::GrConvNetOnnx::load(&onnx_model("grconvnet-tiny.onnx")).unwrap();
+    assert_eq!(other, fresh.detect(&input(moved, rgb, gripper)).unwrap());
+    // In a batch, the remembered crop is served and only the new one runs.
+    let batch = det
+        .detect_batch(&[input(depth, rgb, gripper), input(moved, rgb, gripper)])
+        .unwrap();
+    assert_eq!(det.forwards(), 2);
+    assert_eq!(batch, vec![first, other]);
 }

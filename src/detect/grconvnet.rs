@@ -37,7 +37,20 @@ pub struct GrConvNetOnnx {
     batched: bool,
     /// Output index of quality, cos, sin, width.
     order: [usize; 4],
+    /// The last [`MEMO`] inputs the network ran on and their maps: a crop whose pixels did not
+    /// change since (nothing moved in it, and the depth is exact or its noise the same) is
+    /// given the maps again instead of another forward.
+    memo: std::collections::VecDeque<(Vec<f32>, GraspMaps)>,
+    /// Network runs so far, one per crop (a batch of k counts k).
+    forwards: u64,
+    /// Whether the sessions run on an accelerator (`--ort-provider cuda`), where a batch
+    /// costs about one crop.
+    accelerated: bool,
 }
+
+/// Inputs remembered per detector: a plan's block and MGA's four turned views, and the home
+/// crop of a plan without TVA.
+const MEMO: usize = 6;
 
 impl std::fmt::Debug for GrConvNetOnnx {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -82,6 +95,9 @@ impl GrConvNetOnnx {
             input,
             batched,
             order,
+            memo: std::collections::VecDeque::new(),
+            forwards: 0,
+            accelerated: crate::onnx::provider_in_use() == Some(crate::onnx::Provider::Cuda),
         })
     }
 }
@@ -135,12 +151,11 @@ impl GraspDetector for GrConvNetOnnx {
             .ok_or_else(|| Error::Internal("grconvnet-onnx: no maps for one crop".into()))
     }
 
-    /// No: on the CPU with one intra-op thread a batch costs what its crops cost one by one
-    /// (benches/detectors.rs: GR-ConvNet five views 1.30 s batched, 1.27 s one at a time), and
-    /// MGA's fallback one at a time stops at the first view with a grasp. A detector on an
-    /// accelerator, where a batch costs little more than one crop, would say yes.
+    /// On an accelerator yes; on the CPU no: with one intra-op thread a batch costs what its
+    /// crops cost one by one (benches/detectors.rs: GR-ConvNet five views 1.30 s batched, 1.27 s
+    /// one at a time), and MGA's fallback one at a time stops at the first view with a grasp.
     fn batches(&self) -> bool {
-        false
+        self.batched && self.accelerated
     }
 
     fn detect_batch(&mut self, inputs: &[DetectorInput]) -> Result<Vec<GraspMaps>> {
@@ -156,7 +171,14 @@ impl GraspDetector for GrConvNetOnnx {
 }
 
 impl GrConvNetOnnx {
-    /// One run of the network on `inputs` as a batch.
+    /// How many crops the network has run on: a crop served from the memo is not counted.
+    pub fn forwards(&self) -> u64 {
+        self.forwards
+    }
+
+    /// The maps of `inputs`, in order: those whose network input equals one of the last
+    /// [`MEMO`] (compared value for value, so a served map is exactly the one a forward would
+    /// give: the session is deterministic on its thread) from the memo, the others in one run.
     fn run(&mut self, inputs: &[DetectorInput]) -> Result<Vec<GraspMaps>> {
         if let Some(bad) = inputs.iter().find(|i| i.size != SIZE) {
             return Err(Error::Internal(format!(
@@ -164,15 +186,41 @@ impl GrConvNetOnnx {
                 bad.size
             )));
         }
-        if inputs.is_empty() {
+        let tensors: Vec<Vec<f32>> = inputs.iter().map(input_tensor).collect();
+        let same =
+            |a: &[f32], b: &[f32]| a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits());
+        let mut maps: Vec<Option<GraspMaps>> = tensors
+            .iter()
+            .map(|t| self.memo.iter().find(|(m, _)| same(m, t)).map(|(_, g)| g.clone()))
+            .collect();
+        let missing: Vec<usize> = (0..inputs.len()).filter(|&j| maps[j].is_none()).collect();
+        if !missing.is_empty() {
+            let fresh = self.forward(missing.iter().map(|&j| tensors[j].as_slice()))?;
+            for (&j, m) in missing.iter().zip(fresh) {
+                if self.memo.len() == MEMO {
+                    self.memo.pop_front();
+                }
+                self.memo.push_back((tensors[j].clone(), m.clone()));
+                maps[j] = Some(m);
+            }
+        }
+        maps.into_iter()
+            .map(|m| m.ok_or_else(|| Error::Internal("grconvnet-onnx: a crop without maps".into())))
+            .collect()
+    }
+
+    /// One run of the network on prepared input tensors as a batch.
+    fn forward<'t>(&mut self, tensors: impl ExactSizeIterator<Item = &'t [f32]>) -> Result<Vec<GraspMaps>> {
+        let b = tensors.len();
+        if b == 0 {
             return Ok(Vec::new());
         }
         let s = SIZE as i64;
-        let b = inputs.len();
         let mut tensor = Vec::with_capacity(b * 4 * (SIZE * SIZE) as usize);
-        for input in inputs {
-            tensor.extend(input_tensor(input));
+        for t in tensors {
+            tensor.extend_from_slice(t);
         }
+        self.forwards += b as u64;
         let outputs = self
             .model
             .run(vec![(self.input.clone(), vec![b as i64, 4, s, s], tensor)])?;
