@@ -7,17 +7,25 @@
 # advance: the `cpu` recipe's epochs of 500 batches of 8 (4,000 samples, about one pass over the
 # training images), until PATIENCE (default 5) epochs pass without a better validation
 # (train.selection_key: the top grasp's survival through MGA on aligned views, then Acc), at
-# most EPOCHS (default 100). One background process per network, all at once, each `nice` with
-# THREADS (default 1) torch threads, its output in RUNS/<arch>/train.log; the script waits for
-# them all. Interrupted, it loses at most one epoch per network: run it again.
+# most EPOCHS (default 100). One background process per network, `nice`, THREADS (default 1)
+# torch threads each, its output in RUNS/<arch>/train.log; JOBS of them at once (default: the
+# machine's cores), taken in ARCHS order (default: PMSGP's GR-ConvNet first, then the cheap
+# GG-CNNs, then the expensive FCG-Net and SE-ResUNet), the next started when one converges; the
+# script waits for them all. Interrupted, it loses at most one epoch per network: run it again.
 # The CPU levers are chosen per network by measurement (python -m pmsgp_train.bench;
 # scripts/train/README.md, "CPU levers"), and each is named on the model card:
-#   grconvnet    the 16-channel published variant, channels-last, bf16 autocast (5.3x cheaper
-#                than the paper's 32-channel fp32 network on these cores)
-#   ggcnn, ggcnn2, fcgnet, se-resunet   fp32 as published: bf16 autocast with channels-last
-#                was measured 2.8x (GG-CNN), 7.5x (GG-CNN2) and 4.4x (FCG-Net) slower here
-# DEVICE=cuda: the paper's recipe (50 epochs x 1000 batches of 8) for all five, one after
-# another. ARCHS="ggcnn grconvnet" trains only those.
+#   grconvnet    the 16-channel published variant, channels-last (fp32)
+#   ggcnn, ggcnn2    channels-last (fp32): 1.6x and 1.35x cheaper than contiguous on one thread
+#   fcgnet, se-resunet   fp32 as published
+# bf16 autocast is not used: it pays only on a CPU with bf16 units (avx512_bf16 or AMX), and a
+# machine here may have none (AVX2 only, 2026-12-22: GR-ConvNet-16 10x slower in bf16), while a
+# run's precision cannot change when it is resumed on another machine.
+# DEVICE=cuda: the paper's recipe (50 epochs x 1000 batches of 8) for all five, JOBS (default 5)
+# at once on the one GPU, each with WORKERS (default 2) data-loading processes (a batch of 8 at
+# 224 leaves a GPU mostly idle, so the five share it), in bf16 autocast with channels-last
+# (native there; named on the cards as deviations). EPOCHS and BATCHES shorten it. ARCHS="ggcnn grconvnet" trains only those.
+# PYTHON (default .venv-train/bin/python) names another interpreter with the training packages,
+# e.g. a GPU machine's own python3 with PyTorch.
 # Validation holds VAL_IMAGES (default 200) training images out.
 #
 # Across machines (a machine's files may not outlive its session): SAVE=1 copies each run's
@@ -32,12 +40,16 @@ data=${DATA_DIR:-out/dataset}
 runs=${RUNS_DIR:-out/runs}
 device=${DEVICE:-cpu}
 archs=${ARCHS:-grconvnet ggcnn ggcnn2 fcgnet se-resunet}
-py=.venv-train/bin/python
-[ -x "$py" ] || bash scripts/train/setup.sh
+if [ "$device" = cpu ]; then jobs=${JOBS:-$(nproc)}; else jobs=${JOBS:-5}; fi
+py=${PYTHON:-.venv-train/bin/python}
+[ -n "${PYTHON:-}" ] || [ -x "$py" ] || bash scripts/train/setup.sh
 val=${VAL_IMAGES:-200}
 levers() {
+    # On a GPU: bf16 autocast (native on Ampere and later) and channels-last for all five.
+    [ "$device" = cpu ] || { echo "--precision bf16 --channels-last"; return; }
     case $1 in
-        grconvnet) echo "--channels 16 --channels-last --precision bf16" ;;
+        grconvnet) echo "--channels 16 --channels-last" ;;
+        ggcnn | ggcnn2) echo "--channels-last" ;;
         *) echo "" ;;
     esac
 }
@@ -57,16 +69,22 @@ for arch in $archs; do
     fi
     resume=()
     [ -f "$out/checkpoint.pt" ] && resume=(--resume)
+    # At most JOBS trainings at once: wait for one to end before starting the next.
+    while [ "$(jobs -rp | wc -l)" -ge "$jobs" ]; do wait -n || true; done
     if [ "$device" = cpu ]; then
         # shellcheck disable=SC2046
-        PYTHONPATH=scripts/train nohup nice "$py" -m pmsgp_train.train --arch "$arch" --dataset "$data" \
+        PYTHONPATH=scripts/train nice "$py" -m pmsgp_train.train --arch "$arch" --dataset "$data" \
             --out "$out" --recipe cpu --epochs "${EPOCHS:-100}" --batches-per-epoch "${BATCHES:-500}" \
             --patience "${PATIENCE:-5}" \
             --threads "${THREADS:-1}" $(levers "$arch") --val-images "$val" --quiet "${resume[@]}" \
             >> "$out/train.log" 2>&1 &
     else
+        # shellcheck disable=SC2046
+        epochs=()
+        [ -n "${EPOCHS:-}" ] && epochs=(--epochs "$EPOCHS" --batches-per-epoch "${BATCHES:-1000}")
         PYTHONPATH=scripts/train "$py" -m pmsgp_train.train --arch "$arch" --dataset "$data" --out "$out" \
-            --recipe paper --device "$device" --val-images "$val" --quiet "${resume[@]}"
+            --recipe paper --device "$device" --workers "${WORKERS:-2}" "${epochs[@]}" $(levers "$arch") \
+            --val-images "$val" --quiet "${resume[@]}" >> "$out/train.log" 2>&1 &
     fi
 done
 wait

@@ -96,6 +96,13 @@ PRECISIONS = ("fp32", "bf16")
 _RESUMABLE_CHANGES = {"epochs"}
 
 
+def cpu_has_bf16() -> bool:
+    """Whether this CPU computes bf16 natively (avx512_bf16 or AMX tiles), where bf16 autocast
+    can pay; elsewhere it is emulated and several times slower than fp32."""
+    probes = ("_is_avx512_bf16_supported", "_is_amx_tile_supported")
+    return any(bool(getattr(torch.cpu, p, lambda: False)()) for p in probes)
+
+
 def _seed(*parts: int) -> np.random.Generator:
     return np.random.default_rng([int(p) for p in parts])
 
@@ -312,6 +319,12 @@ def train(
 
     if recipe.precision not in PRECISIONS:
         raise ValueError(f"precision {recipe.precision!r}: one of {', '.join(PRECISIONS)}")
+    if recipe.precision == "bf16" and dev.type == "cpu" and not cpu_has_bf16():
+        print(
+            "warning: --precision bf16 on a CPU without bf16 units (no avx512_bf16 or AMX): "
+            "autocast emulates it, measured 10x slower than fp32 here (scripts/train/README.md)",
+            file=sys.stderr,
+        )
     model = models.build(recipe.arch, seed=recipe.seed, dropout=recipe.dropout, channels=recipe.channels).to(dev)
     if recipe.channels_last:
         model = model.to(memory_format=torch.channels_last)
