@@ -12,7 +12,7 @@
 //! (`python -m pmsgp_train.export` of a fresh network) measure the same.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use pmsgp::detect::{detector_by_name, DetectorInput};
+use pmsgp::detect::DetectorInput;
 use pmsgp::onnx::ModelFiles;
 use pmsgp::scene::GripperSpec;
 use std::path::PathBuf;
@@ -65,13 +65,17 @@ fn detectors(c: &mut Criterion) {
             detector_model: Some(file.clone()),
             ..Default::default()
         };
-        let mut det = match detector_by_name("grconvnet-onnx", &files) {
-            Ok(d) => d,
-            Err(e) => {
-                eprintln!("detect/{name} skipped: {e}");
-                continue;
-            }
-        };
+        let mut det =
+            match pmsgp::detect::grconvnet::GrConvNetOnnx::load(files.detector_model.as_deref().expect("a model file"))
+                // The same crop every iteration: without the memo each one runs the network.
+                .map(|d| Box::new(d.with_memo(0)) as Box<dyn pmsgp::detect::GraspDetector>)
+            {
+                Ok(d) => d,
+                Err(e) => {
+                    eprintln!("detect/{name} skipped: {e}");
+                    continue;
+                }
+            };
         group.bench_function(format!("{name}/1"), |b| {
             b.iter(|| det.detect(&inputs[0]).expect("runs"))
         });

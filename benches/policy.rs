@@ -17,7 +17,7 @@
 use criterion::{criterion_group, criterion_main, Criterion};
 use nalgebra::Isometry3;
 use pmsgp::camera::Camera;
-use pmsgp::detect::{detector_by_name, DetectorInput};
+use pmsgp::detect::DetectorInput;
 use pmsgp::onnx::ModelFiles;
 use pmsgp::pile::build_from_scene;
 use pmsgp::policy::{build_policy, policy_by_name, Observation, Policy, PolicyConfig};
@@ -161,13 +161,17 @@ fn inference(c: &mut Criterion) {
         detector_model: Some(model),
         ..Default::default()
     };
-    let mut det = match detector_by_name("grconvnet-onnx", &files) {
-        Ok(d) => d,
-        Err(e) => {
-            eprintln!("onnx/grconvnet_random_224 skipped: {e}");
-            return;
-        }
-    };
+    let mut det =
+        match pmsgp::detect::grconvnet::GrConvNetOnnx::load(files.detector_model.as_deref().expect("a model file"))
+            // The same crop every iteration: without the memo each one runs the network.
+            .map(|d| Box::new(d.with_memo(0)) as Box<dyn pmsgp::detect::GraspDetector>)
+        {
+            Ok(d) => d,
+            Err(e) => {
+                eprintln!("onnx/grconvnet_random_224 skipped: {e}");
+                return;
+            }
+        };
     let n = 224u32;
     let depth: Vec<f32> = (0..n * n).map(|k| 0.45 + 0.05 * ((k % 97) as f32 / 97.0)).collect();
     let rgb: Vec<[u8; 3]> = (0..n * n)

@@ -35,8 +35,10 @@ from ._pmsgp import (
     Scene,
     View,
     __version__,
+    ort_provider,
     run,
     trial_seed,
+    use_ort_provider,
 )
 
 __all__ = [
@@ -56,6 +58,8 @@ __all__ = [
     "Scene",
     "View",
     "__version__",
+    "ort_provider",
     "run",
     "trial_seed",
+    "use_ort_provider",
 ]

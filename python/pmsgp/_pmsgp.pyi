@@ -13,6 +13,13 @@ DETECTORS: list[str]
 def trial_seed(seed: int, trial: int) -> int:
     """The seed of trial `trial` of a run at experiment seed `seed`."""
 
+def use_ort_provider(name: str) -> None:
+    """Where this process's networks run: "auto" (default), "cpu" or "cuda"; before the first
+    network loads (InputError for an unknown name or a second, different choice)."""
+
+def ort_provider() -> Optional[str]:
+    """"cpu" or "cuda" once a network has loaded, else None."""
+
 class PmsgpError(Exception):
     """Any error of the harness, with the one-line message the CLI prints."""
 
@@ -226,5 +233,7 @@ def run(
     detector_model: Optional[_Path] = None,
     progress: bool = False,
     cache_dir: Optional[_Path] = None,
+    debug_dir: Optional[_Path] = None,
 ) -> dict[str, Any]:
-    """Runs trials by the paper's protocol into `out`; returns summary.json's metrics."""
+    """Runs trials by the paper's protocol into `out`; returns summary.json's metrics.
+    `debug_dir` gets a picture of every plan of pmsgp and its ablations."""

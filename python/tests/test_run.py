@@ -68,6 +68,19 @@ def test_a_built_in_runs_by_name_as_on_the_cli(scene: pmsgp.Scene, tmp_path: Pat
     assert m["policy"] == "oracle" and m["gsr_paper"]["n"] >= 4
 
 
+def test_a_debug_dir_gets_a_picture_of_every_pmsgp_plan(scene: pmsgp.Scene, tmp_path: Path) -> None:
+    debug = tmp_path / "debug"
+    pmsgp.run(scene, "pmsgp", trials=1, out=tmp_path / "run", renderer="cpu", debug_dir=debug)
+    attempts = rows(tmp_path / "run", set())
+    names = [p.name for p in debug.glob("*.png")]
+    jaws = [n for n in names if n.endswith("-jaws.png")]
+    plans = len(names) - len(jaws)
+    # As `pmsgp run --debug-dir`: a plan picture per attempt that planned, and a cross-section
+    # through the jaws per grasp executed.
+    assert 1 <= plans <= len(attempts), (plans, len(attempts))
+    assert len(jaws) == sum(1 for r in attempts if r["x"]), names
+
+
 def test_a_raising_policy_ends_its_trial_with_the_traceback_and_resumes(scene: pmsgp.Scene, tmp_path: Path) -> None:
     failing = {pmsgp.trial_seed(scene.seed, 1)}
 
@@ -146,12 +159,14 @@ def test_ctrl_c_stops_a_run_resumably(scene: pmsgp.Scene, tmp_path: Path) -> Non
             os.kill(os.getpid(), signal.SIGINT)
         return deepest_point(obs)
 
+    # Twelve trials: on a loaded machine the two running when the interrupt is seen, and a few
+    # more, may finish first; what matters is that not all of them start.
     with pytest.raises(KeyboardInterrupt):
-        pmsgp.run(scene, interrupting, trials=6, out=tmp_path, renderer="cpu")
+        pmsgp.run(scene, interrupting, trials=12, out=tmp_path, renderer="cpu")
     written = sorted((tmp_path / "trials").glob("trial-*.json"))
-    assert 1 <= len(written) < 6
-    m = pmsgp.run(scene, interrupting, trials=6, out=tmp_path, renderer="cpu", resume=True)
-    assert m["resumed"] == len(written) and m["trials"] == 6
+    assert 1 <= len(written) < 12
+    m = pmsgp.run(scene, interrupting, trials=12, out=tmp_path, renderer="cpu", resume=True)
+    assert m["resumed"] == len(written) and m["trials"] == 12
 
 
 def test_a_python_policy_gives_the_same_rows_on_one_thread_as_on_two(tmp_path: Path) -> None:

@@ -141,3 +141,15 @@ def test_the_model_free_detector_finds_a_grasp_across_a_box() -> None:
         detector.maps(rgb[:, :100], depth, fx=645.0)
     with pytest.raises(pmsgp.InputError, match="grconvnet-onnx needs the model file"):
         pmsgp.Detector("grconvnet-onnx")
+
+
+def test_the_ort_provider_is_chosen_once_and_reported_after_a_network_loads() -> None:
+    with pytest.raises(pmsgp.InputError, match="ort-provider"):
+        pmsgp.use_ort_provider("tpu")
+    pmsgp.Detector("grconvnet-onnx", model="assets/models/ggcnn.onnx")
+    # No GPU runtime in CI: auto became the CPU, and asking for what it became is no change.
+    assert pmsgp.ort_provider() in ("cpu", "cuda")
+    pmsgp.use_ort_provider(pmsgp.ort_provider())
+    other = "cuda" if pmsgp.ort_provider() == "cpu" else "cpu"
+    with pytest.raises(pmsgp.InputError, match="once per process"):
+        pmsgp.use_ort_provider(other)

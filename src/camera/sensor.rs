@@ -13,6 +13,16 @@ use rand::Rng as _;
 use rand_distr::{Distribution, StandardNormal};
 use std::collections::VecDeque;
 
+/// The depth a policy reads, from exact rendered depth: the sensor model ([`apply`]), then the
+/// paper's hole filling where the scene asks for it ([`fill_holes`]). Every view a policy or
+/// the Python API sees goes through this one function, numbered `view` within the trial.
+pub fn read(spec: &SensorSpec, depth: &mut [f32], width: usize, seed: u64, view: u64) {
+    apply(spec, depth, width, seed, view);
+    if spec.fill_holes {
+        fill_holes(depth, width);
+    }
+}
+
 /// Applies noise, dropouts and quantisation to `depth` (row-major, `width` wide; 0 = no
 /// reading) in place. `view` numbers the rendered view so every view has its own noise.
 pub fn apply(spec: &SensorSpec, depth: &mut [f32], width: usize, seed: u64, view: u64) {

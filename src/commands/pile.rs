@@ -1,26 +1,12 @@
 //! `pmsgp pile`: settle one pile and write `pile.json` beside the resolved scene.
 
 use crate::catalog::source_for;
-use crate::catalog::store::MeshStore;
 use crate::error::Result;
 use crate::output::{ensure_dir, write_atomic};
-use crate::pile::{build_with, PileReport};
-use crate::scene::Scene;
+use crate::pile::{build_with, PileReport, PileRequest};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::time::Instant;
-
-/// What the user asked for.
-#[derive(Debug, Clone)]
-pub struct PileRequest {
-    pub scene: PathBuf,
-    pub seed: Option<u64>,
-    pub objects: Option<u32>,
-    pub mesh_dir: Option<PathBuf>,
-    pub out: PathBuf,
-    /// Where imported meshes' decompositions are kept (not part of what decides results).
-    pub cache: MeshStore,
-}
 
 /// What was done, for the printed summary.
 #[derive(Debug, Clone)]
@@ -35,15 +21,10 @@ pub struct PileOutcome {
     pub notes: Vec<String>,
 }
 
-/// Resolves the request into a scene: the file, then the command-line overrides.
-pub fn resolve(req: &PileRequest) -> Result<Scene> {
-    Scene::load(&req.scene)?.with_overrides(req.seed, req.objects, req.mesh_dir.clone())
-}
-
 /// Runs the command. Everything that can be wrong with the input is found before the output
 /// folder is touched.
 pub fn run(req: &PileRequest) -> Result<PileOutcome> {
-    let scene = resolve(req)?;
+    let scene = req.resolve()?;
     let resolved = scene.resolved_toml()?;
     let start = Instant::now();
     let source = source_for(&scene, &req.cache)?;

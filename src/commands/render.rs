@@ -1,10 +1,10 @@
 //! `pmsgp render`: settle a pile and write what the camera sees at its home pose.
 
-use super::pile::{resolve, PileRequest};
 use crate::camera::{sensor, Camera, Region};
 use crate::error::{Error, Result};
 use crate::output::{encode_png, ensure_dir, write_atomic};
 use crate::pile::build_from_scene;
+use crate::pile::PileRequest;
 use crate::render::{choose, Frame, RendererChoice, SceneGeometry};
 use serde::Serialize;
 use std::path::PathBuf;
@@ -44,7 +44,7 @@ struct CameraJson {
 }
 
 pub fn run(req: &RenderRequest) -> Result<RenderOutcome> {
-    let mut scene = resolve(&req.pile)?;
+    let mut scene = req.pile.resolve()?;
     if req.no_noise {
         scene.spec.sensor.enabled = false;
     }

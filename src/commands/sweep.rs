@@ -8,12 +8,12 @@
 //! DIR/<policy>/objects-<n>/      each run's attempts.csv, trials.csv, summary.json
 //! ```
 
-use super::pile::PileRequest;
 use super::run::{
     check_runs, check_shard, unsharded, Progress, RunOutcome, RunRequest, Shard, ShardOf, ShardOutcome, ShardedRequest,
 };
 use crate::error::{Error, Result};
 use crate::output::{ensure_dir, write_atomic};
+use crate::pile::PileRequest;
 use crate::policy::PolicyConfig;
 use crate::render::RendererChoice;
 use crate::report::plot::{self, SweepSeries};

@@ -114,10 +114,7 @@ impl Shot {
         }
         let mut stereo = frame.depth.clone();
         let sensor = &scene.spec.sensor;
-        sensor::apply(sensor, &mut stereo, side as usize, scene.spec.seed, 0);
-        if sensor.fill_holes {
-            sensor::fill_holes(&mut stereo, side as usize);
-        }
+        sensor::read(sensor, &mut stereo, side as usize, scene.spec.seed, 0);
         let rgb: Vec<[u8; 3]> = match pose.target {
             Some(t) => frame
                 .rgb

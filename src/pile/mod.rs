@@ -14,8 +14,10 @@
 //! unsettled, not hidden.
 
 mod report;
+mod request;
 
 pub use report::{PileObjectReport, PileReport};
+pub use request::PileRequest;
 
 use crate::catalog::{ObjectModel, ObjectSource};
 use crate::error::{Error, Result};

@@ -140,10 +140,7 @@ impl<'a> Observation<'a> {
         let frame = self.renderer.render(&self.camera, self.poses, region)?;
         let mut depth = frame.depth;
         let w = region.width as usize;
-        sensor::apply(self.sensor, &mut depth, w, self.seed, self.view_base + self.views);
-        if self.sensor.fill_holes {
-            sensor::fill_holes(&mut depth, w);
-        }
+        sensor::read(self.sensor, &mut depth, w, self.seed, self.view_base + self.views);
         self.views += 1;
         let ids = self.oracle.then_some(frame.ids);
         self.last = Some(View {

@@ -41,6 +41,8 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<policy::BuiltinPolicy>()?;
     m.add_class::<detect::Detector>()?;
     m.add_function(wrap_pyfunction!(world::trial_seed, m)?)?;
+    m.add_function(wrap_pyfunction!(world::use_ort_provider, m)?)?;
+    m.add_function(wrap_pyfunction!(world::ort_provider, m)?)?;
     m.add_function(wrap_pyfunction!(run::run, m)?)?;
     Ok(())
 }

@@ -4,9 +4,9 @@
 use super::errors::{guarded, InputError};
 use super::policy::{BuiltinPolicy, Policy};
 use super::world::{mesh_store, renderer_choice, Scene};
-use crate::commands::pile::PileRequest;
 use crate::commands::run::{Progress, RunRequest};
 use crate::onnx::ModelFiles;
+use crate::pile::PileRequest;
 use crate::policy::PolicyConfig;
 use pyo3::prelude::*;
 use std::path::PathBuf;
@@ -21,9 +21,10 @@ use std::sync::atomic::{AtomicBool, Ordering};
 /// Policy named `python`). Trials run in parallel on the harness's threads; the interpreter is
 /// let go while the physics and the renderer work, so a callable's own Python runs beside
 /// them. A callable that raises ends its trial: PolicyError carries the traceback, the trials
-/// before it are written, and `resume=True` carries the run on.
+/// before it are written, and `resume=True` carries the run on. `debug_dir` gets a picture of
+/// every plan of pmsgp and its ablations, as `pmsgp run --debug-dir`.
 #[pyfunction]
-#[pyo3(signature = (scene, policy, *, out, trials = 1, resume = false, renderer = "auto", segmenter = None, detector = None, detector_model = None, progress = false, cache_dir = None))]
+#[pyo3(signature = (scene, policy, *, out, trials = 1, resume = false, renderer = "auto", segmenter = None, detector = None, detector_model = None, progress = false, cache_dir = None, debug_dir = None))]
 #[allow(clippy::too_many_arguments)]
 pub fn run(
     py: Python<'_>,
@@ -38,6 +39,7 @@ pub fn run(
     detector_model: Option<PathBuf>,
     progress: bool,
     cache_dir: Option<PathBuf>,
+    debug_dir: Option<PathBuf>,
 ) -> PyResult<Py<PyAny>> {
     let pile = match scene.extract::<PyRef<'_, Scene>>() {
         Ok(s) => PileRequest {
@@ -86,7 +88,7 @@ pub fn run(
         custom_policy: custom,
         trials,
         renderer: renderer_choice(renderer)?,
-        debug_dir: None,
+        debug_dir,
         resume,
         resume_any_build: false,
     };

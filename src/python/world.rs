@@ -191,6 +191,21 @@ pub fn trial_seed(seed: u64, trial: u32) -> u64 {
     crate::trial::trial_seed(seed, trial)
 }
 
+/// Where this process's networks run: "auto" (the default: the CUDA provider where the GPU
+/// runtime is installed and a GPU is there, else the CPU), "cpu" or "cuda". Call it before the
+/// first network loads; the runtime starts once per process.
+#[pyfunction]
+pub fn use_ort_provider(name: &str) -> PyResult<()> {
+    super::errors::guarded(|| crate::onnx::use_provider(name.parse()?))
+}
+
+/// The provider this process's networks run on, once one has loaded ("cpu" or "cuda"), else
+/// None.
+#[pyfunction]
+pub fn ort_provider() -> Option<&'static str> {
+    crate::onnx::provider_in_use().map(crate::onnx::Provider::name)
+}
+
 /// A row-major `rows` x `cols` array of `values`.
 fn matrix<'py>(py: Python<'py>, values: &[f32], rows: usize, cols: usize) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let v: Vec<f64> = values.iter().map(|&x| x as f64).collect();
@@ -418,10 +433,7 @@ impl Pile {
         if !exact {
             let spec = &self.scene.spec.sensor;
             let view = self.attempts * 16 + self.views;
-            crate::camera::sensor::apply(spec, &mut depth, region.width as usize, self.scene.spec.seed, view);
-            if spec.fill_holes {
-                crate::camera::sensor::fill_holes(&mut depth, region.width as usize);
-            }
+            crate::camera::sensor::read(spec, &mut depth, region.width as usize, self.scene.spec.seed, view);
             self.views += 1;
         }
         View::new(py, camera, region, frame.rgb, depth, exact)

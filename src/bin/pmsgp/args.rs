@@ -3,8 +3,8 @@
 
 use clap::{Args, Parser, Subcommand};
 use pmsgp::catalog::store::MeshStore;
-use pmsgp::commands::pile::PileRequest;
 use pmsgp::dataset::DatasetSpec;
+use pmsgp::pile::PileRequest;
 use pmsgp::render::RendererChoice;
 use std::path::PathBuf;
 

@@ -1,9 +1,9 @@
 //! An experiment file as runs: its scenes x its policy rows, overrides applied, rows whose model
 //! files are missing skipped.
 
-use crate::commands::pile::PileRequest;
 use crate::error::{Error, Result};
 use crate::output::{ensure_dir, write_atomic};
+use crate::pile::PileRequest;
 use crate::render::RendererChoice;
 use std::path::{Path, PathBuf};
 

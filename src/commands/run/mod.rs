@@ -20,8 +20,8 @@ mod write;
 pub use experiment::*;
 pub use shard::*;
 
-use crate::commands::pile::PileRequest;
 use crate::error::{Error, Result};
+use crate::pile::PileRequest;
 use crate::policy::{CustomPolicy, PolicyConfig};
 use crate::provenance::FileHashes;
 use crate::render::{choose, RendererChoice};

@@ -2,7 +2,6 @@
 
 use super::resume::{resumed, ResumeRules, RunIdentity, RunJson};
 use crate::catalog::source_for;
-use crate::commands::pile::resolve;
 use crate::error::{Error, Result};
 use crate::provenance::FileHashes;
 use crate::render::{choose, RendererChoice};
@@ -50,7 +49,7 @@ impl<'a> RunPlan<'a> {
             });
         }
         let policy = req.build_policy()?;
-        let scene = resolve(&req.pile)?;
+        let scene = req.pile.resolve()?;
         let source = source_for(&scene, &req.pile.cache)?;
         let resolved = scene.resolved_toml()?;
         let protocol = ProtocolSpec::default();
