@@ -81,10 +81,11 @@ impl std::str::FromStr for Provider {
 static PROVIDER: OnceLock<Provider> = OnceLock::new();
 
 /// Chooses where this process's models run; call it before the first model loads. Choosing
-/// again is allowed only with the same choice (the runtime is loaded once per process).
+/// again is allowed only with the same choice, or the provider `auto` became (the runtime is
+/// loaded once per process).
 pub fn use_provider(p: Provider) -> Result<()> {
     let chosen = *PROVIDER.get_or_init(|| p);
-    if chosen == p {
+    if chosen == p || provider_in_use() == Some(p) {
         Ok(())
     } else {
         Err(Error::Argument {

@@ -37,10 +37,11 @@ pub struct GrConvNetOnnx {
     batched: bool,
     /// Output index of quality, cos, sin, width.
     order: [usize; 4],
-    /// The last [`MEMO`] inputs the network ran on and their maps: a crop whose pixels did not
-    /// change since (nothing moved in it, and the depth is exact or its noise the same) is
+    /// The last `memo_size` inputs the network ran on and their maps: a crop whose pixels did
+    /// not change since (nothing moved in it, and the depth is exact or its noise the same) is
     /// given the maps again instead of another forward.
     memo: std::collections::VecDeque<(Vec<f32>, GraspMaps)>,
+    memo_size: usize,
     /// Network runs so far, one per crop (a batch of k counts k).
     forwards: u64,
     /// Whether the sessions run on an accelerator (`--ort-provider cuda`), where a batch
@@ -48,9 +49,9 @@ pub struct GrConvNetOnnx {
     accelerated: bool,
 }
 
-/// Inputs remembered per detector: a plan's block and MGA's four turned views, and the home
+/// Inputs remembered per detector by default: a plan's block, MGA's turned views, and the home
 /// crop of a plan without TVA.
-const MEMO: usize = 6;
+pub const MEMO: usize = 6;
 
 impl std::fmt::Debug for GrConvNetOnnx {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -96,6 +97,7 @@ impl GrConvNetOnnx {
             batched,
             order,
             memo: std::collections::VecDeque::new(),
+            memo_size: MEMO,
             forwards: 0,
             accelerated: crate::onnx::provider_in_use() == Some(crate::onnx::Provider::Cuda),
         })
@@ -171,13 +173,21 @@ impl GraspDetector for GrConvNetOnnx {
 }
 
 impl GrConvNetOnnx {
+    /// Remembers the last `n` inputs instead of [`MEMO`] (0: none, every crop runs the network,
+    /// as the inference benchmarks need).
+    pub fn with_memo(mut self, n: usize) -> Self {
+        self.memo_size = n;
+        self.memo.truncate(n);
+        self
+    }
+
     /// How many crops the network has run on: a crop served from the memo is not counted.
     pub fn forwards(&self) -> u64 {
         self.forwards
     }
 
     /// The maps of `inputs`, in order: those whose network input equals one of the last
-    /// [`MEMO`] (compared value for value, so a served map is exactly the one a forward would
+    /// `memo_size` (compared value for value, so a served map is exactly the one a forward would
     /// give: the session is deterministic on its thread) from the memo, the others in one run.
     fn run(&mut self, inputs: &[DetectorInput]) -> Result<Vec<GraspMaps>> {
         if let Some(bad) = inputs.iter().find(|i| i.size != SIZE) {
@@ -197,10 +207,12 @@ impl GrConvNetOnnx {
         if !missing.is_empty() {
             let fresh = self.forward(missing.iter().map(|&j| tensors[j].as_slice()))?;
             for (&j, m) in missing.iter().zip(fresh) {
-                if self.memo.len() == MEMO {
-                    self.memo.pop_front();
+                if self.memo_size > 0 {
+                    if self.memo.len() == self.memo_size {
+                        self.memo.pop_front();
+                    }
+                    self.memo.push_back((tensors[j].clone(), m.clone()));
                 }
-                self.memo.push_back((tensors[j].clone(), m.clone()));
                 maps[j] = Some(m);
             }
         }
