@@ -22,7 +22,9 @@
 # and --resume makes the missing pictures of labelled images again without their physics (each
 # checked against its manifest row, to the pixel), then labels the images not yet made.
 # Made in the background: `nohup nice scripts/dataset.sh &`, then RESUME=1 after an
-# interruption (a finished image is never labelled again).
+# interruption (a finished image is never labelled again). PMSGP_BIN starts a new dataset with
+# that binary instead of this checkout's build: `OBJECTS=1 PMSGP_BIN=out/dataset.pmsgp` makes the
+# objects split with the build that labelled the training split.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 if [ "${OBJECTS:-0}" = 1 ]; then
@@ -97,9 +99,13 @@ if [ "${RESUME:-0}" = 1 ] && { [ -f "$dir/dataset.json" ] || [ -f "$record/datas
     resume=(--resume)
 else
     rm -rf "$dir" "$bin"
-    cargo build --release --locked --quiet
     mkdir -p "$(dirname "$dir")"
-    cp target/release/pmsgp "$bin"
+    if [ -n "${PMSGP_BIN:-}" ]; then
+        cp "$PMSGP_BIN" "$bin" # e.g. the training split's binary, so both splits are one build's
+    else
+        cargo build --release --locked --quiet
+        cp target/release/pmsgp "$bin"
+    fi
 fi
 "$bin" dataset --scenes "$scenes" "${count[@]}" --seed 0 --image-size 224 \
     "${resume[@]}" --out "$dir" 2>&1 | { grep -v XDG_RUNTIME_DIR || true; }
