@@ -17,8 +17,8 @@
 # _grasps.txt, about 1 KB an image):
 #   SAVE=1 scripts/dataset.sh     copies DATA_DIR's record into RECORD (to commit)
 #   RESUME=1 scripts/dataset.sh   on a machine without DATA_DIR, starts from RECORD; without the
-#                                 binary, builds the revision dataset.json names (in a worktree
-#                                 under .cache/dataset-build) so the dataset stays one build's
+#                                 binary, builds the revision dataset.json names (in a worktree,
+#                                 its target .cache/dataset-build) so the dataset stays one build's
 # and --resume makes the missing pictures of labelled images again without their physics (each
 # checked against its manifest row, to the pixel), then labels the images not yet made.
 # Made in the background: `nohup nice scripts/dataset.sh &`, then RESUME=1 after an
@@ -76,11 +76,12 @@ build_revision() {
         return
     fi
     case "$rev" in *-dirty | unknown) echo "dataset.sh: $dir/dataset.json: made by build $rev, which cannot be built again; start afresh without RESUME" >&2; exit 2 ;; esac
-    local src=.cache/dataset-build/src
+    # Outside the checkout: a package under it would be taken for a member of its workspace.
+    local src=${TMPDIR:-/tmp}/pmsgp-dataset-build
     git worktree remove --force "$src" 2>/dev/null || rm -rf "$src"
     git worktree prune
     git worktree add --detach --quiet "$src" "${rev##*-g}"
-    (cd "$src" && CARGO_TARGET_DIR="$PWD/../target" cargo build --release --locked --quiet)
+    (CARGO_TARGET_DIR="$PWD/.cache/dataset-build/target" && export CARGO_TARGET_DIR && cd "$src" && cargo build --release --locked --quiet)
     cp .cache/dataset-build/target/release/pmsgp "$bin"
     git worktree remove --force "$src"
 }
