@@ -31,8 +31,8 @@ use std::time::{Duration, Instant};
 fn topmost_grasp(pile: &Pile) -> (GripperCommand, u32) {
     let mut best: Option<(u32, parry3d::bounding_volume::Aabb)> = None;
     for o in &pile.objects {
-        let rb = &pile.world.bodies[o.bodies[0].handle];
-        let a = pile.world.colliders[rb.colliders()[0]].compute_aabb();
+        let rb = &pile.world[o.bodies[0].handle];
+        let a = pile.world[rb.colliders()[0]].compute_aabb();
         if best.as_ref().is_none_or(|b| a.maxs.z > b.1.maxs.z) {
             best = Some((o.id, a));
         }

@@ -28,8 +28,8 @@ fn grasps(pile: &Pile, n: usize) -> Vec<(GripperCommand, u32)> {
         .objects
         .iter()
         .map(|o| {
-            let rb = &pile.world.bodies[o.bodies[0].handle];
-            (o.id, pile.world.colliders[rb.colliders()[0]].compute_aabb())
+            let rb = &pile.world[o.bodies[0].handle];
+            (o.id, pile.world[rb.colliders()[0]].compute_aabb())
         })
         .collect();
     tops.sort_by(|a, b| b.1.maxs.z.total_cmp(&a.1.maxs.z).then(a.0.cmp(&b.0)));

@@ -66,17 +66,13 @@ impl Gripper {
     /// Adds the gripper at `palm_at`, its jaws open to `opening` (between the pads).
     pub fn build(world: &mut PhysicsWorld, palm_at: Isometry3<f32>, opening: f32, spec: &GripperSpec) -> Gripper {
         let t = spec.finger_thickness;
-        let palm = world
-            .bodies
-            .insert(RigidBodyBuilder::kinematic_position_based().pose(palm_at).build());
+        let palm = world.insert_body(RigidBodyBuilder::kinematic_position_based().pose(palm_at).build());
         let [half_span, half_width] = spec.palm_half_extents();
         let palm_collider = ColliderBuilder::cuboid(half_span, half_width, PALM_HALF_HEIGHT)
             .collision_groups(groups())
             .user_data(u32::MAX as u128)
             .build();
-        let palm_collider = world
-            .colliders
-            .insert_with_parent(palm_collider, palm, &mut world.bodies);
+        let palm_collider = world.insert_collider(palm_collider, palm);
         let below = -(PALM_HALF_HEIGHT + spec.finger_length / 2.0);
         let ratio = spec.mimic_ratio;
         let span = opening + t;
@@ -84,7 +80,7 @@ impl Gripper {
         let mut fingers = [palm; 2];
         let mut pads = [ColliderHandle::invalid(); 2];
         for (k, x) in [x0, x0 + span].into_iter().enumerate() {
-            let body = world.bodies.insert(
+            let body = world.insert_body(
                 RigidBodyBuilder::dynamic()
                     .pose(palm_at * Isometry3::translation(x, 0.0, below))
                     .ccd_enabled(true)
@@ -100,7 +96,7 @@ impl Gripper {
                 .active_hooks(ActiveHooks::MODIFY_SOLVER_CONTACTS)
                 .user_data(u32::MAX as u128 | PAD_FLAG)
                 .build();
-            pads[k] = world.colliders.insert_with_parent(collider, body, &mut world.bodies);
+            pads[k] = world.insert_collider(collider, body);
             fingers[k] = body;
         }
         // Finger 0 on the palm: anywhere from fully open to closed on the centre line.
@@ -111,7 +107,7 @@ impl Gripper {
             .limits([-reach, 0.0])
             .motor_model(MotorModel::ForceBased)
             .contacts_enabled(false);
-        let mimic = world.impulse_joints.insert(palm, fingers[0], mimic, true);
+        let mimic = world.insert_joint(palm, fingers[0], mimic);
         // Finger 1 on finger 0: its centre from touching finger 0 (t) to the stroke apart.
         let drive = PrismaticJointBuilder::new(Vector::x_axis())
             .limits([t, reach])
@@ -119,7 +115,7 @@ impl Gripper {
             .motor_position(span, HOLD_STIFFNESS, HOLD_DAMPING)
             .motor_max_force(spec.force)
             .contacts_enabled(false);
-        let drive = world.impulse_joints.insert(fingers[0], fingers[1], drive, true);
+        let drive = world.insert_joint(fingers[0], fingers[1], drive);
         let stiffness = spec.mimic_stiffness;
         // Critically damped for the two fingers the linkage carries.
         let damping = 2.0 * (stiffness * 2.0 * FINGER_MASS).sqrt();
@@ -149,14 +145,14 @@ impl Gripper {
 
     /// The palm's x axis in the world: the closing axis.
     fn axis(&self, world: &PhysicsWorld) -> Vector3<f32> {
-        world.bodies[self.palm].position().rotation * Vector3::x()
+        world[self.palm].position().rotation * Vector3::x()
     }
 
     /// Distance between the fingers' centres (the opening plus a finger thickness) and how
     /// fast it changes.
     pub fn span(&self, world: &PhysicsWorld) -> (f32, f32) {
         let x = self.axis(world);
-        let (a, b) = (&world.bodies[self.fingers[0]], &world.bodies[self.fingers[1]]);
+        let (a, b) = (&world[self.fingers[0]], &world[self.fingers[1]]);
         (
             (b.translation() - a.translation()).dot(&x),
             (b.linvel() - a.linvel()).dot(&x),
@@ -168,7 +164,7 @@ impl Gripper {
     fn couple(&mut self, world: &mut PhysicsWorld) {
         let (span, rate) = self.span(world);
         let share = 1.0 / (1.0 + self.ratio);
-        if let Some(j) = world.impulse_joints.get_mut(self.mimic, false) {
+        if let Some(j) = world.joint_mut(self.mimic, false) {
             j.data.set_motor(
                 JointAxis::LinX,
                 -span * share,
@@ -181,7 +177,7 @@ impl Gripper {
 
     /// Holds the jaws at `opening` (between the pads).
     pub fn hold_open(&self, world: &mut PhysicsWorld, opening: f32, spec: &GripperSpec) {
-        if let Some(j) = world.impulse_joints.get_mut(self.drive, true) {
+        if let Some(j) = world.joint_mut(self.drive, true) {
             j.data.set_motor_position(
                 JointAxis::LinX,
                 opening + spec.finger_thickness,
@@ -193,7 +189,7 @@ impl Gripper {
 
     /// Closes the jaws at the spec's speed until the force limit stalls them.
     pub fn close(&self, world: &mut PhysicsWorld, spec: &GripperSpec) {
-        if let Some(j) = world.impulse_joints.get_mut(self.drive, true) {
+        if let Some(j) = world.joint_mut(self.drive, true) {
             j.data
                 .set_motor_velocity(JointAxis::LinX, -spec.close_speed, CLOSE_GAIN);
         }
@@ -202,7 +198,7 @@ impl Gripper {
     /// One grasp step with the palm at `palm_target`.
     pub fn step(&mut self, world: &mut PhysicsWorld) {
         self.couple(world);
-        world.bodies[self.palm].set_next_kinematic_position(self.palm_target);
+        world[self.palm].set_next_kinematic_position(self.palm_target);
         world.grasp_step(&self.step);
     }
 
@@ -213,14 +209,7 @@ impl Gripper {
 
     pub fn remove(self, world: &mut PhysicsWorld) {
         for b in [self.palm, self.fingers[0], self.fingers[1]] {
-            world.bodies.remove(
-                b,
-                &mut world.islands,
-                &mut world.colliders,
-                &mut world.impulse_joints,
-                &mut world.multibody_joints,
-                true,
-            );
+            world.remove_body(b);
         }
     }
 }

@@ -129,7 +129,7 @@ fn move_palm(
     spec: &GripperSpec,
     mut each: impl FnMut(&PhysicsWorld, &Gripper) -> bool,
 ) -> Isometry3<f32> {
-    let from = *world.bodies[g.palm].position();
+    let from = *world[g.palm].position();
     let dist = (to.translation.vector - from.translation.vector).norm();
     let dt = world.dt();
     let (v, a) = (speed, spec.acceleration);
@@ -325,7 +325,7 @@ fn lift_and_hold(
             trace.grip_force = trace.grip_force.max(a.force.min(b.force));
         } else if holding {
             holding = false;
-            trace.lost_at = Some(w.bodies[g.palm].translation().z - from.translation.z);
+            trace.lost_at = Some(w[g.palm].translation().z - from.translation.z);
         }
     };
     move_palm(world, g, lifted_pose, spec.lift_speed, spec, |w, g| {

@@ -38,8 +38,7 @@ pub fn section(
         Point3::new(lo.x.max(hi.x), lo.y.max(hi.y), top),
     );
     let near: Vec<_> = world
-        .colliders
-        .iter()
+        .colliders()
         .filter(|(_, c)| {
             use parry3d::bounding_volume::BoundingVolume;
             c.compute_aabb().intersects(&plane)

@@ -121,16 +121,16 @@ fn a_finger_landing_on_a_neighbour_collides_or_pushes_it() {
         2,
         Isometry3::translation(0.042, 0.0, 0.04),
     );
-    let start = *w.bodies[neighbour[0].handle].translation();
+    let start = *w[neighbour[0].handle].translation();
     settle(&mut w);
-    let start_settled = *w.bodies[neighbour[0].handle].translation();
+    let start_settled = *w[neighbour[0].handle].translation();
     let cmd = GripperCommand {
         position: [0.0, 0.0, 0.05],
         width: 0.04,
         yaw: 0.0,
     };
     let outcome = run(&mut w, cmd, Some(1));
-    let moved = (w.bodies[neighbour[0].handle].translation() - start_settled).norm();
+    let moved = (w[neighbour[0].handle].translation() - start_settled).norm();
     assert!(
         outcome == Outcome::Failure(FailureCause::Collision) || moved > 0.005,
         "{outcome:?}, neighbour moved {moved} m (from {start})"
@@ -285,8 +285,14 @@ fn dumbbell_on_table() -> PhysicsWorld {
 }
 
 /// How far the dumbbell's axis (small ball to big ball) leans from where it was, degrees.
+/// The dumbbell's body: the parent of object 1's collider.
+fn dumbbell(w: &PhysicsWorld) -> &rapier3d::prelude::RigidBody {
+    let (_, c) = w.colliders().find(|(_, c)| c.user_data == 1).unwrap();
+    &w[c.parent().unwrap()]
+}
+
 fn dumbbell_turn(w: &PhysicsWorld, before: &Isometry3<f32>) -> f32 {
-    let (_, rb) = w.bodies.iter().find(|(_, rb)| rb.user_data == 1).unwrap();
+    let rb = dumbbell(w);
     let axis = |p: &Isometry3<f32>| p.rotation * Vector3::y();
     axis(rb.position()).angle(&axis(before)).to_degrees()
 }
@@ -297,7 +303,7 @@ fn the_pad_patch_keeps_an_object_gripped_off_its_centre_of_mass_from_pivoting() 
     // and the weight's torque about the closing axis is 0.04 N m.
     let turn = |points: u32| {
         let mut w = dumbbell_on_table();
-        let (_, rb) = w.bodies.iter().find(|(_, rb)| rb.user_data == 1).unwrap();
+        let rb = dumbbell(&w);
         let before = *rb.position();
         let spec = GripperSpec {
             pad_patch_points: points,
@@ -329,7 +335,7 @@ fn the_jaws_squeeze_a_thin_object_with_the_full_force_and_stay_centred() {
         spec.force
     );
     // Both jaws move together about the palm's axis, so the card ends up on it.
-    let (_, rb) = w.bodies.iter().find(|(_, rb)| rb.user_data == 1).unwrap();
+    let rb = dumbbell(&w);
     assert!(rb.translation().x.abs() < 0.002, "card at x = {}", rb.translation().x);
 }
 
@@ -362,4 +368,46 @@ fn a_label_stopped_once_decided_agrees_with_the_whole_execution() {
     }
     // The set holds both kinds, or it tests nothing.
     assert!(outcomes.contains(&true) && outcomes.contains(&false), "{outcomes:?}");
+}
+
+/// The phases of an execution, driven one at a time as `run` sequences them: a descent onto a
+/// box's top stops on it (and backs off), a descent beside it reaches the planned height; the
+/// jaws then close on the box and hold it, and the lift carries it without losing it.
+#[test]
+fn the_phases_descend_close_and_lift_each_do_their_part() {
+    let spec = GripperSpec::default();
+    let yaw = ACROSS_Y;
+    let palm_at = |z: f32| palm_pose(&Vector3::new(0.0, 0.0, z), yaw, &spec);
+
+    // Jaws 2 cm open above a 4 cm box: the fingers land on its top, 5 cm up.
+    let mut w = box_on_table([0.04, 0.02, 0.025], 0.15, 0.6, [0.0, 0.0]);
+    let mut g = Gripper::build(&mut w, palm_at(0.09), 0.02, &spec);
+    g.hold_open(&mut w, 0.02, &spec);
+    let mut trace = Trace::default();
+    let d = descend(&mut w, &mut g, palm_at(0.02), &spec, &mut trace);
+    assert_eq!(trace.stopped_on, Some(1));
+    assert!(d.struck.contains(&1));
+    let tip_z = d.pose.translation.z - PALM_HALF_HEIGHT - spec.finger_length;
+    assert!(tip_z > 0.045, "stopped with the tips at {tip_z}");
+    g.remove(&mut w);
+
+    // Open wider than the box: the descent reaches the planned height, then close and lift.
+    let opening = 0.04 + spec.opening_margin;
+    let mut g = Gripper::build(&mut w, palm_at(0.09), opening, &spec);
+    g.hold_open(&mut w, opening, &spec);
+    let mut trace = Trace::default();
+    let planned = palm_at(0.025);
+    let d = descend(&mut w, &mut g, planned, &spec, &mut trace);
+    assert_eq!(trace.stopped_on, None);
+    assert!((d.pose.translation.z - planned.translation.z).abs() < 1e-3);
+    let held = close(&mut w, &mut g, d.pose, &spec, Some(1), &mut trace);
+    assert_eq!(held, vec![1]);
+    assert!(trace.touched_in_close);
+    assert!(g.span(&w).0 < 0.04 + spec.finger_thickness + 0.002, "the jaws stalled on the box");
+    trace.held_after_close = true;
+    let start_z = w.object_mass_centre(1).unwrap().1.z;
+    let lost = lift_and_hold(&mut w, &mut g, d.pose, &spec, Some(1), &mut trace, true);
+    assert!(!lost && trace.lost_at.is_none());
+    let rise = w.object_mass_centre(1).unwrap().1.z - start_z;
+    assert!((rise - spec.lift).abs() < 0.01, "the box rose {rise} m of the {} m lift", spec.lift);
 }

@@ -1,5 +1,6 @@
-//! A thin owner of rapier's sets and pipeline, with the operations the harness needs:
-//! spawn an object model, add static boxes, step, and measure motion.
+//! The owner of rapier's sets and pipeline, behind the operations the harness needs: spawn an
+//! object model, add static boxes and gripper bodies, step, and measure motion. The sets are
+//! private, so every change to the world goes through these operations.
 //!
 //! Stepping is single-threaded (rapier's `parallel` feature is off): a world's evolution then
 //! depends only on what was inserted and in which order, never on the machine's thread count.
@@ -94,17 +95,21 @@ pub struct PhysicsWorld {
     // call (`grasp_step`), so nothing overwrites these and restores them later.
     gravity: Vector3<f32>,
     params: IntegrationParameters,
-    pub bodies: RigidBodySet,
-    pub colliders: ColliderSet,
-    pub impulse_joints: ImpulseJointSet,
-    pub multibody_joints: MultibodyJointSet,
-    pub islands: IslandManager,
+    // The sets are private: the harness reads bodies and colliders through `body`, `collider`
+    // and indexing by handle, and changes the world only through the operations below, so
+    // every insertion, removal and step goes through one place (and a step's parameters are
+    // always the ones it was given).
+    bodies: RigidBodySet,
+    colliders: ColliderSet,
+    impulse_joints: ImpulseJointSet,
+    multibody_joints: MultibodyJointSet,
+    islands: IslandManager,
     broad_phase: BroadPhaseBvh,
     narrow_phase: NarrowPhase,
     ccd: CCDSolver,
     pipeline: PhysicsPipeline,
     /// Steps taken since creation.
-    pub steps: u64,
+    steps: u64,
     ccd_enabled: bool,
     fault: Option<PhysicsFault>,
 }
@@ -129,6 +134,35 @@ impl Clone for PhysicsWorld {
             ccd_enabled: self.ccd_enabled,
             fault: self.fault.clone(),
         }
+    }
+}
+
+/// A body by a handle the caller holds for a live body (as rapier's sets index): panics if it
+/// was removed. [`PhysicsWorld::body`] is the checked form.
+impl std::ops::Index<RigidBodyHandle> for PhysicsWorld {
+    type Output = RigidBody;
+    fn index(&self, handle: RigidBodyHandle) -> &RigidBody {
+        &self.bodies[handle]
+    }
+}
+
+impl std::ops::IndexMut<RigidBodyHandle> for PhysicsWorld {
+    fn index_mut(&mut self, handle: RigidBodyHandle) -> &mut RigidBody {
+        &mut self.bodies[handle]
+    }
+}
+
+/// A collider by a handle the caller holds for a live collider: panics if it was removed.
+impl std::ops::Index<ColliderHandle> for PhysicsWorld {
+    type Output = Collider;
+    fn index(&self, handle: ColliderHandle) -> &Collider {
+        &self.colliders[handle]
+    }
+}
+
+impl std::ops::IndexMut<ColliderHandle> for PhysicsWorld {
+    fn index_mut(&mut self, handle: ColliderHandle) -> &mut Collider {
+        &mut self.colliders[handle]
     }
 }
 
@@ -332,6 +366,68 @@ impl PhysicsWorld {
             .fold(0.0, f32::max)
     }
 
+    /// The body of `handle`, if it is (still) in the world.
+    pub fn body(&self, handle: RigidBodyHandle) -> Option<&RigidBody> {
+        self.bodies.get(handle)
+    }
+
+    /// The body of `handle`, to change its state (velocity, sleep, enabled), if it is in the world.
+    pub fn body_mut(&mut self, handle: RigidBodyHandle) -> Option<&mut RigidBody> {
+        self.bodies.get_mut(handle)
+    }
+
+    /// The collider of `handle`, if it is in the world.
+    pub fn collider(&self, handle: ColliderHandle) -> Option<&Collider> {
+        self.colliders.get(handle)
+    }
+
+    /// Every collider in the world, with its handle.
+    pub fn colliders(&self) -> impl Iterator<Item = (ColliderHandle, &Collider)> {
+        self.colliders.iter()
+    }
+
+    /// Steps taken since the world was made.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// Adds a body (a gripper's palm or finger; objects come in through [`Self::spawn`]).
+    pub fn insert_body(&mut self, body: RigidBody) -> RigidBodyHandle {
+        self.bodies.insert(body)
+    }
+
+    /// Adds a collider attached to `parent`.
+    pub fn insert_collider(&mut self, collider: Collider, parent: RigidBodyHandle) -> ColliderHandle {
+        self.colliders.insert_with_parent(collider, parent, &mut self.bodies)
+    }
+
+    /// Adds a joint between two bodies, waking both.
+    pub fn insert_joint(
+        &mut self,
+        a: RigidBodyHandle,
+        b: RigidBodyHandle,
+        joint: impl Into<GenericJoint>,
+    ) -> ImpulseJointHandle {
+        self.impulse_joints.insert(a, b, joint, true)
+    }
+
+    /// The joint of `handle`, to drive its motor; `wake` wakes the bodies it joins.
+    pub fn joint_mut(&mut self, handle: ImpulseJointHandle, wake: bool) -> Option<&mut ImpulseJoint> {
+        self.impulse_joints.get_mut(handle, wake)
+    }
+
+    /// Removes a body with its colliders and joints.
+    pub fn remove_body(&mut self, handle: RigidBodyHandle) {
+        self.bodies.remove(
+            handle,
+            &mut self.islands,
+            &mut self.colliders,
+            &mut self.impulse_joints,
+            &mut self.multibody_joints,
+            true,
+        );
+    }
+
     /// A fixed box (table, wall) with half extents `half` at `pose`.
     pub fn add_fixed_box(&mut self, pose: Isometry3<f32>, half: Vector3<f32>, friction: f32) -> ColliderHandle {
         let collider = ColliderBuilder::cuboid(half.x, half.y, half.z)
@@ -454,14 +550,7 @@ impl PhysicsWorld {
     /// Removes bodies with their colliders and joints.
     pub fn remove_bodies(&mut self, bodies: &[BodyInfo]) {
         for b in bodies {
-            self.bodies.remove(
-                b.handle,
-                &mut self.islands,
-                &mut self.colliders,
-                &mut self.impulse_joints,
-                &mut self.multibody_joints,
-                true,
-            );
+            self.remove_body(b.handle);
         }
     }
 

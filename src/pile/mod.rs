@@ -224,9 +224,7 @@ impl Pile {
 
     /// Whether object `o` is still in the world (not lifted away, not removed by hand).
     pub fn is_present(&self, o: &PileObject) -> bool {
-        o.bodies
-            .first()
-            .is_some_and(|b| self.world.bodies.get(b.handle).is_some())
+        o.bodies.first().is_some_and(|b| self.world.body(b.handle).is_some())
     }
 
     /// Ids of the objects still in the world.
@@ -242,7 +240,7 @@ impl Pile {
     pub fn position(&self, id: u32) -> Option<Vector3<f32>> {
         let o = self.objects.iter().find(|o| o.id == id)?;
         let b = o.bodies.first()?;
-        self.world.bodies.get(b.handle).map(|rb| *rb.translation())
+        self.world.body(b.handle).map(|rb| *rb.translation())
     }
 
     /// Takes objects out of the world (lifted away, or removed by hand). They stay in
@@ -355,7 +353,7 @@ impl Pile {
     pub fn sleep(&mut self) {
         for o in &self.objects {
             for b in &o.bodies {
-                if let Some(rb) = self.world.bodies.get_mut(b.handle) {
+                if let Some(rb) = self.world.body_mut(b.handle) {
                     if rb.is_dynamic() {
                         rb.sleep();
                     }
@@ -374,7 +372,7 @@ fn settle(world: &mut PhysicsWorld, bodies: &[BodyInfo], speed: f32, window: u32
     let snapshot = |w: &PhysicsWorld| -> Vec<Option<Isometry3<f32>>> {
         bodies
             .iter()
-            .map(|b| w.bodies.get(b.handle).map(|rb| *rb.position()))
+            .map(|b| w.body(b.handle).map(|rb| *rb.position()))
             .collect()
     };
     let limit = speed * window as f32 * world.dt();
@@ -414,7 +412,7 @@ const FALLEN_Z: f32 = -0.5;
 /// for ever and keep the pile from counting as settled.
 fn freeze_fallen(world: &mut PhysicsWorld, bodies: &[BodyInfo]) {
     for b in bodies {
-        if let Some(rb) = world.bodies.get_mut(b.handle) {
+        if let Some(rb) = world.body_mut(b.handle) {
             if rb.is_enabled() && rb.translation().z < FALLEN_Z {
                 rb.set_enabled(false);
             }
@@ -427,7 +425,7 @@ fn landed(world: &PhysicsWorld, objects: &[PileObject]) -> bool {
     objects
         .iter()
         .flat_map(|o| o.bodies.iter())
-        .all(|b| !world.bodies[b.handle].is_enabled() || world.point_speed(b) < LAND_SPEED)
+        .all(|b| !world[b.handle].is_enabled() || world.point_speed(b) < LAND_SPEED)
 }
 
 /// Upper bound on how far any point within `radius` of the body origin moved from `a` to `b`.
@@ -437,7 +435,7 @@ fn point_displacement(a: &Isometry3<f32>, b: &Isometry3<f32>, radius: f32) -> f3
 
 fn wake_all(world: &mut PhysicsWorld, objects: &[PileObject]) {
     for b in objects.iter().flat_map(|o| o.bodies.iter()) {
-        if let Some(rb) = world.bodies.get_mut(b.handle) {
+        if let Some(rb) = world.body_mut(b.handle) {
             rb.wake_up(true);
         }
     }
@@ -493,8 +491,8 @@ fn drop_pose(
 fn world_aabb(world: &PhysicsWorld, o: &PileObject) -> Aabb {
     o.bodies
         .iter()
-        .filter_map(|b| world.bodies.get(b.handle))
-        .flat_map(|rb| rb.colliders().iter().map(|h| world.colliders[*h].compute_aabb()))
+        .filter_map(|b| world.body(b.handle))
+        .flat_map(|rb| rb.colliders().iter().map(|h| world[*h].compute_aabb()))
         .reduce(|a, b| a.merged(&b))
         .unwrap_or_else(|| Aabb::new(Point3::origin(), Point3::origin()))
 }

@@ -21,7 +21,7 @@ fn objects_beyond_the_neighbourhood_are_held_still_and_released_as_they_were() {
     pile.hold_still_beyond([0.0, 0.0], 0.0, None, 0.10);
     let kind = |pile: &super::Pile, id: u32| {
         let o = pile.objects.iter().find(|o| o.id == id).expect("object");
-        pile.world.bodies[o.bodies[0].handle].body_type()
+        pile.world[o.bodies[0].handle].body_type()
     };
     assert_eq!(kind(&pile, 1), RigidBodyType::Dynamic);
     assert_eq!(
@@ -34,7 +34,7 @@ fn objects_beyond_the_neighbourhood_are_held_still_and_released_as_they_were() {
 
     // Shove box 1 into box 3's path: box 3 does not give way while held.
     let o1 = pile.objects[0].bodies[0].handle;
-    pile.world.bodies[o1].set_linvel(nalgebra::Vector3::new(0.0, 3.0, 0.0), true);
+    pile.world[o1].set_linvel(nalgebra::Vector3::new(0.0, 3.0, 0.0), true);
     let at = pile.position(3).unwrap();
     for _ in 0..120 {
         pile.world.step();
@@ -51,7 +51,7 @@ fn objects_beyond_the_neighbourhood_are_held_still_and_released_as_they_were() {
     assert_eq!(kind(&pile, 3), RigidBodyType::Dynamic);
     let o3 = pile.objects[2].bodies[0].handle;
     assert!(
-        pile.world.bodies[o3].is_sleeping(),
+        pile.world[o3].is_sleeping(),
         "it slept when held, and is released asleep"
     );
 }
@@ -69,7 +69,7 @@ fn a_released_object_still_rests_on_the_table() {
     }
     pile.release_held();
     let o2 = pile.objects[1].bodies[0].handle;
-    pile.world.bodies[o2].wake_up(true);
+    pile.world[o2].wake_up(true);
     for _ in 0..120 {
         pile.world.step();
     }
@@ -88,10 +88,10 @@ fn a_settled_pile_sleeps_after_resettling_only_when_asked() {
     let asleep = |pile: &super::Pile| {
         pile.objects
             .iter()
-            .all(|o| pile.world.bodies[o.bodies[0].handle].is_sleeping())
+            .all(|o| pile.world[o.bodies[0].handle].is_sleeping())
     };
     for o in &pile.objects {
-        pile.world.bodies[o.bodies[0].handle].wake_up(true);
+        pile.world[o.bodies[0].handle].wake_up(true);
     }
     let (settled, _) = pile.resettle(&scene.spec.physics, 240);
     assert!(settled);
@@ -101,7 +101,7 @@ fn a_settled_pile_sleeps_after_resettling_only_when_asked() {
     );
     scene.spec.physics.sleep_after_settle = true;
     for o in &pile.objects {
-        pile.world.bodies[o.bodies[0].handle].wake_up(true);
+        pile.world[o.bodies[0].handle].wake_up(true);
     }
     let (settled, _) = pile.resettle(&scene.spec.physics, 240);
     assert!(settled);

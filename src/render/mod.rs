@@ -115,7 +115,7 @@ impl SceneGeometry {
             .flat_map(|o| {
                 o.bodies
                     .iter()
-                    .map(|b| pile.world.bodies.get(b.handle).map(|rb| *rb.position()))
+                    .map(|b| pile.world.body(b.handle).map(|rb| *rb.position()))
             })
             .collect()
     }

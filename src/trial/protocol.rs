@@ -366,7 +366,7 @@ fn strays(pile: &Pile, scene: &Scene) -> Vec<u32> {
         .iter()
         .filter(|o| pile.is_present(o))
         .filter(|o| {
-            let rb = &pile.world.bodies[o.bodies[0].handle];
+            let rb = &pile.world[o.bodies[0].handle];
             let p = *rb.translation();
             let off_table = !rb.is_enabled() || p.x.abs() > tx || p.y.abs() > ty || p.z < -0.01;
             let in_view = home

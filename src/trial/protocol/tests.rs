@@ -303,8 +303,8 @@ fn a_pile_that_blows_up_again_from_its_restored_state_ends_the_trial_flagged() {
     let scene = default_scene();
     let mut pile = pile_of_boxes(&scene, &[BoxAt::small(-0.1, 0.0, 0.3), BoxAt::small(0.12, 0.05, 1.2)]);
     let body = pile.objects[0].bodies[0].handle;
-    let collider = pile.world.bodies[body].colliders()[0];
-    pile.world.colliders[collider].set_mass(1e-6);
+    let collider = pile.world[body].colliders()[0];
+    pile.world[collider].set_mass(1e-6);
     let mut oracle = policy_by_name("oracle").unwrap();
     let t = clear(pile, oracle.as_mut(), &ProtocolSpec::default());
     assert_eq!(t.end, TrialEnd::PhysicsError);
@@ -350,7 +350,7 @@ fn a_grasp_on_its_neighbourhood_holds_the_rest_still_until_the_settle_after_it()
     let left = pile.present_ids();
     assert_eq!(left.len(), 1);
     let o = pile.objects.iter().find(|o| o.id == left[0]).unwrap();
-    let rb = &pile.world.bodies[o.bodies[0].handle];
+    let rb = &pile.world[o.bodies[0].handle];
     assert!(
         rb.is_dynamic() && rb.is_sleeping(),
         "released at rest, and the pile put to sleep"
