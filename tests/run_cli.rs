@@ -286,7 +286,7 @@ fn the_learned_back_ends_without_their_files_or_with_bad_ones_are_rejected() {
     std::fs::write(&bad, [0xffu8; 64]).unwrap();
     expect_run_rejected(
         &["--policy", "pmsgp", "--detector-model", bad.to_str().unwrap()],
-        &["corrupt.onnx", "ONNX"],
+        &["corrupt.onnx", "ONNX", "(--detector-model)"],
     );
 }
 

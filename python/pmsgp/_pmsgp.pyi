@@ -227,6 +227,7 @@ def run(
     out: _Path,
     trials: int = 1,
     resume: bool = False,
+    resume_any_build: bool = False,
     renderer: str = "auto",
     segmenter: Optional[str] = None,
     detector: Optional[str] = None,
@@ -236,4 +237,5 @@ def run(
     debug_dir: Optional[_Path] = None,
 ) -> dict[str, Any]:
     """Runs trials by the paper's protocol into `out`; returns summary.json's metrics.
-    `debug_dir` gets a picture of every plan of pmsgp and its ablations."""
+    `debug_dir` gets a picture of every plan of pmsgp and its ablations. `resume=True` carries
+    an interrupted run on; `resume_any_build=True` also when another build made its trials."""

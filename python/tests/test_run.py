@@ -81,6 +81,23 @@ def test_a_debug_dir_gets_a_picture_of_every_pmsgp_plan(scene: pmsgp.Scene, tmp_
     assert len(jaws) == sum(1 for r in attempts if r["x"]), names
 
 
+def test_a_run_another_build_made_resumes_only_when_asked_and_names_the_keyword(
+    scene: pmsgp.Scene, tmp_path: Path
+) -> None:
+    pmsgp.run(scene, deepest_point, trials=1, out=tmp_path, renderer="cpu")
+    run_json = tmp_path / "run.json"
+    record = json.loads(run_json.read_text())
+    record["build"]["revision"] = "v0-elsewhere"
+    run_json.write_text(json.dumps(record))
+    # The library's message names Python's keyword, not the command line's flag.
+    with pytest.raises(pmsgp.InputError, match="v0-elsewhere.*pass `resume_any_build`") as e:
+        pmsgp.run(scene, deepest_point, trials=2, out=tmp_path, renderer="cpu", resume=True)
+    assert "--" not in str(e.value)
+    m = pmsgp.run(scene, deepest_point, trials=2, out=tmp_path, renderer="cpu", resume=True, resume_any_build=True)
+    assert m["resumed"] == 1 and m["trials"] == 2
+    assert "v0-elsewhere" in json.dumps(json.loads(run_json.read_text())["earlier_builds"])
+
+
 def test_a_raising_policy_ends_its_trial_with_the_traceback_and_resumes(scene: pmsgp.Scene, tmp_path: Path) -> None:
     failing = {pmsgp.trial_seed(scene.seed, 1)}
 

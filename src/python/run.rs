@@ -21,10 +21,13 @@ use std::sync::atomic::{AtomicBool, Ordering};
 /// Policy named `python`). Trials run in parallel on the harness's threads; the interpreter is
 /// let go while the physics and the renderer work, so a callable's own Python runs beside
 /// them. A callable that raises ends its trial: PolicyError carries the traceback, the trials
-/// before it are written, and `resume=True` carries the run on. `debug_dir` gets a picture of
-/// every plan of pmsgp and its ablations, as `pmsgp run --debug-dir`.
+/// before it are written, and `resume=True` carries the run on (`resume_any_build=True` also
+/// when another build of pmsgp made its trials, recorded in run.json). `debug_dir` gets a
+/// picture of every plan of pmsgp and its ablations, as `pmsgp run --debug-dir`. A single run
+/// is not cut into shards, as on the command line (`--shard` shards experiments, reproductions
+/// and sweeps); its trials run in parallel instead.
 #[pyfunction]
-#[pyo3(signature = (scene, policy, *, out, trials = 1, resume = false, renderer = "auto", segmenter = None, detector = None, detector_model = None, progress = false, cache_dir = None, debug_dir = None))]
+#[pyo3(signature = (scene, policy, *, out, trials = 1, resume = false, resume_any_build = false, renderer = "auto", segmenter = None, detector = None, detector_model = None, progress = false, cache_dir = None, debug_dir = None))]
 #[allow(clippy::too_many_arguments)]
 pub fn run(
     py: Python<'_>,
@@ -33,6 +36,7 @@ pub fn run(
     out: PathBuf,
     trials: u32,
     resume: bool,
+    resume_any_build: bool,
     renderer: &str,
     segmenter: Option<String>,
     detector: Option<String>,
@@ -90,7 +94,7 @@ pub fn run(
         renderer: renderer_choice(renderer)?,
         debug_dir,
         resume,
-        resume_any_build: false,
+        resume_any_build,
     };
     // Ctrl-C: the interpreter notes the signal; each progress event (every attempt) asks for it,
     // and a run told to stop starts no new trial (KeyboardInterrupt once those running are

@@ -59,21 +59,63 @@ fn run() -> anyhow::Result<()> {
     Ok(())
 }
 
-/// The error's message with a request value's name as the flag that gives it: the library names
-/// the value (`image_size: ...`), the command line shows `--image-size: ...`.
+/// The error's message with the library's value names as the flags that give them: the library
+/// names a value (`image_size: ...` leading an [`pmsgp::Error::Argument`], or `` `detector_model` ``
+/// inside any message), the command line shows `--image-size: ...` and `--detector-model`. A
+/// name that is no flag of this CLI stays as it is.
 fn as_flags(e: &anyhow::Error) -> String {
-    let full = format!("{e:#}");
-    let Some(pmsgp::Error::Argument { name, message }) = e.downcast_ref::<pmsgp::Error>() else {
-        return full;
-    };
-    let flag = name.replace('_', "-");
     let cli = <Cli as clap::CommandFactory>::command();
-    let is_flag = cli
+    let flags: Vec<String> = cli
         .get_arguments()
         .chain(cli.get_subcommands().flat_map(|c| c.get_arguments()))
-        .any(|a| a.get_long() == Some(flag.as_str()));
-    if !is_flag {
-        return full;
+        .filter_map(|a| a.get_long().map(str::to_owned))
+        .collect();
+    let is_flag = |name: &str| flags.iter().any(|f| *f == name.replace('_', "-"));
+    let mut full = format!("{e:#}");
+    if let Some(pmsgp::Error::Argument { name, message }) = e.downcast_ref::<pmsgp::Error>() {
+        if is_flag(name) {
+            let flag = name.replace('_', "-");
+            full = full.replacen(&format!("{name}: {message}"), &format!("--{flag}: {message}"), 1);
+        }
     }
-    full.replacen(&format!("{name}: {message}"), &format!("--{flag}: {message}"), 1)
+    backticked_as_flags(&full, is_flag)
+}
+
+/// Each `` `name` `` in `text` for which `is_flag` holds, as `--name` (underscores as dashes).
+fn backticked_as_flags(text: &str, is_flag: impl Fn(&str) -> bool) -> String {
+    let mut out = String::with_capacity(text.len());
+    let mut rest = text;
+    while let Some(open) = rest.find('`') {
+        let Some(len) = rest[open + 1..].find('`') else { break };
+        let name = &rest[open + 1..open + 1 + len];
+        out.push_str(&rest[..open]);
+        if !name.is_empty() && name.chars().all(|c| c.is_ascii_lowercase() || c == '_') && is_flag(name) {
+            out.push_str("--");
+            out.push_str(&name.replace('_', "-"));
+        } else {
+            out.push_str(&rest[open..open + len + 2]);
+        }
+        rest = &rest[open + len + 2..];
+    }
+    out.push_str(rest);
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::backticked_as_flags;
+
+    #[test]
+    fn backticked_value_names_become_flags_and_nothing_else_changes() {
+        let is_flag = |n: &str| matches!(n, "detector_model" | "renderer");
+        assert_eq!(
+            backticked_as_flags("needs `detector_model`; or (`renderer` cpu)", is_flag),
+            "needs --detector-model; or (--renderer cpu)"
+        );
+        // Not a flag, not a plain name, or an unclosed quote: left as written.
+        assert_eq!(
+            backticked_as_flags("`trial` x `a-b` `Z` `", is_flag),
+            "`trial` x `a-b` `Z` `"
+        );
+    }
 }
