@@ -85,7 +85,7 @@ def test_a_run_another_build_made_resumes_only_when_asked_and_names_the_keyword(
     scene: pmsgp.Scene, tmp_path: Path
 ) -> None:
     pmsgp.run(scene, deepest_point, trials=1, out=tmp_path, renderer="cpu")
-    run_json = tmp_path / "run.json"
+    run_json = tmp_path / "trials" / "run.json"
     record = json.loads(run_json.read_text())
     record["build"]["revision"] = "v0-elsewhere"
     run_json.write_text(json.dumps(record))
@@ -168,6 +168,9 @@ def test_ctrl_c_stops_a_run_resumably(scene: pmsgp.Scene, tmp_path: Path) -> Non
     import os
     import signal
 
+    # Python installs its KeyboardInterrupt handler only where SIGINT was not ignored when it
+    # started, and a shell's background job (`nohup ... &`) starts with SIGINT ignored.
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
     sent: list[bool] = []
 
     def interrupting(obs: pmsgp.Observation) -> pmsgp.ImageGrasp | None:
@@ -176,14 +179,17 @@ def test_ctrl_c_stops_a_run_resumably(scene: pmsgp.Scene, tmp_path: Path) -> Non
             os.kill(os.getpid(), signal.SIGINT)
         return deepest_point(obs)
 
-    # Twelve trials: on a loaded machine the two running when the interrupt is seen, and a few
-    # more, may finish first; what matters is that not all of them start.
-    with pytest.raises(KeyboardInterrupt):
-        pmsgp.run(scene, interrupting, trials=12, out=tmp_path, renderer="cpu")
-    written = sorted((tmp_path / "trials").glob("trial-*.json"))
-    assert 1 <= len(written) < 12
-    m = pmsgp.run(scene, interrupting, trials=12, out=tmp_path, renderer="cpu", resume=True)
-    assert m["resumed"] == len(written) and m["trials"] == 12
+    try:
+        # Twelve trials: on a loaded machine the two running when the interrupt is seen, and a few
+        # more, may finish first; what matters is that not all of them start.
+        with pytest.raises(KeyboardInterrupt):
+            pmsgp.run(scene, interrupting, trials=12, out=tmp_path, renderer="cpu")
+        written = sorted((tmp_path / "trials").glob("trial-*.json"))
+        assert 1 <= len(written) < 12
+        m = pmsgp.run(scene, interrupting, trials=12, out=tmp_path, renderer="cpu", resume=True)
+        assert m["resumed"] == len(written) and m["trials"] == 12
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def test_a_python_policy_gives_the_same_rows_on_one_thread_as_on_two(tmp_path: Path) -> None:
