@@ -1,7 +1,8 @@
 //! One view of a settled 100-object pile (extreme-clutter-household) on each renderer: the
 //! full 1280x720 frame (TVA's global search), the 224x224 centre region that local view
 //! alignment re-renders, and the one pixel under a grasp centre that an attempt's bookkeeping
-//! renders for the true instance.
+//! renders for the true instance; and a trial's renderer start (a new renderer, its pile's
+//! meshes prepared, one 224 region drawn), which every trial pays once.
 //! The GPU half is skipped, saying why, where no adapter exists.
 
 use criterion::{criterion_group, criterion_main, Criterion};
@@ -37,6 +38,21 @@ fn render(c: &mut Criterion) {
                 b.iter(|| r.render(&cam, &poses, region).expect("render"))
             });
         }
+    }
+    group.finish();
+
+    let mut group = c.benchmark_group("renderer_start_100_objects");
+    group.sample_size(10);
+    let region = Region::centred(&cam.intrinsics, 224);
+    let start = |mut r: Box<dyn Renderer>| {
+        r.prepare(&geometry).expect("prepare");
+        r.render(&cam, &poses, region).expect("render")
+    };
+    group.bench_function("cpu_new_prepare_render", |b| b.iter(|| start(Box::new(CpuRenderer::new()))));
+    if GpuRenderer::new().is_ok() {
+        group.bench_function("gpu_new_prepare_render", |b| {
+            b.iter(|| start(Box::new(GpuRenderer::new().expect("adapter"))))
+        });
     }
     group.finish();
 }

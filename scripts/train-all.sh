@@ -61,6 +61,11 @@ if [ "${SAVE:-0}" = 1 ]; then
     done
     exit 0
 fi
+# Each training at niceness 10 (background work), not 10 more than this script's own: run as
+# `nohup nice scripts/train-all.sh` it would otherwise sit at 19, starved by any other
+# background job (measured: 8 % of a core beside a niced dataset).
+here=$(nice)
+lower=$((here < 10 ? 10 - here : 0))
 for arch in $archs; do
     out="$runs/$arch"
     mkdir -p "$out"
@@ -73,7 +78,7 @@ for arch in $archs; do
     while [ "$(jobs -rp | wc -l)" -ge "$jobs" ]; do wait -n || true; done
     if [ "$device" = cpu ]; then
         # shellcheck disable=SC2046
-        PYTHONPATH=scripts/train nice "$py" -m pmsgp_train.train --arch "$arch" --dataset "$data" \
+        PYTHONPATH=scripts/train nice -n "$lower" "$py" -m pmsgp_train.train --arch "$arch" --dataset "$data" \
             --out "$out" --recipe cpu --epochs "${EPOCHS:-100}" --batches-per-epoch "${BATCHES:-500}" \
             --patience "${PATIENCE:-5}" \
             --threads "${THREADS:-1}" $(levers "$arch") --val-images "$val" --quiet "${resume[@]}" \
