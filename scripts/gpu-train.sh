@@ -52,7 +52,7 @@ if [ "$device" != cpu ]; then
         || { echo "gpu-train.sh: $py's torch sees no GPU; DEVICE=cpu runs the plumbing on the CPU" >&2; exit 2; }
 fi
 "$py" -c 'import skimage, tifffile, PIL, tqdm, onnx, onnxruntime' \
-    || { echo "gpu-train.sh: $py lacks a training package (scripts/train/requirements.txt)" >&2; exit 2; }
+    || { echo "gpu-train.sh: $py lacks a training package (scripts/train/pyproject.toml)" >&2; exit 2; }
 if [ -n "${DATA_DIR:-}" ]; then
     data=$DATA_DIR # a dataset made elsewhere (carried, or a small one for the plumbing's test)
 else
