@@ -4,7 +4,9 @@
 # commands, pmsgp-train, pmsgp-train-export, ...); idempotent (scripts/venv.sh).
 # The lock is made from pyproject.toml's pins by uv (PyPI's `uv`):
 #   uv pip compile scripts/train/pyproject.toml --extra test --generate-hashes \
-#       --python-version 3.11 --no-header -o scripts/train/requirements.lock
+#       --python-version 3.11 --python-platform x86_64-manylinux_2_28 --no-header \
+#       -o scripts/train/requirements.lock
+# (resolved for x86-64 Linux, the machines this runs on: torch's CUDA wheels come unconditionally).
 set -euo pipefail
 HERE="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 ROOT="$(cd "$HERE/../.." && pwd)"
