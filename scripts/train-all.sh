@@ -11,7 +11,8 @@
 # torch threads each, its output in RUNS/<arch>/train.log; JOBS of them at once (default: the
 # machine's cores), taken in ARCHS order (default: PMSGP's GR-ConvNet first, then the cheap
 # GG-CNNs, then the expensive FCG-Net and SE-ResUNet), the next started when one converges; the
-# script waits for them all. Interrupted, it loses at most one epoch per network: run it again.
+# script waits for them all. Interrupted, it loses at most the last two minutes of each network's
+# training (train.py's partial.pt within an epoch): run it again.
 # The CPU levers are chosen per network by measurement (python -m pmsgp_train.bench;
 # scripts/train/README.md, "CPU levers"), and each is named on the model card:
 #   grconvnet    the 16-channel published variant, channels-last (fp32)
@@ -56,7 +57,7 @@ levers() {
 record=${TRAIN_RECORD:-assets/training}
 if [ "${SAVE:-0}" = 1 ]; then
     for arch in $archs; do
-        [ -f "$runs/$arch/checkpoint.pt" ] || continue
+        [ -f "$runs/$arch/checkpoint.pt" ] || [ -f "$runs/$arch/partial.pt" ] || continue
         PYTHONPATH=scripts/train "$py" -m pmsgp_train.record save --run "$runs/$arch" --to "$record/$arch"
     done
     exit 0
@@ -69,11 +70,11 @@ lower=$((here < 10 ? 10 - here : 0))
 for arch in $archs; do
     out="$runs/$arch"
     mkdir -p "$out"
-    if [ ! -f "$out/checkpoint.pt" ] && [ -f "$record/$arch/RECORD.json" ]; then
+    if [ ! -f "$out/checkpoint.pt" ] && [ ! -f "$out/partial.pt" ] && [ -f "$record/$arch/RECORD.json" ]; then
         PYTHONPATH=scripts/train "$py" -m pmsgp_train.record restore --from "$record/$arch" --run "$out"
     fi
     resume=()
-    [ -f "$out/checkpoint.pt" ] && resume=(--resume)
+    { [ -f "$out/checkpoint.pt" ] || [ -f "$out/partial.pt" ]; } && resume=(--resume)
     # At most JOBS trainings at once: wait for one to end before starting the next.
     while [ "$(jobs -rp | wc -l)" -ge "$jobs" ]; do wait -n || true; done
     if [ "$device" = cpu ]; then

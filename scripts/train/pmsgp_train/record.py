@@ -9,7 +9,8 @@ this one).
 export and accuracy read: the weights, arch, recipe and epoch); and checkpoint.pt whole, so
 that a resumed run continues exactly, when it is at most `max_mb` (GG-CNN's 0.8 MB, the
 16-channel GR-ConvNet's 6 MB, FCG-Net's 24 MB; not SE-ResUNet's 196 MB, whose record then says
-that a new machine starts it again). Every file is written whole under a temporary name and
+that a new machine starts it again), and likewise partial.pt, the epoch in progress (train.py),
+so a new machine carries on within the epoch the last one was cut in. Every file is written whole under a temporary name and
 renamed, and the record's RECORD.json lists what it holds. `restore` copies a record into a run
 folder that has no checkpoint (it never overwrites a run in progress).
 """
@@ -42,7 +43,7 @@ def _write_atomic(src: Path | None, dest: Path, obj: Any = None) -> None:
 def save(run: Path, to: Path, max_mb: float = 32.0) -> dict[str, Any]:
     """Copies the record of the run in `run` into `to`; returns what RECORD.json says."""
     run, to = Path(run), Path(to)
-    if not (run / "checkpoint.pt").is_file():
+    if not (run / "checkpoint.pt").is_file() and not (run / "partial.pt").is_file():
         raise FileNotFoundError(f"{run / 'checkpoint.pt'}: no training run to save")
     to.mkdir(parents=True, exist_ok=True)
     kept = []
@@ -55,24 +56,29 @@ def save(run: Path, to: Path, max_mb: float = 32.0) -> dict[str, Any]:
         best.pop("optimizer", None)
         _write_atomic(None, to / "best.pt", best)
         kept.append("best.pt")
-    size_mb = (run / "checkpoint.pt").stat().st_size / 1e6
-    ckpt = torch.load(run / "checkpoint.pt", map_location="cpu", weights_only=False)
+    # The whole state (checkpoint.pt, and partial.pt of the epoch in progress) or none of it.
+    state = [n for n in ("checkpoint.pt", "partial.pt") if (run / n).is_file()]
+    size_mb = max((run / n).stat().st_size / 1e6 for n in state)
     resumable = size_mb <= max_mb
-    if resumable:
-        _write_atomic(run / "checkpoint.pt", to / "checkpoint.pt")
-        kept.append("checkpoint.pt")
-    elif (to / "checkpoint.pt").exists():
-        (to / "checkpoint.pt").unlink()
+    for name in ("checkpoint.pt", "partial.pt"):
+        if resumable and name in state:
+            _write_atomic(run / name, to / name)
+            kept.append(name)
+        elif (to / name).exists():
+            (to / name).unlink()
+    ckpt = torch.load(run / "checkpoint.pt", map_location="cpu", weights_only=False) if "checkpoint.pt" in state else {}
+    part = torch.load(run / "partial.pt", map_location="cpu", weights_only=False) if "partial.pt" in state else None
     info = {
         "files": kept,
-        "epochs_done": int(ckpt["epoch"]),
+        "epochs_done": int(ckpt.get("epoch", 0)),
+        "batches_into_next": int(part["batches_done"]) if part is not None and part["epoch"] == ckpt.get("epoch", 0) else 0,
         "best_epoch": ckpt.get("best_epoch"),
         "checkpoint_mb": round(size_mb, 1),
         "resumable": resumable,
         "note": (
-            "checkpoint.pt kept: a new machine resumes this run exactly"
+            f"{' and '.join(state)} kept: a new machine resumes this run exactly"
             if resumable
-            else f"checkpoint.pt ({size_mb:.0f} MB) is over {max_mb:.0f} MB and not kept: a new machine starts this network again"
+            else f"{' and '.join(state)} ({size_mb:.0f} MB) over {max_mb:.0f} MB and not kept: a new machine starts this network again"
         ),
     }
     tmp = to / "RECORD.json.tmp"
@@ -84,8 +90,9 @@ def save(run: Path, to: Path, max_mb: float = 32.0) -> dict[str, Any]:
 def restore(record: Path, run: Path) -> list[str]:
     """Copies a record into `run` (which holds no checkpoint); returns the files copied."""
     record, run = Path(record), Path(run)
-    if (run / "checkpoint.pt").exists():
-        raise FileExistsError(f"{run / 'checkpoint.pt'} exists: a run is here, nothing restored")
+    for name in ("checkpoint.pt", "partial.pt"):
+        if (run / name).exists():
+            raise FileExistsError(f"{run / name} exists: a run is here, nothing restored")
     info = json.loads((record / "RECORD.json").read_text())
     if not info["resumable"]:
         return []

@@ -4,7 +4,7 @@
         [--epochs N] [--batches-per-epoch N] [--batch-size N] [--images N] [--val-images N]
         [--channels C] [--precision fp32|bf16] [--channels-last]
         [--depth stereo|perfect] [--background keep|white] [--device cpu|cuda] [--seed S]
-        [--workers N] [--threads N] [--resume]
+        [--workers N] [--threads N] [--resume] [--partial-seconds S]
 
 Recipes: `paper` is the public code's defaults (Adam lr 1e-3, batch 8, 50 epochs of 1000
 batches, rotation and zoom augmentation); `cpu` is the same with fewer samples (README table),
@@ -13,7 +13,11 @@ never a changed architecture. Flags override the recipe's values.
 Reproducibility without global RNG state: the initial weights come from `seed`; the image
 order of epoch e from (seed, e); each sample's augmentation from (seed, e, position in the
 epoch); head dropout from a generator seeded with (seed, e). So the state to resume from is
-(model, optimiser, epochs done), and a resumed run repeats a straight run exactly.
+(model, optimiser, epochs done), and a resumed run repeats a straight run exactly. Within an
+epoch, partial.pt (every `--partial-seconds`, default 120, of training) adds the batches done,
+their summed loss and the dropout generator's state, so an interrupted run loses at most that
+much, not the epoch (FCG-Net's epoch is about 2 CPU-hours here): a run resumed from it repeats
+a straight run exactly too.
 
 Outputs in OUT: checkpoint.pt (after every epoch, written then renamed), best.pt (the best
 validation so far, by `selection_key`), log.csv (epoch, train_loss, val_loss, val_acc, val_mga,
@@ -35,7 +39,7 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 import torch
@@ -150,15 +154,20 @@ def epoch_order(n: int, samples: int, seed: int, epoch: int) -> np.ndarray:
 class EpochSamples(Dataset):
     """Sample `i` of an epoch: image order[i], augmented from (seed, epoch, i)."""
 
-    def __init__(self, data: GraspDataset, order: np.ndarray, seed: int, epoch: int, augment: bool) -> None:
+    def __init__(
+        self, data: GraspDataset, order: np.ndarray, seed: int, epoch: int, augment: bool, offset: int = 0
+    ) -> None:
+        # `offset`: the samples of the epoch already trained on (a run resumed within it).
         self.data, self.order, self.seed, self.epoch, self.augment = data, order, seed, epoch, augment
+        self.offset = offset
 
     def __len__(self) -> int:
-        return len(self.order)
+        return len(self.order) - self.offset
 
     def __getitem__(self, i: int) -> tuple[np.ndarray, np.ndarray]:
-        aug = draw_augment(_seed(self.seed, _AUGMENT, self.epoch, i)) if self.augment else None
-        s = self.data.sample(int(self.order[i]), aug)
+        j = i + self.offset
+        aug = draw_augment(_seed(self.seed, _AUGMENT, self.epoch, j)) if self.augment else None
+        s = self.data.sample(int(self.order[j]), aug)
         return s.x, s.y
 
 
@@ -175,21 +184,28 @@ def train_epoch(
     device: torch.device,
     workers: int = 0,
     progress: bool = True,
+    resumed: dict[str, Any] | None = None,
+    on_batch: Callable[[int, float, torch.Generator], None] | None = None,
 ) -> float:
-    """One epoch of batches_per_epoch batches; returns the mean training loss."""
+    """One epoch of batches_per_epoch batches; returns the mean training loss. `resumed` (a
+    partial.pt's batches_done, loss_total and dropout_rng) carries on an epoch where it was cut;
+    `on_batch(batches done, their summed loss, dropout generator)` follows every step."""
     spec = models.ARCHS[recipe.arch]
     order = epoch_order(len(data), recipe.batches_per_epoch * recipe.batch_size, recipe.seed, epoch)
+    done = int(resumed["batches_done"]) if resumed else 0
     loader = DataLoader(
-        EpochSamples(data, order, recipe.seed, epoch, recipe.augment),
+        EpochSamples(data, order, recipe.seed, epoch, recipe.augment, offset=done * recipe.batch_size),
         batch_size=recipe.batch_size,
         shuffle=False,
         num_workers=workers,
         collate_fn=_collate,
     )
     gen = torch.Generator(device=device).manual_seed(_torch_seed(recipe.seed, _DROPOUT, epoch))
+    if resumed:
+        gen.set_state(resumed["dropout_rng"])
     models.set_dropout_generator(model, gen)
     model.train()
-    total, count = 0.0, 0
+    total, count = (float(resumed["loss_total"]), done) if resumed else (0.0, 0)
     bar = tqdm(loader, total=len(loader), desc=f"epoch {epoch + 1}/{recipe.epochs}", disable=None if progress else True)
     layout = torch.channels_last if recipe.channels_last else torch.contiguous_format
     for x, y in bar:
@@ -203,6 +219,8 @@ def train_epoch(
         total += float(loss.item())
         count += 1
         bar.set_postfix(loss=f"{total / count:.4f}")
+        if on_batch is not None:
+            on_batch(count, total, gen)
     models.set_dropout_generator(model, None)
     return total / max(count, 1)
 
@@ -300,6 +318,7 @@ def train(
     progress: bool = True,
     argv: Sequence[str] | None = None,
     patience: int | None = None,
+    partial_seconds: float = 120.0,
 ) -> TrainResult:
     """Runs (or resumes) training to `recipe.epochs` epochs, or until `patience` epochs have
     passed without a better validation (training run to convergence rather than to a budget
@@ -330,8 +349,11 @@ def train(
         model = model.to(memory_format=torch.channels_last)
     optimiser = torch.optim.Adam(model.parameters(), lr=recipe.lr)
     ckpt_path, best_path, log_path = out / "checkpoint.pt", out / "best.pt", out / "log.csv"
+    partial_path = out / "partial.pt"
     start, history, best, best_epoch, wall = 0, [], None, None, 0.0
 
+    if not resume and partial_path.exists() and not ckpt_path.exists():
+        raise FileExistsError(f"{partial_path} exists: pass --resume to continue it, or choose another --out")
     if resume and ckpt_path.exists():
         ckpt = torch.load(ckpt_path, map_location=dev, weights_only=False)
         _check_resumable(ckpt, recipe, sha)
@@ -346,6 +368,18 @@ def train(
         raise FileExistsError(f"{ckpt_path} exists: pass --resume to continue it, or choose another --out")
     else:
         write_log(log_path, [])
+    # An epoch cut short: carried on from its partial.pt when that is of the next epoch (one of
+    # an epoch the checkpoint already holds is stale and dropped).
+    partial: dict[str, Any] | None = None
+    if resume and partial_path.exists():
+        p = torch.load(partial_path, map_location=dev, weights_only=False)
+        _check_resumable(p, recipe, sha)
+        if int(p["epoch"]) == start:
+            model.load_state_dict(p["model"])
+            optimiser.load_state_dict(p["optimizer"])
+            partial = p
+        else:
+            partial_path.unlink()
 
     def record() -> None:
         write_json_atomic(
@@ -376,9 +410,38 @@ def train(
         if converged():
             break
         t0 = time.perf_counter()
-        train_loss = train_epoch(model, optimiser, recipe, train_data, epoch, dev, workers, progress)
+        resumed, partial = partial, None
+        before = float(resumed["epoch_seconds"]) if resumed else 0.0
+        saved = [t0]
+
+        def save_partial(done: int, total: float, gen: torch.Generator, epoch: int = epoch) -> None:
+            now = time.perf_counter()
+            if partial_seconds <= 0 or now - saved[0] < partial_seconds or done >= recipe.batches_per_epoch:
+                return
+            save_atomic(
+                {
+                    "format": CHECKPOINT_FORMAT,
+                    "kind": "partial",
+                    "arch": recipe.arch,
+                    "recipe": dataclasses.asdict(recipe),
+                    "manifest_sha256": sha,
+                    "epoch": epoch,
+                    "batches_done": done,
+                    "loss_total": total,
+                    "dropout_rng": gen.get_state(),
+                    "model": model.state_dict(),
+                    "optimizer": optimiser.state_dict(),
+                    "epoch_seconds": before + now - t0,
+                },
+                partial_path,
+            )
+            saved[0] = now
+
+        train_loss = train_epoch(
+            model, optimiser, recipe, train_data, epoch, dev, workers, progress, resumed, save_partial
+        )
         val_loss, val_acc, val_mga = validate(model, recipe, val_data, dev, recipe.batch_size)
-        seconds = time.perf_counter() - t0
+        seconds = before + time.perf_counter() - t0
         wall += seconds
         row = {
             "epoch": str(epoch + 1),
@@ -412,6 +475,7 @@ def train(
         if improved:
             save_atomic(ckpt, best_path)
         save_atomic(ckpt, ckpt_path)
+        partial_path.unlink(missing_ok=True)
         append_log(log_path, row)
         write_curve(curve, history, f"{recipe.arch} ({dataset.name})", best_epoch)
         record()
@@ -463,7 +527,13 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--workers", type=int, default=0, help="data-loading worker processes")
     p.add_argument("--threads", type=int, help="torch CPU threads")
-    p.add_argument("--resume", action="store_true", help="continue OUT/checkpoint.pt (or start if none)")
+    p.add_argument("--resume", action="store_true", help="continue OUT/checkpoint.pt and partial.pt (or start if none)")
+    p.add_argument(
+        "--partial-seconds",
+        type=float,
+        default=120.0,
+        help="write partial.pt after this many seconds of an epoch's training, and again each time (0: never)",
+    )
     p.add_argument(
         "--patience",
         type=int,
@@ -519,6 +589,7 @@ def _train_from(a: argparse.Namespace, argv: Sequence[str] | None) -> TrainResul
         progress=not a.quiet,
         argv=list(argv) if argv is not None else sys.argv[1:],
         patience=a.patience,
+        partial_seconds=a.partial_seconds,
     )
 
 

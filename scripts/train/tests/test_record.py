@@ -39,3 +39,35 @@ def test_a_checkpoint_over_the_limit_is_not_kept_and_restores_nothing(tiny_datas
     assert "starts this network again" in json.loads((rec / "RECORD.json").read_text())["note"]
     assert R.restore(rec, tmp_path / "fresh") == []
     assert R.main(["save", "--run", str(tmp_path / "none"), "--to", str(rec)]) == 2
+
+
+def test_a_run_cut_within_an_epoch_is_saved_with_its_partial_and_resumes_exactly_elsewhere(
+    tiny_dataset: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    straight, cut, elsewhere, rec = (tmp_path / n for n in ("straight", "cut", "elsewhere", "rec"))
+    size = dict(batch=2, steps=4, val=2)
+    T.main(tiny_args("ggcnn", tiny_dataset, straight, 2, **size))
+    real_save, seen = T.save_atomic, []
+
+    def save_then_die(obj, path):  # type: ignore[no-untyped-def]
+        real_save(obj, path)
+        if path.name == "partial.pt":
+            seen.append(1)
+            if len(seen) == 5:  # epoch 2, after its second step
+                raise KeyboardInterrupt
+
+    monkeypatch.setattr(T, "save_atomic", save_then_die)
+    with pytest.raises(KeyboardInterrupt):
+        T.main(tiny_args("ggcnn", tiny_dataset, cut, 2, "--partial-seconds", "0.000001", **size))
+    monkeypatch.setattr(T, "save_atomic", real_save)
+    info = R.save(cut, rec)
+    assert info["epochs_done"] == 1 and info["batches_into_next"] == 2
+    assert {"checkpoint.pt", "partial.pt"} <= set(info["files"])
+    assert R.restore(rec, elsewhere)
+    T.main(tiny_args("ggcnn", tiny_dataset, elsewhere, 2, "--resume", **size))
+    a = torch.load(straight / "checkpoint.pt", weights_only=False)
+    b = torch.load(elsewhere / "checkpoint.pt", weights_only=False)
+    assert all(torch.equal(a["model"][k], b["model"][k]) for k in a["model"])
+    # A partial.pt alone (cut in the first epoch) is a run too: saved, and never overwritten.
+    with pytest.raises(FileExistsError):
+        R.restore(rec, cut)

@@ -153,3 +153,59 @@ def test_levers_are_recorded_and_the_checkpoint_rebuilds_its_network(tiny_datase
     assert model.stem.conv1.out_channels == 8 and ckpt["recipe"]["channels"] == 8
     with pytest.raises(ValueError, match="channels"):
         T.main(tiny_args("grconvnet", tiny_dataset, out, 2, "--resume", batch=1, steps=1, val=1))
+
+
+class Cut(Exception):
+    """Stands for the process being killed right after a partial.pt was written."""
+
+
+@pytest.mark.parametrize(
+    "arch,size,cut_at",
+    [
+        # Cut in the first epoch (no checkpoint.pt yet) and in the second (after one).
+        ("ggcnn", dict(batch=2, steps=4, val=2), 2),
+        ("ggcnn", dict(batch=2, steps=4, val=2), 6),
+        # Dropout in the head: its generator's state is part of partial.pt.
+        ("grconvnet", dict(batch=1, steps=3, val=1), 4),
+    ],
+)
+def test_a_run_cut_within_an_epoch_resumes_from_partial_and_equals_a_straight_run(
+    tiny_dataset: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, arch: str, size: dict, cut_at: int
+) -> None:
+    straight, cut = tmp_path / "straight", tmp_path / "cut"
+    T.main(tiny_args(arch, tiny_dataset, straight, 2, **size))
+    assert not (straight / "partial.pt").exists()
+
+    real_save = T.save_atomic
+    partials: list[int] = []
+
+    def save_then_die(obj, path):  # type: ignore[no-untyped-def]
+        real_save(obj, path)
+        if path.name == "partial.pt":
+            partials.append(obj["batches_done"])
+            if len(partials) == cut_at:
+                raise Cut
+
+    monkeypatch.setattr(T, "save_atomic", save_then_die)
+    with pytest.raises(Cut):
+        # --partial-seconds 0.000001: a partial.pt after every step but an epoch's last.
+        T.main(tiny_args(arch, tiny_dataset, cut, 2, "--partial-seconds", "0.000001", **size))
+    monkeypatch.setattr(T, "save_atomic", real_save)
+    part = torch.load(cut / "partial.pt", weights_only=False)
+    steps = size["steps"]
+    assert part["epoch"] == (cut_at - 1) // (steps - 1)
+    assert part["batches_done"] == partials[-1] == (cut_at - 1) % (steps - 1) + 1
+    # Without --resume the cut run is not overwritten.
+    with pytest.raises(FileExistsError):
+        T.main(tiny_args(arch, tiny_dataset, cut, 2, **size))
+    T.main(tiny_args(arch, tiny_dataset, cut, 2, "--resume", **size))
+    assert not (cut / "partial.pt").exists()
+    a = torch.load(straight / "checkpoint.pt", weights_only=False)
+    b = torch.load(cut / "checkpoint.pt", weights_only=False)
+    assert a["epoch"] == b["epoch"] == 2
+    for k in a["model"]:
+        assert torch.equal(a["model"][k], b["model"][k]), k
+    sa, sb = a["optimizer"]["state"], b["optimizer"]["state"]
+    assert all(torch.equal(sa[i]["exp_avg_sq"], sb[i]["exp_avg_sq"]) for i in sa)
+    strip = lambda rows: [{k: v for k, v in r.items() if k != "seconds"} for r in rows]  # noqa: E731
+    assert strip(a["history"]) == strip(b["history"])
