@@ -48,7 +48,9 @@ fn render(c: &mut Criterion) {
         r.prepare(&geometry).expect("prepare");
         r.render(&cam, &poses, region).expect("render")
     };
-    group.bench_function("cpu_new_prepare_render", |b| b.iter(|| start(Box::new(CpuRenderer::new()))));
+    group.bench_function("cpu_new_prepare_render", |b| {
+        b.iter(|| start(Box::new(CpuRenderer::new())))
+    });
     if GpuRenderer::new().is_ok() {
         group.bench_function("gpu_new_prepare_render", |b| {
             b.iter(|| start(Box::new(GpuRenderer::new().expect("adapter"))))

@@ -403,11 +403,18 @@ fn the_phases_descend_close_and_lift_each_do_their_part() {
     let held = close(&mut w, &mut g, d.pose, &spec, Some(1), &mut trace);
     assert_eq!(held, vec![1]);
     assert!(trace.touched_in_close);
-    assert!(g.span(&w).0 < 0.04 + spec.finger_thickness + 0.002, "the jaws stalled on the box");
+    assert!(
+        g.span(&w).0 < 0.04 + spec.finger_thickness + 0.002,
+        "the jaws stalled on the box"
+    );
     trace.held_after_close = true;
     let start_z = w.object_mass_centre(1).unwrap().1.z;
     let lost = lift_and_hold(&mut w, &mut g, d.pose, &spec, Some(1), &mut trace, true);
     assert!(!lost && trace.lost_at.is_none());
     let rise = w.object_mass_centre(1).unwrap().1.z - start_z;
-    assert!((rise - spec.lift).abs() < 0.01, "the box rose {rise} m of the {} m lift", spec.lift);
+    assert!(
+        (rise - spec.lift).abs() < 0.01,
+        "the box rose {rise} m of the {} m lift",
+        spec.lift
+    );
 }
