@@ -46,7 +46,7 @@ pub enum Error {
     /// An invalid value of a request (it overrides a scene key): `name` is the value's name as
     /// the library knows it (`objects`, `trials`, `detector`, `image_size`), which the CLI
     /// shows as its flag (`--objects`, `--image-size`) and Python as its keyword. Messages of any
-    /// variant name such values in backticks (`` `detector_model` ``), which the CLI rewrites
+    /// variant name such values in backticks (`` `detector_model=` ``), which the CLI rewrites
     /// the same way, so no library message names a command-line flag.
     #[error("{name}: {message}")]
     Argument { name: String, message: String },
@@ -56,7 +56,7 @@ pub enum Error {
     Io { path: PathBuf, cause: std::io::Error },
     /// No GPU adapter could be opened; the message names the fix.
     #[error(
-        "{0}; install a Vulkan driver (scripts/setup.sh installs mesa-vulkan-drivers and libvulkan1) or use the cpu renderer (`renderer` cpu)"
+        "{0}; install a Vulkan driver (scripts/setup.sh installs mesa-vulkan-drivers and libvulkan1) or use the cpu renderer (`renderer=` cpu)"
     )]
     NoAdapter(String),
     /// A model file (ONNX) that cannot be used: missing, not a model, the wrong inputs.
@@ -81,7 +81,7 @@ pub enum Error {
     /// A trial unit panicked (the physics engine, a policy, ONNX Runtime): a bug, not the
     /// user's input. The trials finished before it are written; `--resume` re-runs this one.
     #[error(
-        "internal error: run {run}: trial {trial} (seed {seed}) panicked: {message}; the trials before it are written, `resume` re-runs it"
+        "internal error: run {run}: trial {trial} (seed {seed}) panicked: {message}; the trials before it are written, `resume=` re-runs it"
     )]
     TrialPanicked {
         run: String,
@@ -97,7 +97,7 @@ pub enum Error {
     /// A trial ended by [`Error::PolicyRaised`]: the trials finished before it are written, and a
     /// resumed run re-runs this one.
     #[error(
-        "run {run}: trial {trial} (seed {seed}): the policy raised: {message}; the trials before it are written, `resume` re-runs it"
+        "run {run}: trial {trial} (seed {seed}): the policy raised: {message}; the trials before it are written, `resume=` re-runs it"
     )]
     TrialRaised {
         run: String,

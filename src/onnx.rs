@@ -162,7 +162,7 @@ struct Runtime {
 fn preload_cuda(dir: &Path) -> std::result::Result<(), String> {
     ort::ep::cuda::preload_dylibs(Some(dir), Some(dir)).map_err(|e| {
         format!(
-            "{}: {e}; run scripts/setup.sh on a machine with an NVIDIA driver, or use the cpu provider (`ort_provider` cpu)",
+            "{}: {e}; run scripts/setup.sh on a machine with an NVIDIA driver, or use the cpu provider (`ort_provider=` cpu)",
             dir.display()
         )
     })
@@ -183,13 +183,13 @@ fn runtime() -> Result<&'static Runtime> {
                         Some(p) => PathBuf::from(p).parent().map(Path::to_path_buf).unwrap_or_default(),
                         None => gpu_runtime_dir().ok_or_else(|| {
                             format!(
-                                "`ort_provider` cuda: the GPU build of ONNX Runtime ({}) is not in .cache/onnxruntime-gpu/; \
+                                "`ort_provider=` cuda: the GPU build of ONNX Runtime ({}) is not in .cache/onnxruntime-gpu/; \
                                  run scripts/setup.sh on a machine with an NVIDIA driver, or set ORT_DYLIB_PATH",
                                 library_name()
                             )
                         })?,
                     };
-                    preload_cuda(&dir).map_err(|e| format!("`ort_provider` cuda: {e}"))?;
+                    preload_cuda(&dir).map_err(|e| format!("`ort_provider=` cuda: {e}"))?;
                     let lib = std::env::var_os("ORT_DYLIB_PATH")
                         .map(PathBuf::from)
                         .unwrap_or_else(|| dir.join(library_name()));
@@ -263,7 +263,7 @@ pub type Outputs = Vec<(String, Vec<i64>, Vec<f32>)>;
 
 impl Model {
     /// Loads `file`; `what` names its role in errors, as a value name in backticks
-    /// (`` `detector_model` ``: the CLI shows it as `--detector-model`).
+    /// (`` `detector_model=` ``: the CLI shows it as `--detector-model`).
     pub fn load(file: &Path, what: &str) -> Result<Model> {
         if !file.is_file() {
             return Err(Error::model(file, format!("no such file (given as {what})")));
@@ -287,7 +287,7 @@ impl Model {
                 .with_execution_providers([ort::ep::CUDA::default().build().error_on_failure()])
                 .map_err(|e| {
                     Error::Runtime(format!(
-                        "`ort_provider` cuda: ONNX Runtime's CUDA provider did not start ({}); use the cpu provider (`ort_provider` cpu)",
+                        "`ort_provider=` cuda: ONNX Runtime's CUDA provider did not start ({}); use the cpu provider (`ort_provider=` cpu)",
                         one_line(&e.to_string())
                     ))
                 })?,

@@ -196,7 +196,7 @@ fn a_corrupt_or_missing_model_file_is_an_input_error_naming_it() {
         let msg = e.to_string();
         assert!(msg.contains(file.to_str().unwrap()) && !msg.contains('\n'), "{msg}");
         // The library names the value, not a command-line flag (the CLI rewrites it).
-        assert!(msg.contains("`detector_model`") && !msg.contains("--"), "{msg}");
+        assert!(msg.contains("`detector_model=`") && !msg.contains("--"), "{msg}");
     }
 }
 

@@ -90,7 +90,7 @@ def test_a_run_another_build_made_resumes_only_when_asked_and_names_the_keyword(
     record["build"]["revision"] = "v0-elsewhere"
     run_json.write_text(json.dumps(record))
     # The library's message names Python's keyword, not the command line's flag.
-    with pytest.raises(pmsgp.InputError, match="v0-elsewhere.*pass `resume_any_build`") as e:
+    with pytest.raises(pmsgp.InputError, match="v0-elsewhere.*pass `resume_any_build=`") as e:
         pmsgp.run(scene, deepest_point, trials=2, out=tmp_path, renderer="cpu", resume=True)
     assert "--" not in str(e.value)
     m = pmsgp.run(scene, deepest_point, trials=2, out=tmp_path, renderer="cpu", resume=True, resume_any_build=True)

@@ -139,7 +139,7 @@ def test_the_model_free_detector_finds_a_grasp_across_a_box() -> None:
     assert abs(np.cos(best.angle)) > 0.9
     with pytest.raises(pmsgp.InputError, match="square"):
         detector.maps(rgb[:, :100], depth, fx=645.0)
-    with pytest.raises(pmsgp.InputError, match="grconvnet-onnx needs the model file: give `detector_model`"):
+    with pytest.raises(pmsgp.InputError, match="grconvnet-onnx needs the model file: give `detector_model=`"):
         pmsgp.Detector("grconvnet-onnx")
 
 

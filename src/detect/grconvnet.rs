@@ -65,7 +65,7 @@ impl GrConvNetOnnx {
     /// Loads and checks a model: exactly one input of shape 1 x 4 x 224 x 224 (dynamic
     /// dimensions accepted), four outputs identifiable by name or order.
     pub fn load(file: &Path) -> Result<Self> {
-        let model = Model::lend(file, "`detector_model`")?;
+        let model = Model::lend(file, "`detector_model=`")?;
         let input = model.only_input(&[1, 4, SIZE as i64, SIZE as i64], "a GR-ConvNet-format model")?;
         let names: Vec<String> = model.outputs.iter().map(|p| p.name.to_ascii_lowercase()).collect();
         let by_name: Vec<Option<usize>> = NAMES

@@ -195,7 +195,7 @@ pub fn detector_by_name(name: &str, models: &crate::onnx::ModelFiles) -> Result<
             Some(file) => Ok(Box::new(grconvnet::GrConvNetOnnx::load(file)?)),
             None => Err(Error::Argument {
                 name: "detector".into(),
-                message: "grconvnet-onnx needs the model file: give `detector_model`".into(),
+                message: "grconvnet-onnx needs the model file: give `detector_model=`".into(),
             }),
         },
         _ => Err(Error::Argument {

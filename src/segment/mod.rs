@@ -92,7 +92,7 @@ pub fn segmenter_by_name(name: &str, models: &crate::onnx::ModelFiles) -> Result
             (e, _) => Err(Error::Argument {
                 name: "segmenter".into(),
                 message: format!(
-                    "sam-onnx needs the model files `sam_encoder` and `sam_decoder`; missing: `{}`",
+                    "sam-onnx needs the model files `sam_encoder=` and `sam_decoder=`; missing: `{}=`",
                     if e.is_none() { "sam_encoder" } else { "sam_decoder" }
                 ),
             }),

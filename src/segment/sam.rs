@@ -52,12 +52,12 @@ impl std::fmt::Debug for SamOnnx {
 impl SamOnnx {
     /// Loads both files and checks their signatures.
     pub fn load(encoder: &Path, decoder: &Path) -> Result<Self> {
-        let enc = Model::lend(encoder, "`sam_encoder`")?;
+        let enc = Model::lend(encoder, "`sam_encoder=`")?;
         let encoder_input = enc.only_input(&[1, 3, SIDE as i64, SIDE as i64], "a SAM image encoder")?;
         if enc.outputs.is_empty() {
             return Err(Error::model(encoder, "has no output (expected image_embeddings)"));
         }
-        let dec = Model::lend(decoder, "`sam_decoder`")?;
+        let dec = Model::lend(decoder, "`sam_decoder=`")?;
         for name in DECODER_INPUTS {
             if !dec.inputs.iter().any(|p| p.name == name) {
                 return Err(Error::model(

@@ -60,9 +60,10 @@ fn run() -> anyhow::Result<()> {
 }
 
 /// The error's message with the library's value names as the flags that give them: the library
-/// names a value (`image_size: ...` leading an [`pmsgp::Error::Argument`], or `` `detector_model` ``
-/// inside any message), the command line shows `--image-size: ...` and `--detector-model`. A
-/// name that is no flag of this CLI stays as it is.
+/// names a value (`image_size: ...` leading an [`pmsgp::Error::Argument`], or `` `detector_model=` ``
+/// inside any message: backticks around a name and `=`, which no name of a user's thing ends with),
+/// the command line shows `--image-size: ...` and `--detector-model`. A name that is no flag of
+/// this CLI stays as it is.
 fn as_flags(e: &anyhow::Error) -> String {
     let cli = <Cli as clap::CommandFactory>::command();
     let flags: Vec<String> = cli
@@ -81,14 +82,16 @@ fn as_flags(e: &anyhow::Error) -> String {
     backticked_as_flags(&full, is_flag)
 }
 
-/// Each `` `name` `` in `text` for which `is_flag` holds, as `--name` (underscores as dashes).
+/// Each `` `name=` `` in `text` for which `is_flag(name)` holds, as `--name` (underscores as
+/// dashes). Backticks around anything else (a policy's name, a file's key) stay as they are.
 fn backticked_as_flags(text: &str, is_flag: impl Fn(&str) -> bool) -> String {
     let mut out = String::with_capacity(text.len());
     let mut rest = text;
     while let Some(open) = rest.find('`') {
         let Some(len) = rest[open + 1..].find('`') else { break };
-        let name = &rest[open + 1..open + 1 + len];
+        let quoted = &rest[open + 1..open + 1 + len];
         out.push_str(&rest[..open]);
+        let name = quoted.strip_suffix('=').unwrap_or("");
         if !name.is_empty() && name.chars().all(|c| c.is_ascii_lowercase() || c == '_') && is_flag(name) {
             out.push_str("--");
             out.push_str(&name.replace('_', "-"));
@@ -109,13 +112,12 @@ mod tests {
     fn backticked_value_names_become_flags_and_nothing_else_changes() {
         let is_flag = |n: &str| matches!(n, "detector_model" | "renderer");
         assert_eq!(
-            backticked_as_flags("needs `detector_model`; or (`renderer` cpu)", is_flag),
+            backticked_as_flags("needs `detector_model=`; or (`renderer=` cpu)", is_flag),
             "needs --detector-model; or (--renderer cpu)"
         );
-        // Not a flag, not a plain name, or an unclosed quote: left as written.
-        assert_eq!(
-            backticked_as_flags("`trial` x `a-b` `Z` `", is_flag),
-            "`trial` x `a-b` `Z` `"
-        );
+        // A name without `=` (a user's policy called `renderer`, a file's key), not a flag, not
+        // a plain name, or an unclosed quote: left as written.
+        let kept = "unknown policy `renderer`; `trial=` x `a-b=` `Z=` `=` `";
+        assert_eq!(backticked_as_flags(kept, is_flag), kept);
     }
 }

@@ -95,7 +95,7 @@ pub fn plan_experiment(
             if previous != text {
                 return Err(Error::Argument {
                     name: "resume".into(),
-                    message: format!("{}: holds another experiment; use another `out`", out.display()),
+                    message: format!("{}: holds another experiment; use another `out=`", out.display()),
                 });
             }
         }

@@ -85,7 +85,10 @@ pub fn resumed(state: &Path, run: &mut RunJson, rules: ResumeRules) -> Result<Ve
         } else {
             Error::Argument {
                 name: "resume".into(),
-                message: format!("{}: {why}; run without `resume` or use another `out`", state.display()),
+                message: format!(
+                    "{}: {why}; run without `resume=` or use another `out=`",
+                    state.display()
+                ),
             }
         }
     };
@@ -102,9 +105,9 @@ pub fn resumed(state: &Path, run: &mut RunJson, rules: ResumeRules) -> Result<Ve
     if previous.build != run.build {
         if !rules.any_build {
             let (flag, doing) = if rules.merging {
-                ("`any_build`", "merge")
+                ("`any_build=`", "merge")
             } else {
-                ("`resume_any_build`", "carry on")
+                ("`resume_any_build=`", "carry on")
             };
             return Err(Error::Argument {
                 name: if rules.merging { "merge" } else { "resume" }.into(),
@@ -273,7 +276,7 @@ mod tests {
         let e = resumed(d.path(), &mut RunJson::new(identity("bb")), RULES)
             .unwrap_err()
             .to_string();
-        assert!(e.contains("model file m.onnx") && e.contains("`resume`"), "{e}");
+        assert!(e.contains("model file m.onnx") && e.contains("`resume=`"), "{e}");
     }
 
     #[test]
@@ -284,7 +287,7 @@ mod tests {
         write_run(d.path(), &old, 2);
         let mut now = RunJson::new(identity("aa"));
         let e = resumed(d.path(), &mut now, RULES).unwrap_err().to_string();
-        assert!(e.contains("v0-old") && e.contains("`resume_any_build`"), "{e}");
+        assert!(e.contains("v0-old") && e.contains("`resume_any_build=`"), "{e}");
         let any = ResumeRules {
             any_build: true,
             ..RULES
