@@ -24,6 +24,25 @@ def tiny_args(
     ]  # fmt: skip
 
 
+def strip_seconds(rows):  # type: ignore[no-untyped-def]
+    return [{k: v for k, v in r.items() if k != "seconds"} for r in rows]
+
+
+def assert_same_run(a_dir: Path, b_dir: Path, epochs: int) -> None:
+    """Two runs' checkpoints hold the same weights, optimiser moments and history (all but
+    the wall time), bit for bit."""
+    a = torch.load(a_dir / "checkpoint.pt", weights_only=False)
+    b = torch.load(b_dir / "checkpoint.pt", weights_only=False)
+    assert a["epoch"] == b["epoch"] == epochs
+    assert a["model"].keys() == b["model"].keys()
+    for k in a["model"]:
+        assert torch.equal(a["model"][k], b["model"][k]), k
+    sa, sb = a["optimizer"]["state"], b["optimizer"]["state"]
+    for i in sa:
+        assert torch.equal(sa[i]["exp_avg"], sb[i]["exp_avg"]) and torch.equal(sa[i]["exp_avg_sq"], sb[i]["exp_avg_sq"])
+    assert strip_seconds(a["history"]) == strip_seconds(b["history"])
+
+
 def test_two_steps_run_and_write_checkpoint_best_log_and_recipe(tiny_dataset: Path, tmp_path: Path) -> None:
     out = tmp_path / "run"
     assert T.main(tiny_args("ggcnn", tiny_dataset, out, 1)) == 0
@@ -65,17 +84,10 @@ def test_resume_equals_a_straight_run(tiny_dataset: Path, tmp_path: Path, arch: 
     T.main(tiny_args(arch, tiny_dataset, straight, 2, *levers, **size))
     T.main(tiny_args(arch, tiny_dataset, split, 1, *levers, **size))
     T.main(tiny_args(arch, tiny_dataset, split, 2, "--resume", *levers, **size))
-    a = torch.load(straight / "checkpoint.pt", weights_only=False)
-    b = torch.load(split / "checkpoint.pt", weights_only=False)
-    assert a["epoch"] == b["epoch"] == 2
-    assert a["model"].keys() == b["model"].keys()
-    for k in a["model"]:
-        assert torch.equal(a["model"][k], b["model"][k]), k
-    sa, sb = a["optimizer"]["state"], b["optimizer"]["state"]
-    assert all(torch.equal(sa[i]["exp_avg"], sb[i]["exp_avg"]) for i in sa)
-    strip = lambda rows: [{k: v for k, v in r.items() if k != "seconds"} for r in rows]  # noqa: E731
-    assert strip(a["history"]) == strip(b["history"])
-    assert strip(csv.DictReader((split / "log.csv").open())) == strip(a["history"])
+    assert_same_run(straight, split, epochs=2)
+    assert strip_seconds(csv.DictReader((split / "log.csv").open())) == strip_seconds(
+        torch.load(straight / "checkpoint.pt", weights_only=False)["history"]
+    )
 
 
 def test_resume_refuses_a_changed_recipe(tiny_dataset: Path, tmp_path: Path) -> None:
@@ -200,12 +212,4 @@ def test_a_run_cut_within_an_epoch_resumes_from_partial_and_equals_a_straight_ru
         T.main(tiny_args(arch, tiny_dataset, cut, 2, **size))
     T.main(tiny_args(arch, tiny_dataset, cut, 2, "--resume", **size))
     assert not (cut / "partial.pt").exists()
-    a = torch.load(straight / "checkpoint.pt", weights_only=False)
-    b = torch.load(cut / "checkpoint.pt", weights_only=False)
-    assert a["epoch"] == b["epoch"] == 2
-    for k in a["model"]:
-        assert torch.equal(a["model"][k], b["model"][k]), k
-    sa, sb = a["optimizer"]["state"], b["optimizer"]["state"]
-    assert all(torch.equal(sa[i]["exp_avg_sq"], sb[i]["exp_avg_sq"]) for i in sa)
-    strip = lambda rows: [{k: v for k, v in r.items() if k != "seconds"} for r in rows]  # noqa: E731
-    assert strip(a["history"]) == strip(b["history"])
+    assert_same_run(straight, cut, epochs=2)
