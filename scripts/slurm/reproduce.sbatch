@@ -13,6 +13,12 @@
 #   PMSGP_ARGS  more `pmsgp reproduce` arguments, split on spaces (e.g. "--quick --only I,III")
 # A task that is requeued (preempted, or run again by hand) carries on with --resume: its
 # finished trials are kept. scripts/slurm/local.sh runs the same tasks in a loop, without Slurm.
+# How long (derived from measured work, not timed on a cluster): the full reproduction is about
+# 36,000 s of trial work on one core (results/reference, 2026-12-17, with the 32-channel
+# GR-ConvNet: tables.md's "Where the time goes"), so 8 tasks of 8 cores would take about
+# 36,000 / 64 s = 10 minutes if it spread evenly; but a task is never shorter than its longest
+# trial, a 100-object PMSGP trial of about 18 minutes (Table V: 5,544 s for 5 trials), so expect
+# 20-30 minutes a task. --time=04:00:00 leaves room for slower nodes; the merge takes seconds.
 #SBATCH --job-name=pmsgp-reproduce
 #SBATCH --array=0-7
 #SBATCH --cpus-per-task=8
