@@ -1,0 +1,37 @@
+#!/usr/bin/env bash
+# Starts, or carries on, issue 28's long background work on this machine, in the order it needs:
+# the training dataset's pictures (remade from its label record on a machine without them, by the
+# build that labelled it), then at once the PMSGP detector's training (GR-ConvNet) and the
+# imported-object test split, then the other four networks (train-all.sh's order). Everything
+# resumes where the last machine saved (the label records in assets/datasets, the training
+# records in assets/training). Safe to run again: a finished image is not labelled again, a
+# converged network is skipped; but do not start a second copy while one runs.
+#   scripts/background.sh           start it; the log is out/background.log
+#   SAVE=1 scripts/background.sh    before a session ends: save every record for git (commit them)
+# The trainings run at niceness 10, the objects split at 15, so the trainings get the cores first.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+if [ "${SAVE:-0}" = 1 ]; then
+    scripts/train-all.sh
+    [ ! -f out/dataset-objects/dataset.json ] || OBJECTS=1 scripts/dataset.sh
+    exit 0
+fi
+export SAVE=0
+if pgrep -f 'pmsgp_train.train|dataset.pmsgp dataset|dataset-objects.pmsgp dataset' >/dev/null; then
+    echo "background.sh: a training or dataset is already running (pgrep -af pmsgp)" >&2
+    exit 2
+fi
+scripts/setup.sh
+scripts/train/setup.sh
+mkdir -p out
+nohup nice -n 10 bash -c '
+    set -e
+    RESUME=1 scripts/dataset.sh
+    JOBS=1 ARCHS=grconvnet scripts/train-all.sh &
+    # A new objects split (no record yet) is made by the binary of the training split, so both
+    # hold the labels of one build.
+    OBJECTS=1 RESUME=1 PMSGP_BIN=out/dataset.pmsgp nice -n 5 scripts/dataset.sh
+    JOBS=1 ARCHS="ggcnn ggcnn2 fcgnet se-resunet" scripts/train-all.sh
+    wait
+' >> out/background.log 2>&1 &
+echo "background.sh: started (pid $!); progress in out/background.log, out/runs/*/train.log"
