@@ -80,6 +80,25 @@ def best_epoch(log: Path) -> tuple[int, float] | None:
 PAPER_SAMPLES = 50 * 1000 * 8
 
 
+def stopping(recipe: dict[str, Any], log: Path) -> str:
+    """How the run was stopped, from its command line (`--patience`) and its log: converged,
+    or how far it got. Our rule, not the public code's (it trains a fixed count of epochs)."""
+    argv = recipe.get("argv") or []
+    patience = int(argv[argv.index("--patience") + 1]) if "--patience" in argv[:-1] else None
+    rows = list(csv.DictReader(log.open())) if log.is_file() else []
+    from .train import stalled_for
+
+    stalled = stalled_for(rows)
+    if patience is None:
+        return f"a fixed {recipe['recipe']['epochs']} epochs (no `--patience`)"
+    state = (
+        "converged" if stalled >= patience else
+        f"not converged: {stalled} of {patience} epochs without a gain when this card was written"
+    )
+    return (f"until {patience} epochs pass with neither a better selection key nor a lower validation loss "
+            f"(`train.stalled_for`, a deviation from the public code's fixed epoch count); {state}")
+
+
 def deviations(r: dict[str, Any]) -> list[str]:
     """How a run's recipe departs from the public code's (`train.RECIPES["paper"]`), each said."""
     out = []
@@ -128,6 +147,7 @@ def card(arch: str, runs: Path, model_dir: Path, acc: Path, dataset_cmd: str, de
         )
         if best is not None:
             lines.append(f"- Kept: epoch {best[0]} (validation Acc {100 * best[1]:.1f} %).")
+        lines.append(f"- Stopping: {stopping(recipe, runs / arch / 'log.csv')}.")
         lines.append(f"- Dataset: manifest sha256 `{recipe['manifest_sha256']}`, made by `{dataset_cmd}`.")
     else:
         lines.append("- Not trained: no run folder.")

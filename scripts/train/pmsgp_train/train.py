@@ -24,7 +24,8 @@ validation so far, by `selection_key`), log.csv (epoch, train_loss, val_loss, va
 seconds; val_mga: the share of aligned validation views whose top grasp at the planner's 0.3
 survives MGA, `planner`), curve.svg (the
 learning curve, redrawn after every epoch), recipe.json. `--patience N` stops once N epochs
-pass without a better validation.
+pass without a better validation: neither a better `selection_key` nor a lower validation loss
+(`stalled_for`).
 """
 
 from __future__ import annotations
@@ -296,6 +297,29 @@ def selection_key(mga: float, acc: float, loss: float) -> tuple[float, float, fl
     return (nan_low(mga), nan_low(acc), -loss)
 
 
+def stalled_for(history: Sequence[dict[str, Any]]) -> int:
+    """Epochs since the last one that set a new best by `selection_key` or a new lowest
+    validation loss: the convergence test `--patience` applies. Why both: val_mga counts a few
+    dozen aligned views (50 in the `cpu` recipe, a binomial standard error near 6 points), so one
+    lucky epoch could otherwise set a best that later, truly better epochs do not measure above,
+    and stop the run on noise; the loss, over every validation image, keeps it going while the
+    network still learns. The checkpoint kept (best.pt) is still chosen by `selection_key` alone."""
+    best_key: tuple[float, float, float] | None = None
+    best_loss = math.inf
+    last = 0
+    for i, row in enumerate(history, start=1):
+        loss = float(row["val_loss"])
+        key = selection_key(float(row.get("val_mga") or "nan"), float(row["val_acc"]), loss)
+        gained = False
+        if _better(key, best_key):
+            best_key, gained = key, True
+        if loss < best_loss:
+            best_loss, gained = loss, True
+        if gained:
+            last = i
+    return len(history) - last
+
+
 def _better(key: tuple[float, float, float], best: Sequence[float] | None) -> bool:
     return best is None or key > tuple(best)
 
@@ -404,7 +428,7 @@ def train(
     curve = out / "curve.svg"
 
     def converged() -> bool:
-        return patience is not None and best_epoch is not None and len(history) - best_epoch >= patience
+        return patience is not None and stalled_for(history) >= patience
 
     for epoch in range(start, recipe.epochs):
         if converged():

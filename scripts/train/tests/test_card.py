@@ -22,6 +22,7 @@ def test_a_card_lists_recipe_best_epoch_and_every_accuracy_and_models_json_keeps
                    "dropout": 0.0, "depth": "stereo", "seed": 0, "validation": "train"},
         "epochs_done": 20, "train_images": 2430, "val_images": 200, "device": "cpu", "threads": 2,
         "torch": "2.15.0", "wall_s": 3600.0, "manifest_sha256": "ab" * 32,
+        "argv": ["--arch", "ggcnn", "--patience", "2"],
     }  # fmt: skip
     (runs / "ggcnn" / "recipe.json").write_text(json.dumps(recipe))
     (runs / "ggcnn" / "log.csv").write_text(
@@ -36,6 +37,8 @@ def test_a_card_lists_recipe_best_epoch_and_every_accuracy_and_models_json_keeps
     assert "Kept: epoch 3 (validation Acc 45.0 %)" in text, "ties go to the lower validation loss"
     assert "40.0 % [10.0, 90.0] (120 of 300)" in text and "(10 of 40)" in text and "(17 of 40)" in text
     assert "1.00 h" in text and "ab" * 32 in text
+    assert "until 2 epochs pass with neither a better selection key nor a lower validation loss" in text
+    assert "not converged: 0 of 2 epochs without a gain" in text, "epoch 4's loss is the lowest"
     assert "Deviations from the paper's recipe: at most 80,000 samples, 20 % of the public code's 400,000." in text
     record = json.loads((models / "models.json").read_text())
     assert record["ggcnn"]["small"] == {"k": 17, "n": 40} and len(record["ggcnn"]["sha256"]) == 64

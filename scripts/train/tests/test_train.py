@@ -137,6 +137,23 @@ def test_patience_stops_a_run_that_no_longer_improves(tiny_dataset: Path, tmp_pa
     assert len(list(csv.DictReader((out / "log.csv").open()))) == 3
 
 
+def test_a_lucky_mga_epoch_does_not_stop_a_run_whose_loss_still_falls() -> None:
+    def row(loss: float, mga: float) -> dict[str, str]:
+        return {"val_loss": str(loss), "val_acc": "0.4", "val_mga": str(mga)}
+
+    # Epoch 2 measures 12/50 by luck; the loss keeps falling through epoch 6: not stalled.
+    history = [row(0.20, 0.06), row(0.19, 0.24), row(0.18, 0.10), row(0.17, 0.12), row(0.16, 0.14), row(0.15, 0.16)]
+    assert T.stalled_for(history) == 0
+    # Neither a better key nor a lower loss for three epochs: stalled for three.
+    history += [row(0.16, 0.20), row(0.155, 0.18), row(0.151, 0.22)]
+    assert T.stalled_for(history) == 3
+    # A new best by the key alone (the loss not lower) counts as a gain too.
+    assert T.stalled_for(history + [row(0.2, 0.30)]) == 0
+    # NaN validation (no aligned view) is no gain; an empty history has not stalled.
+    assert T.stalled_for(history + [row(0.2, float("nan"))]) == 4
+    assert T.stalled_for([]) == 0
+
+
 def test_the_learning_curve_draws_every_epoch_and_marks_the_best() -> None:
     import xml.etree.ElementTree as ET
 
