@@ -3,7 +3,8 @@
 # (SE-ResUNet with float16 weights, to stay near 33 MB), scores it with `pmsgp accuracy` on the
 # training dataset's whole test split, on the imported-object dataset's `objects` split and on the
 # committed assets/datasets/table-1-test, and writes the model cards (assets/models/README.md)
-# and models.json from those files. ARCHS limits it to some networks.
+# and models.json from those files. A network with a committed file but no training run here
+# is scored again, its card kept otherwise. ARCHS limits it to some networks.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 data=${DATA_DIR:-out/dataset}
@@ -16,11 +17,19 @@ acc=$runs/acc
 mkdir -p assets/models "$acc"
 cargo build --release --locked --quiet
 for arch in $archs; do
-    [ -f "$runs/$arch/best.pt" ] || { echo "$arch: no $runs/$arch/best.pt, skipped" >&2; continue; }
-    fp16=()
-    [ "$arch" = se-resunet ] && fp16=(--fp16)
-    PYTHONPATH=scripts/train "$py" -m pmsgp_train.export --checkpoint "$runs/$arch/best.pt" \
-        --out "assets/models/$arch.onnx" "${fp16[@]}" > "$acc/$arch-export.json"
+    if [ -f "$runs/$arch/best.pt" ]; then
+        fp16=()
+        [ "$arch" = se-resunet ] && fp16=(--fp16)
+        PYTHONPATH=scripts/train "$py" -m pmsgp_train.export --checkpoint "$runs/$arch/best.pt" \
+            --out "assets/models/$arch.onnx" "${fp16[@]}" > "$acc/$arch-export.json"
+    elif [ -f "assets/models/$arch.onnx" ]; then
+        # Not trained here (yet): the committed file is scored again on these datasets, and its
+        # card keeps what it says of its training (pmsgp_train.card, "re-scored").
+        echo "$arch: no $runs/$arch/best.pt; scoring the committed file again" >&2
+    else
+        echo "$arch: no $runs/$arch/best.pt and no committed file, skipped" >&2
+        continue
+    fi
     score() { target/release/pmsgp accuracy --model "assets/models/$arch.onnx" --dataset "$1" --split "$2" --json "$acc/$arch-$3.json"; }
     score "$data" test test
     [ -d "$objects" ] && score "$objects" objects objects

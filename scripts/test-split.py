@@ -24,6 +24,8 @@ import sys
 from pathlib import Path
 
 SUFFIXES = ("_RGB.png", "_perfect_depth.tiff", "_stereo_depth.tiff", "_mask.png", "_grasps.txt")
+# Written by datasets that leave untried objects out of the loss (issue 28), absent from older ones.
+OPTIONAL = ("_ignore.png",)
 
 
 def sha256(path: Path) -> str:
@@ -55,8 +57,10 @@ def main(argv: list[str] | None = None) -> int:
     tmp.mkdir(parents=True)
     for r in chosen:
         (tmp / r["group"]).mkdir(exist_ok=True)
-        for s in SUFFIXES:
-            shutil.copyfile(a.dataset / r["group"] / (r["id"] + s), tmp / r["group"] / (r["id"] + s))
+        for s in SUFFIXES + OPTIONAL:
+            src = a.dataset / r["group"] / (r["id"] + s)
+            if s in SUFFIXES or src.is_file():
+                shutil.copyfile(src, tmp / r["group"] / (r["id"] + s))
     with open(tmp / "manifest.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=header, lineterminator="\n")
         w.writeheader()

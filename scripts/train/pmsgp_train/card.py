@@ -14,7 +14,9 @@ test suite (tests/models.rs), so a model whose export broke cannot land.
 A model with neither a run folder nor accuracy files keeps the card and record it already has,
 as long as its file is still the one that card describes (same sha256): a checkout whose
 working files (out/) are gone can retrain and re-card one network without erasing what the
-others' cards say. A model whose file changed without a run is written as "Not trained".
+others' cards say. A model with accuracy files but no run folder, its file unchanged, keeps its
+card with the new Acc lines (scored again on new datasets without being trained again). A model
+whose file changed without a run is written as "Not trained".
 """
 
 from __future__ import annotations
@@ -120,7 +122,7 @@ def card(arch: str, runs: Path, model_dir: Path, acc: Path, dataset_cmd: str, de
     name, paper, code, paper_acc = SOURCES[arch]
     onnx = model_dir / f"{arch}.onnx"
     recipe = read_json(runs / arch / "recipe.json")
-    results = {s: read_json(acc / f"{arch}-{s}.json") for s in ("test", "objects", "small")}
+    results = acc_results(arch, acc)
     lines = [f"## {name} (`{arch}.onnx`)", ""]
     lines.append(f"- Architecture: {paper}; layers from {code}, as `scripts/train/pmsgp_train/models.py` writes them "
                  "(deviations: scripts/train/README.md, \"Deviations from the public code\").")
@@ -151,19 +153,52 @@ def card(arch: str, runs: Path, model_dir: Path, acc: Path, dataset_cmd: str, de
         lines.append(f"- Dataset: manifest sha256 `{recipe['manifest_sha256']}`, made by `{dataset_cmd}`.")
     else:
         lines.append("- Not trained: no run folder.")
-    labels = {
-        "test": "Acc, the dataset's whole test split",
-        "objects": "Acc, imported objects never trained on (`objects` split)",
-        "small": "Acc, the committed split (assets/datasets/table-1-test; tests/models.rs checks it)",
-    }
-    for split, res in results.items():
-        if res is not None:
-            lines.append(f"- {labels[split]}: {pct(res['acc'])}.")
+    lines += acc_lines(results)
     lines.append(f"- The paper's Acc (Cornell + OCID, its own training): {paper_acc:.1f} %.")
+    return "\n".join(lines) + "\n", acc_record(arch, onnx, results)
+
+
+ACC_LABELS = {
+    "test": "Acc, the dataset's whole test split",
+    "objects": "Acc, imported objects never trained on (`objects` split)",
+    "small": "Acc, the committed split (assets/datasets/table-1-test; tests/models.rs checks it)",
+}
+
+
+def acc_results(arch: str, acc: Path) -> dict[str, dict[str, Any] | None]:
+    return {s: read_json(acc / f"{arch}-{s}.json") for s in ACC_LABELS}
+
+
+def acc_lines(results: dict[str, dict[str, Any] | None]) -> list[str]:
+    return [f"- {ACC_LABELS[split]}: {pct(res['acc'])}." for split, res in results.items() if res is not None]
+
+
+def acc_record(arch: str, onnx: Path, results: dict[str, dict[str, Any] | None]) -> dict[str, Any]:
     record: dict[str, Any] = {"file": f"{arch}.onnx", "sha256": sha256(onnx) if onnx.is_file() else None}
-    if results["small"] is not None:
-        record["small"] = {"k": results["small"]["acc"]["k"], "n": results["small"]["acc"]["n"]}
-    return "\n".join(lines) + "\n", record
+    small = results.get("small")
+    if small is not None:
+        record["small"] = {"k": small["acc"]["k"], "n": small["acc"]["n"]}
+    return record
+
+
+RESCORED = "- Re-scored with the datasets of this card's Acc lines; the file and its training are as above (an earlier run)."
+
+
+def rescored(arch: str, runs: Path, model_dir: Path, acc: Path, cards: dict[str, str], records: dict[str, Any]) -> tuple[str, dict[str, Any]] | None:
+    """A model scored again without being trained again (new datasets, a new committed split):
+    its previous card with the Acc lines replaced by the new ones, when there is no run folder,
+    there are new accuracy files, and the file is the one the card describes; None otherwise."""
+    results = acc_results(arch, acc)
+    record = records.get(arch)
+    onnx = model_dir / f"{arch}.onnx"
+    if (runs / arch).is_dir() or all(r is None for r in results.values()) or arch not in cards or record is None:
+        return None
+    if record.get("sha256") != sha256(onnx):
+        return None
+    old = [ln for ln in cards[arch].rstrip("\n").split("\n") if not ln.startswith(("- Acc,", RESCORED))]
+    paper = next((i for i, ln in enumerate(old) if ln.startswith("- The paper's Acc")), len(old))
+    lines = old[:paper] + acc_lines(results) + [RESCORED] + old[paper:]
+    return "\n".join(lines) + "\n", acc_record(arch, onnx, results)
 
 
 def previous_cards(model_dir: Path) -> tuple[dict[str, str], dict[str, Any]]:
@@ -208,7 +243,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     for arch in ORDER:
         if not (a.models / f"{arch}.onnx").is_file():
             continue
-        old = kept(arch, a.runs, a.models, a.acc, old_cards, old_records)
+        old = kept(arch, a.runs, a.models, a.acc, old_cards, old_records) or rescored(
+            arch, a.runs, a.models, a.acc, old_cards, old_records
+        )
         text, record = old if old is not None else card(arch, a.runs, a.models, a.acc, a.dataset_command, a.device_note)
         cards.append(text)
         records[arch] = record

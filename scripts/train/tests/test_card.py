@@ -66,6 +66,19 @@ def test_a_model_without_a_run_keeps_its_card_while_its_file_is_unchanged(tmp_pa
     assert "(9 of 40)" in text and "(8 of 40)" not in text, "a model with new results gets a new card"
     assert "(7 of 40)" in text and record["grconvnet"]["small"] == {"k": 7, "n": 40}, "the other card is kept"
     assert text.index("## GG-CNN (") < text.index("## GR-ConvNet ("), "cards stay in Table I's order"
+    # Scored again on a new committed split without a run: the card keeps its other lines and
+    # says so, its Acc line and record are the new ones; doing it twice adds nothing twice.
+    (accs / "grconvnet-small.json").write_text(json.dumps(acc(11, 40)))
+    for _ in range(2):
+        assert C.main(args) == 0
+        text = (models / "README.md").read_text()
+        section = text[text.index("## GR-ConvNet ("):]
+        assert "(11 of 40)" in section and "(7 of 40)" not in section
+        assert section.count(C.RESCORED) == 1 and section.count("- Acc,") == 1
+        assert "Not trained: no run folder" in section, "the earlier card's lines are kept"
+        assert section.index("(11 of 40)") < section.index("The paper's Acc")
+        assert json.loads((models / "models.json").read_text())["grconvnet"]["small"] == {"k": 11, "n": 40}
+    (accs / "grconvnet-small.json").unlink()
     # A changed file without a run must not keep a card that describes another file.
     (models / "grconvnet.onnx").write_bytes(b"another model")
     assert C.main(args) == 0
