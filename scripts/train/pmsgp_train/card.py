@@ -181,10 +181,17 @@ def acc_record(arch: str, onnx: Path, results: dict[str, dict[str, Any] | None])
     return record
 
 
-RESCORED = "- Re-scored with the datasets of this card's Acc lines; the file and its training are as above (an earlier run)."
+RESCORED = "- Re-scored, not trained again:"
 
 
-def rescored(arch: str, runs: Path, model_dir: Path, acc: Path, cards: dict[str, str], records: dict[str, Any]) -> tuple[str, dict[str, Any]] | None:
+def rescored_line(dataset_cmd: str) -> str:
+    return (f"{RESCORED} the Acc lines are on the current datasets (`{dataset_cmd}`, its objects split and the "
+            "committed split); the file and its training are the earlier run's, as above.")
+
+
+def rescored(
+    arch: str, runs: Path, model_dir: Path, acc: Path, cards: dict[str, str], records: dict[str, Any], dataset_cmd: str
+) -> tuple[str, dict[str, Any]] | None:
     """A model scored again without being trained again (new datasets, a new committed split):
     its previous card with the Acc lines replaced by the new ones, when there is no run folder,
     there are new accuracy files, and the file is the one the card describes; None otherwise."""
@@ -197,7 +204,7 @@ def rescored(arch: str, runs: Path, model_dir: Path, acc: Path, cards: dict[str,
         return None
     old = [ln for ln in cards[arch].rstrip("\n").split("\n") if not ln.startswith(("- Acc,", RESCORED))]
     paper = next((i for i, ln in enumerate(old) if ln.startswith("- The paper's Acc")), len(old))
-    lines = old[:paper] + acc_lines(results) + [RESCORED] + old[paper:]
+    lines = old[:paper] + acc_lines(results) + [rescored_line(dataset_cmd)] + old[paper:]
     return "\n".join(lines) + "\n", acc_record(arch, onnx, results)
 
 
@@ -244,7 +251,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if not (a.models / f"{arch}.onnx").is_file():
             continue
         old = kept(arch, a.runs, a.models, a.acc, old_cards, old_records) or rescored(
-            arch, a.runs, a.models, a.acc, old_cards, old_records
+            arch, a.runs, a.models, a.acc, old_cards, old_records, a.dataset_command
         )
         text, record = old if old is not None else card(arch, a.runs, a.models, a.acc, a.dataset_command, a.device_note)
         cards.append(text)
