@@ -39,4 +39,5 @@ images=$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["images
 header=()
 [ -f assets/models/HEADER.md ] && header=(--header assets/models/HEADER.md)
 PYTHONPATH=scripts/train "$py" -m pmsgp_train.card --runs "$runs" --models assets/models --acc "$acc" \
-    --dataset-command "scripts/dataset.sh ($images images, seed 0; the request in $data/dataset.json)" "${header[@]}"
+    --dataset-command "scripts/dataset.sh ($images images, seed 0; the request in $data/dataset.json)" "${header[@]}" \
+    --records "${TRAIN_RECORD:-assets/training}"
