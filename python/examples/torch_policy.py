@@ -18,9 +18,9 @@ import pmsgp
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "scripts/train"))
 from pmsgp_train import SIZE, data, models, planner  # noqa: E402
-from pmsgp_train.from_onnx import load_onnx_weights  # noqa: E402
+from pmsgp_train.from_onnx import build_from_onnx  # noqa: E402
 
-NET = load_onnx_weights(models.build("grconvnet"), ROOT / "assets/models/grconvnet.onnx")
+NET = build_from_onnx("grconvnet", ROOT / "assets/models/grconvnet.onnx")
 
 
 def grconvnet(obs: pmsgp.Observation) -> pmsgp.ImageGrasp | None:

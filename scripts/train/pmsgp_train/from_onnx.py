@@ -32,6 +32,23 @@ def _initializers(model: onnx.ModelProto) -> dict[str, np.ndarray]:
     return out
 
 
+def build_from_onnx(arch: str, path: Path) -> nn.Module:
+    """`arch` built with the channel size `path` was exported with and its weights loaded: a
+    network whose channel size can be set (GR-ConvNet's `--channel-size`) takes it from the
+    file's first convolution, whose output count it is; the others are built as published."""
+    from . import models
+
+    channels = None
+    if models.ARCHS[arch].channels is not None:
+        model = onnx.load(str(path))
+        inits = _initializers(model)
+        first = next((n for n in model.graph.node if n.op_type == "Conv"), None)
+        if first is None or first.input[1] not in inits:
+            raise ValueError(f"{path}: no convolution whose weights the file holds")
+        channels = int(inits[first.input[1]].shape[0])
+    return load_onnx_weights(models.build(arch, channels=channels), path)
+
+
 def load_onnx_weights(net: nn.Module, path: Path) -> nn.Module:
     """Loads `path`'s weights into `net` (built by `models.build` with the file's architecture
     and channels) and puts it in eval mode. Raises ValueError naming the file and the tensor
