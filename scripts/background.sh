@@ -8,6 +8,7 @@
 # converged network is skipped; but do not start a second copy while one runs.
 #   scripts/background.sh           start it; the log is out/background.log
 #   SAVE=1 scripts/background.sh    before a session ends: save every record for git (commit them)
+#   An unfinished reference rebuild in out/reference-run is resumed beside them (REFERENCE=0: not).
 # The trainings run at niceness 10, the objects split at 15, so the trainings get the cores first.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -35,3 +36,10 @@ nohup nice -n 10 bash -c '
     wait
 ' >> out/background.log 2>&1 &
 echo "background.sh: started (pid $!); progress in out/background.log, out/runs/*/train.log"
+# A reference rebuild (scripts/reference.sh) cut short by the end of a session carries on too,
+# with the binary it started with; REFERENCE=0 leaves it. It is done once its tables.md is there.
+if [ "${REFERENCE:-1}" = 1 ] && [ -x out/reference-run/pmsgp ] && [ ! -f out/reference-run/tables.md ] \
+    && ! pgrep -f 'reference-run/pmsgp reproduce' >/dev/null; then
+    RESUME=1 nohup scripts/reference.sh >> out/reference.log 2>&1 &
+    echo "background.sh: the reference rebuild resumed (pid $!); progress in out/reference.log"
+fi
