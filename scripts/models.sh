@@ -22,6 +22,9 @@ for arch in $archs; do
         [ "$arch" = se-resunet ] && fp16=(--fp16)
         PYTHONPATH=scripts/train "$py" -m pmsgp_train.export --checkpoint "$runs/$arch/best.pt" \
             --out "assets/models/$arch.onnx" "${fp16[@]}" > "$acc/$arch-export.json"
+        # The validation curve of the run the file comes from, beside its card.
+        cp "$runs/$arch/curve.svg" "assets/models/$arch-curve.svg"
+        cp "$runs/$arch/log.csv" "assets/models/$arch-log.csv"
     elif [ -f "assets/models/$arch.onnx" ]; then
         # Not trained here (yet): the committed file is scored again on these datasets, and its
         # card keeps what it says of its training (pmsgp_train.card, "re-scored").
@@ -39,5 +42,4 @@ images=$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["images
 header=()
 [ -f assets/models/HEADER.md ] && header=(--header assets/models/HEADER.md)
 PYTHONPATH=scripts/train "$py" -m pmsgp_train.card --runs "$runs" --models assets/models --acc "$acc" \
-    --dataset-command "scripts/dataset.sh ($images images, seed 0; the request in $data/dataset.json)" "${header[@]}" \
-    --records "${TRAIN_RECORD:-assets/training}"
+    --dataset-command "scripts/dataset.sh ($images images, seed 0; the request in $data/dataset.json)" "${header[@]}"

@@ -119,7 +119,7 @@ def deviations(r: dict[str, Any]) -> list[str]:
 
 
 def card(
-    arch: str, runs: Path, model_dir: Path, acc: Path, dataset_cmd: str, device_note: str, records: Path | None = None
+    arch: str, runs: Path, model_dir: Path, acc: Path, dataset_cmd: str, device_note: str
 ) -> tuple[str, dict[str, Any]]:
     name, paper, code, paper_acc = SOURCES[arch]
     onnx = model_dir / f"{arch}.onnx"
@@ -152,11 +152,8 @@ def card(
         if best is not None:
             lines.append(f"- Kept: epoch {best[0]} (validation Acc {100 * best[1]:.1f} %).")
         lines.append(f"- Stopping: {stopping(recipe, runs / arch / 'log.csv')}.")
-        if records is not None and (records / arch / "curve.svg").is_file():
-            lines.append(
-                f"- Learning curve: `{records / arch / 'curve.svg'}`, per epoch in `{records / arch / 'log.csv'}` "
-                "(the training record, saved as the training goes on, so it may hold epochs after the one kept)."
-            )
+        if (model_dir / f"{arch}-curve.svg").is_file():
+            lines.append(f"- Learning curve: `{arch}-curve.svg`, per epoch in `{arch}-log.csv` (beside this file).")
         lines.append(f"- Dataset: manifest sha256 `{recipe['manifest_sha256']}`, made by `{dataset_cmd}`.")
     else:
         lines.append("- Not trained: no run folder.")
@@ -250,7 +247,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--dataset-command", required=True, help="the command that made the training dataset")
     p.add_argument("--device-note", default="", help="appended to each card's training line")
     p.add_argument("--header", type=Path, help="Markdown put before the cards")
-    p.add_argument("--records", type=Path, help="the training records (assets/training): each card points at its learning curve there")
     a = p.parse_args(argv)
     head = a.header.read_text() if a.header else "# Trained grasp networks\n\n"
     old_cards, old_records = previous_cards(a.models)
@@ -261,7 +257,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         old = kept(arch, a.runs, a.models, a.acc, old_cards, old_records) or rescored(
             arch, a.runs, a.models, a.acc, old_cards, old_records, a.dataset_command
         )
-        text, record = old if old is not None else card(arch, a.runs, a.models, a.acc, a.dataset_command, a.device_note, a.records)
+        text, record = old if old is not None else card(arch, a.runs, a.models, a.acc, a.dataset_command, a.device_note)
         cards.append(text)
         records[arch] = record
     (a.models / "README.md").write_text(head + "\n".join(cards))

@@ -30,13 +30,10 @@ def test_a_card_lists_recipe_best_epoch_and_every_accuracy_and_models_json_keeps
     )
     for split, (k, n) in {"test": (120, 300), "objects": (10, 40), "small": (17, 40)}.items():
         (accs / f"ggcnn-{split}.json").write_text(json.dumps(acc(k, n)))
-    records = tmp_path / "training"
-    (records / "ggcnn").mkdir(parents=True)
-    (records / "ggcnn" / "curve.svg").write_text("<svg/>")
-    assert C.main(["--runs", str(runs), "--models", str(models), "--acc", str(accs), "--dataset-command", "scripts/dataset.sh",
-                   "--records", str(records)]) == 0  # fmt: skip
+    (models / "ggcnn-curve.svg").write_text("<svg/>")
+    assert C.main(["--runs", str(runs), "--models", str(models), "--acc", str(accs), "--dataset-command", "scripts/dataset.sh"]) == 0
     text = (models / "README.md").read_text()
-    assert f"- Learning curve: `{records / 'ggcnn' / 'curve.svg'}`" in text
+    assert "- Learning curve: `ggcnn-curve.svg`, per epoch in `ggcnn-log.csv`" in text
     assert "## GG-CNN (`ggcnn.onnx`)" in text and "70,196" in text
     assert "20 of 20 epochs x 500 batches of 8 (80,000 samples planned)" in text
     assert "Kept: epoch 3 (validation Acc 45.0 %)" in text, "ties go to the lower validation loss"
