@@ -145,6 +145,27 @@ fn table_one_as_committed_runs_every_committed_network_and_scores_it() {
     );
     // Every row is tested against the paper's PMSGP, not the extra PMSGP on antipodal.
     assert!(md.contains("| Fisher p vs PMSGP |"), "{md}");
+    // Every committed network's row says how far it was trained (its models.json record), and
+    // only those rows do.
+    if !committed.is_empty() {
+        let cells = |l: &str| l.split('|').map(|c| c.trim().to_string()).collect::<Vec<_>>();
+        let header = md.lines().find(|l| l.starts_with("| policy |")).unwrap();
+        let col = cells(header).iter().position(|c| c == "network trained");
+        let col = col.unwrap_or_else(|| panic!("no training column:\n{md}"));
+        // Table I's rows: the lines after its header and separator, up to the blank line.
+        let rows = md.lines().skip_while(|l| !l.starts_with("| policy |")).skip(2);
+        for l in rows
+            .take_while(|l| l.starts_with("| "))
+            .filter(|l| !l.contains("not run:"))
+        {
+            let cell = &cells(l)[col];
+            if l.contains("antipodal") {
+                assert_eq!(cell, "-", "a model-free row: {l}");
+            } else {
+                assert!(cell.contains(" samples, ") && cell.contains("converged"), "{l}");
+            }
+        }
+    }
     let acc: serde_json::Value = serde_json::from_str(&read(&out.join("table-1").join("accuracy.json"))).unwrap();
     for (_, id) in committed {
         let n = acc["rows"][id]["acc"]["n"].as_u64();

@@ -303,6 +303,20 @@ fn table_one_scores_its_networks_on_the_accuracy_dataset_beside_the_papers_acc()
     let (hit, miss) = (d.path().join("hit"), d.path().join("miss"));
     common::hand_made(&hit, -30.0);
     common::hand_made(&miss, 30.0);
+    // The model sits with a card's record (models.json, as pmsgp_train.card writes it), so its
+    // row says how far it was trained.
+    let models = d.path().join("models");
+    std::fs::create_dir_all(&models).unwrap();
+    let model = models.join("tiny.onnx");
+    std::fs::copy(common::onnx_model("grconvnet-tiny.onnx"), &model).unwrap();
+    let sha = pmsgp::provenance::sha256(&std::fs::read(&model).unwrap());
+    let record =
+        |training: &str| format!(r#"{{"tiny": {{"file": "tiny.onnx", "sha256": "{sha}", "training": {training}}}}}"#);
+    std::fs::write(
+        models.join("models.json"),
+        record(r#"{"epochs": 7, "kept_epoch": 5, "samples": 28000, "images": 4297, "patience": 5, "stalled": 2}"#),
+    )
+    .unwrap();
     let table = format!(
         r#"name = "table-1"
 title = "Table I: small"
@@ -328,7 +342,7 @@ segmenter = "oracle"
 "#,
         scene("mid-clutter").display(),
         hit.display(),
-        common::onnx_model("grconvnet-tiny.onnx").display()
+        model.display()
     );
     std::fs::write(exps.join("table-1.toml"), table).unwrap();
     let out = d.path().join("out");
@@ -337,7 +351,17 @@ segmenter = "oracle"
     let md = read(&out.join("tables.md"));
     assert!(md.contains("| Acc % [95 % CI] (images) | paper Acc % |"), "{md}");
     let row = md.lines().find(|l| l.starts_with("| tiny network")).unwrap();
-    assert!(row.contains("| 100.0 [20.7, 100.0] (1) | 52.0 |"), "{row}");
+    assert!(
+        row.contains(
+            "| 100.0 [20.7, 100.0] (1) | 52.0 | epoch 5 of 7, 28,000 samples, 4,297 images; not converged (2 of 5) |"
+        ),
+        "{row}"
+    );
+    let pmsgp_row = md.lines().find(|l| l.starts_with("| PMSGP |")).unwrap();
+    assert!(
+        pmsgp_row.contains("| - | - |"),
+        "PMSGP here runs no network: {pmsgp_row}"
+    );
     assert!(md.contains(&format!("`test` split of `{}`", hit.display())), "{md}");
     // The experiment's note is printed under its table, before the next section.
     let note = md
@@ -371,5 +395,13 @@ segmenter = "oracle"
     );
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("/nonexistent/data"), "{}", stderr(&o));
+    assert!(!fresh.join("tables.md").exists() && !fresh.join("reproduce.json").exists());
+
+    // So does a model record that is not one, naming the file and the key.
+    std::fs::write(models.join("models.json"), record(r#"{"epochs": "seven"}"#)).unwrap();
+    let o = reproduce(&exps, &fresh, &["--only", "I"], &[]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let err = stderr(&o);
+    assert!(err.contains("models.json: `tiny.training`:"), "{err}");
     assert!(!fresh.join("tables.md").exists() && !fresh.join("reproduce.json").exists());
 }

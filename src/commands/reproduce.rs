@@ -17,6 +17,7 @@ use super::run::{
     check_runs, check_shard, plan_experiment, unsharded, ExperimentOptions, ExperimentPlan, InputFiles, Progress,
     RunOutcome, RunRequest, Shard, ShardOf, ShardOutcome, ShardedRequest, QUICK_TRIALS,
 };
+use crate::detect::card::training_note;
 use crate::error::{Error, Result};
 use crate::experiment::{AccuracySource, Experiment};
 use crate::output::{ensure_dir, write_atomic};
@@ -158,6 +159,8 @@ struct Loaded {
     table: usize,
     exp: Experiment,
     plan: ExperimentPlan,
+    /// Per row, how far its network was trained, as the record beside its file says.
+    trained: Vec<Option<String>>,
 }
 
 /// `table-N/accuracy.json`: where the Acc column comes from.
@@ -241,7 +244,21 @@ pub fn plan(req: &ReproduceRequest) -> Result<Planned> {
         }
         let mut exp = exp;
         exp.accuracy = source;
-        loaded.push(Loaded { table: t, exp, plan });
+        // Read now, so that a broken models.json fails before any trial runs.
+        let trained = exp
+            .entries
+            .iter()
+            .map(|e| e.config.models.detector_model.as_deref().map(training_note).transpose())
+            .collect::<Result<Vec<_>>>()?
+            .into_iter()
+            .map(Option::flatten)
+            .collect();
+        loaded.push(Loaded {
+            table: t,
+            exp,
+            plan,
+            trained,
+        });
     }
     let requests: Vec<RunRequest> = loaded
         .iter()
@@ -468,6 +485,7 @@ fn table_reports(l: &Loaded, runs: Vec<RunOutcome>, accuracy: &[Option<AccuracyO
                 paper_gsr: e.paper_gsr.get(&scene.name).copied(),
                 acc: accuracy[i].as_ref().map(|a| a.acc),
                 paper_acc: e.paper_acc,
+                trained: l.trained[i].clone(),
                 result,
             });
             stats.push(stat);

@@ -11,6 +11,7 @@
 //! `grconvnet-onnx` (any GR-ConvNet-format network, from the user's model file).
 
 pub mod antipodal;
+pub mod card;
 pub mod grconvnet;
 
 use crate::error::{Error, Result};

@@ -3,8 +3,10 @@
 //! two-sided Fisher exact test of each row against the reference row (PMSGP) on (objects,
 //! failures), and the failures by cause under the table. A table whose rows have detection
 //! accuracies (Table I) gets the paper's Acc column too: the Acc measured on a dataset split with
-//! its interval and image count, beside the paper's. `pmsgp reproduce` writes these into
-//! tables.md; the rendering is a pure function so that a golden file pins it down.
+//! its interval and image count, beside the paper's; a table whose rows run a network with a
+//! training record (`detect::card`) says in a column how far each was trained. `pmsgp
+//! reproduce` writes these into tables.md; the rendering is a pure function so that a golden
+//! file pins it down.
 
 use crate::trial::metrics::Rate;
 use std::collections::BTreeMap;
@@ -22,6 +24,9 @@ pub struct TableRow {
     /// The row's detector's Acc, measured (`pmsgp accuracy`), and the paper's, percent.
     pub acc: Option<Rate>,
     pub paper_acc: Option<f64>,
+    /// How far the row's network was trained (`detect::card`), if a record says: a table with
+    /// such rows gets a "network trained" column.
+    pub trained: Option<String>,
     pub result: RowResult,
 }
 
@@ -93,6 +98,7 @@ pub fn markdown_table(title: &str, rows: &[TableRow], reference: usize) -> Strin
         .max()
         .unwrap_or(0);
     let with_acc = rows.iter().any(|r| r.acc.is_some() || r.paper_acc.is_some());
+    let with_trained = rows.iter().any(|r| r.trained.is_some());
     let mut out = format!("### {title}\n\n| policy |");
     for t in 1..=trials {
         let _ = write!(out, " T{t} |");
@@ -100,10 +106,17 @@ pub fn markdown_table(title: &str, rows: &[TableRow], reference: usize) -> Strin
     if with_acc {
         out += " Acc % [95 % CI] (images) | paper Acc % |";
     }
+    if with_trained {
+        out += " network trained |";
+    }
     out += " GSR % [95 % CI] | paper GSR % | Fisher p vs ";
     out += rows.get(reference).map_or("reference", |r| r.label.as_str());
     out += " |\n| --- |";
-    out += &" ---: |".repeat(trials + 3 + if with_acc { 2 } else { 0 });
+    out += &" ---: |".repeat(trials + if with_acc { 2 } else { 0 });
+    if with_trained {
+        out += " --- |";
+    }
+    out += &" ---: |".repeat(3);
     out += "\n";
     let acc_cells = |row: &TableRow| -> String {
         if !with_acc {
@@ -114,6 +127,13 @@ pub fn markdown_table(title: &str, rows: &[TableRow], reference: usize) -> Strin
         });
         let paper = row.paper_acc.map_or("-".to_string(), |p| format!("{p:.1}"));
         format!(" {measured} | {paper} |")
+    };
+    let trained_cell = |row: &TableRow| -> String {
+        match (with_trained, &row.trained) {
+            (false, _) => String::new(),
+            (true, Some(t)) => format!(" {t} |"),
+            (true, None) => " - |".to_string(),
+        }
     };
     let reference_gsr = rows.get(reference).and_then(|r| match &r.result {
         RowResult::Ran { gsr, .. } => Some(gsr),
@@ -127,6 +147,7 @@ pub fn markdown_table(title: &str, rows: &[TableRow], reference: usize) -> Strin
                 let _ = write!(out, "| {} |", row.label);
                 out += &" |".repeat(trials);
                 out += &acc_cells(row);
+                out += &trained_cell(row);
                 let _ = writeln!(out, " not run: {why} | {paper} | |");
             }
             RowResult::Ran {
@@ -144,6 +165,7 @@ pub fn markdown_table(title: &str, rows: &[TableRow], reference: usize) -> Strin
                     }
                 }
                 out += &acc_cells(row);
+                out += &trained_cell(row);
                 let test = match (i == reference, reference_gsr) {
                     (true, _) => "-".to_string(),
                     (false, Some(r)) => p_value(fisher_exact(gsr.k, gsr.n - gsr.k, r.k, r.n - r.k)),
@@ -218,6 +240,7 @@ mod tests {
                 paper_gsr: Some(82.6),
                 acc: None,
                 paper_acc: None,
+                trained: None,
                 result: RowResult::NotAvailable("model file not found: models/ggcnn.onnx".into()),
             },
             TableRow {
@@ -225,6 +248,7 @@ mod tests {
                 paper_gsr: None,
                 acc: None,
                 paper_acc: None,
+                trained: None,
                 result: ran(&[9, 7, 8, 10, 6], 100, &[("no_grasp", 30), ("slipped", 10)]),
             },
             TableRow {
@@ -232,6 +256,7 @@ mod tests {
                 paper_gsr: Some(93.5),
                 acc: None,
                 paper_acc: None,
+                trained: None,
                 result: ran(&[1, 2, 0, 3, 1], 100, &[("slipped", 7)]),
             },
         ];
@@ -248,6 +273,7 @@ mod tests {
                 paper_gsr: Some(82.6),
                 acc: Some(Rate::new(31, 40)),
                 paper_acc: Some(22.3),
+                trained: Some("epoch 3 of 4, 16,000 samples, 4,297 images; not converged (1 of 5)".into()),
                 result: ran(&[4, 6, 5, 3, 2], 100, &[("empty", 20)]),
             },
             TableRow {
@@ -255,6 +281,7 @@ mod tests {
                 paper_gsr: Some(73.5),
                 acc: None,
                 paper_acc: Some(45.0),
+                trained: None,
                 result: RowResult::NotAvailable("model file not found: models/se-resunet.onnx".into()),
             },
             TableRow {
@@ -262,6 +289,7 @@ mod tests {
                 paper_gsr: Some(93.5),
                 acc: Some(Rate::new(22, 40)),
                 paper_acc: None,
+                trained: Some("epoch 1 of 1, 2,400 samples, 317 images; a fixed epoch count, not converged".into()),
                 result: ran(&[1, 2, 0, 3, 1], 100, &[("slipped", 7)]),
             },
         ];

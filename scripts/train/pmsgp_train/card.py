@@ -9,7 +9,9 @@ RUNS/<arch>/ holds a training run; ACC_DIR/<arch>-<split>.json the accuracy of
 assets/models/<arch>.onnx on `test` (DATA's whole test split), `objects` (the imported-object
 split) and `small` (the committed assets/datasets/table-1-test). models.json keeps, per model,
 its file's sha256 and the `small` result, which a Rust test re-scores on every run of the
-test suite (tests/models.rs), so a model whose export broke cannot land.
+test suite (tests/models.rs), so a model whose export broke cannot land, and `training`: how far
+it was trained (epochs run, the epoch kept, samples seen, training images, and the convergence
+rule's count), which the harness's report prints in each network row (`detect::card`).
 
 A model with neither a run folder nor accuracy files keeps the card and record it already has,
 as long as its file is still the one that card describes (same sha256): a checkout whose
@@ -25,6 +27,7 @@ import argparse
 import csv
 import hashlib
 import json
+import re
 import sys
 from pathlib import Path
 from typing import Any, Sequence
@@ -85,8 +88,7 @@ PAPER_SAMPLES = 50 * 1000 * 8
 def stopping(recipe: dict[str, Any], log: Path) -> str:
     """How the run was stopped, from its command line (`--patience`) and its log: converged,
     or how far it got. Our rule, not the public code's (it trains a fixed count of epochs)."""
-    argv = recipe.get("argv") or []
-    patience = int(argv[argv.index("--patience") + 1]) if "--patience" in argv[:-1] else None
+    patience = patience_of(recipe)
     rows = list(csv.DictReader(log.open())) if log.is_file() else []
     from .train import stalled_for
 
@@ -99,6 +101,57 @@ def stopping(recipe: dict[str, Any], log: Path) -> str:
     )
     return (f"until {patience} epochs pass with neither a better selection key nor a lower validation loss "
             f"(`train.stalled_for`, a deviation from the public code's fixed epoch count); {state}")
+
+
+def patience_of(recipe: dict[str, Any]) -> int | None:
+    argv = recipe.get("argv") or []
+    return int(argv[argv.index("--patience") + 1]) if "--patience" in argv[:-1] else None
+
+
+def training_record(recipe: dict[str, Any], log: Path) -> dict[str, Any]:
+    """models.json's `training` of a run: what the report says in the network's row. `patience`
+    is None for a fixed epoch count; the run converged when `stalled` >= `patience`."""
+    r = recipe["recipe"]
+    rows = list(csv.DictReader(log.open())) if log.is_file() else []
+    from .train import stalled_for
+
+    best = best_epoch(log)
+    epochs = int(recipe["epochs_done"])
+    return {
+        "epochs": epochs,
+        "kept_epoch": best[0] if best is not None else None,
+        "samples": epochs * int(r["batches_per_epoch"]) * int(r["batch_size"]),
+        "images": int(recipe["train_images"]),
+        "patience": patience_of(recipe),
+        "stalled": stalled_for(rows),
+    }
+
+
+# The lines of a card this module wrote that `training` is read back from, for a record written
+# before models.json had it (a file kept or re-scored without its run folder).
+RECIPE_LINE = re.compile(r"^- Recipe: (\d+) of \d+ epochs x (\d+) batches of (\d+) .*?; (\d+) training images", re.M)
+KEPT_LINE = re.compile(r"^- Kept: epoch (\d+)", re.M)
+STOPPING_LINE = re.compile(r"^- Stopping: until (\d+) epochs pass.*?; (?:converged|not converged: (\d+) of)", re.M)
+
+
+def training_from_card(text: str) -> dict[str, Any] | None:
+    """`training` as a card's Recipe, Kept and Stopping lines give it; None without a Recipe line.
+    A card without a Stopping line was trained a fixed count of epochs (patience None)."""
+    recipe = RECIPE_LINE.search(text)
+    if recipe is None:
+        return None
+    epochs, batches, batch, images = (int(g) for g in recipe.groups())
+    kept, stop = KEPT_LINE.search(text), STOPPING_LINE.search(text)
+    patience = int(stop.group(1)) if stop is not None else None
+    stalled = (int(stop.group(2)) if stop.group(2) is not None else patience) if stop is not None else 0
+    return {
+        "epochs": epochs,
+        "kept_epoch": int(kept.group(1)) if kept is not None else None,
+        "samples": epochs * batches * batch,
+        "images": images,
+        "patience": patience,
+        "stalled": stalled,
+    }
 
 
 def deviations(r: dict[str, Any]) -> list[str]:
@@ -159,7 +212,10 @@ def card(
         lines.append("- Not trained: no run folder.")
     lines += acc_lines(results)
     lines.append(f"- The paper's Acc (Cornell + OCID, its own training): {paper_acc:.1f} %.")
-    return "\n".join(lines) + "\n", acc_record(arch, onnx, results)
+    record = acc_record(arch, onnx, results)
+    if recipe is not None:
+        record["training"] = training_record(recipe, runs / arch / "log.csv")
+    return "\n".join(lines) + "\n", record
 
 
 ACC_LABELS = {
@@ -209,7 +265,14 @@ def rescored(
     old = [ln for ln in cards[arch].rstrip("\n").split("\n") if not ln.startswith(("- Acc,", RESCORED))]
     paper = next((i for i, ln in enumerate(old) if ln.startswith("- The paper's Acc")), len(old))
     lines = old[:paper] + acc_lines(results) + [rescored_line(dataset_cmd)] + old[paper:]
-    return "\n".join(lines) + "\n", acc_record(arch, onnx, results)
+    return "\n".join(lines) + "\n", with_training(acc_record(arch, onnx, results), record, cards[arch])
+
+
+def with_training(new: dict[str, Any], old: dict[str, Any], card_text: str) -> dict[str, Any]:
+    """`new` with the `training` of the record it replaces, or, for a record from before it was
+    kept, as the card says (none for a card without a Recipe line: not trained)."""
+    training = old.get("training") or training_from_card(card_text)
+    return {**new, "training": training} if training is not None else new
 
 
 def previous_cards(model_dir: Path) -> tuple[dict[str, str], dict[str, Any]]:
@@ -236,7 +299,7 @@ def kept(arch: str, runs: Path, model_dir: Path, acc: Path, cards: dict[str, str
         return None
     if record.get("sha256") != sha256(model_dir / f"{arch}.onnx"):
         return None
-    return cards[arch], record
+    return cards[arch], with_training(record, record, cards[arch])
 
 
 def main(argv: Sequence[str] | None = None) -> int:

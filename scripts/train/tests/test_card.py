@@ -45,6 +45,42 @@ def test_a_card_lists_recipe_best_epoch_and_every_accuracy_and_models_json_keeps
     record = json.loads((models / "models.json").read_text())
     assert record["ggcnn"]["small"] == {"k": 17, "n": 40} and len(record["ggcnn"]["sha256"]) == 64
     assert "ggcnn2" not in record, "only the models that are there"
+    assert record["ggcnn"]["training"] == {
+        "epochs": 20, "kept_epoch": 3, "samples": 80_000, "images": 2430, "patience": 2, "stalled": 0,
+    }  # fmt: skip
+
+
+def test_training_is_read_back_from_a_card_written_before_models_json_kept_it(tmp_path: Path) -> None:
+    runs, models, accs = tmp_path / "runs", tmp_path / "models", tmp_path / "acc"
+    for d in (runs, models, accs):
+        d.mkdir(parents=True)
+    (models / "ggcnn.onnx").write_bytes(b"model one")
+    (models / "grconvnet.onnx").write_bytes(b"model two")
+    fixed = ("## GG-CNN (`ggcnn.onnx`)\n\n- Recipe: 1 of 1 epochs x 300 batches of 8 (2,400 samples planned), Adam lr "
+             "0.001, augmentation on, head dropout 0.0, depth `stereo`, seed 0; 317 training images, 40 validation "
+             "images held out of the train split (`validation = train`).\n- Kept: epoch 1 (validation Acc 10.5 %).\n")
+    patient = ("## GR-ConvNet (`grconvnet.onnx`)\n\n- Recipe: 4 of 100 epochs x 500 batches of 8 (400,000 samples "
+               "planned), Adam lr 0.001; 4297 training images, 200 validation images.\n- Kept: epoch 3 (validation "
+               "Acc 43.2 %).\n- Stopping: until 5 epochs pass with neither a better selection key nor a lower "
+               "validation loss (`train.stalled_for`); not converged: 1 of 5 epochs without a gain when this card "
+               "was written.\n")
+    (models / "README.md").write_text("# Trained grasp networks\n\n" + fixed + "\n" + patient)
+    (models / "models.json").write_text(json.dumps({
+        "ggcnn": {"file": "ggcnn.onnx", "sha256": C.sha256(models / "ggcnn.onnx")},
+        "grconvnet": {"file": "grconvnet.onnx", "sha256": C.sha256(models / "grconvnet.onnx")},
+    }))  # fmt: skip
+    # GG-CNN is scored again (the re-scored path), GR-ConvNet kept as it is.
+    (accs / "ggcnn-small.json").write_text(json.dumps(acc(9, 40)))
+    assert C.main(["--runs", str(runs), "--models", str(models), "--acc", str(accs), "--dataset-command", "d"]) == 0
+    record = json.loads((models / "models.json").read_text())
+    assert record["ggcnn"]["training"] == {
+        "epochs": 1, "kept_epoch": 1, "samples": 2400, "images": 317, "patience": None, "stalled": 0,
+    }, "a fixed epoch count has no patience"  # fmt: skip
+    assert record["grconvnet"]["training"] == {
+        "epochs": 4, "kept_epoch": 3, "samples": 16_000, "images": 4297, "patience": 5, "stalled": 1,
+    }  # fmt: skip
+    assert C.training_from_card(patient.replace("not converged: 1 of", "converged"))["stalled"] == 5
+    assert C.training_from_card("## GG-CNN\n\n- Not trained: no run folder.\n") is None
 
 
 def test_a_model_without_a_run_keeps_its_card_while_its_file_is_unchanged(tmp_path: Path) -> None:

@@ -1,0 +1,182 @@
+//! How far a committed network was trained, as its card's record says: `models.json` beside the
+//! model file, written by scripts/train's `pmsgp_train.card` with every card. The report prints
+//! it in each network row, so a row whose network has not converged says so where its GSR is
+//! read, not only on a card in another folder (issue 28).
+//!
+//! A model without such a record (a user's own file, a folder without `models.json`) has no
+//! training note; a record for another file of the same name (its sha256 differs) says so rather
+//! than describe a file that is not there.
+
+use crate::error::{Error, Result};
+use crate::provenance::sha256_file;
+use serde::Deserialize;
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// The file beside a model that holds the records of that folder's models.
+pub const RECORDS: &str = "models.json";
+
+/// One network's training, as `pmsgp_train.card` records it.
+#[derive(Debug, Clone, PartialEq, Eq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Training {
+    /// Epochs run.
+    pub epochs: u32,
+    /// The epoch whose weights the file holds (chosen on validation), if known.
+    pub kept_epoch: Option<u32>,
+    /// Training samples seen: epochs x batches per epoch x batch size.
+    pub samples: u64,
+    /// Training images.
+    pub images: u64,
+    /// The convergence rule's patience (`--patience`); None for a fixed count of epochs.
+    pub patience: Option<u32>,
+    /// Epochs since the last one with a gain (`train.stalled_for`).
+    pub stalled: u32,
+}
+
+impl Training {
+    /// Whether the training stopped because it stopped improving (not for a budget).
+    pub fn converged(&self) -> bool {
+        self.patience.is_some_and(|p| self.stalled >= p)
+    }
+
+    /// One table cell: "epoch 3 of 4, 16,000 samples, 4,297 images; not converged (1 of 5)".
+    pub fn summary(&self) -> String {
+        let kept = match self.kept_epoch {
+            Some(k) => format!("epoch {k} of {}", self.epochs),
+            None if self.epochs == 1 => "1 epoch".to_string(),
+            None => format!("{} epochs", self.epochs),
+        };
+        let state = match self.patience {
+            _ if self.converged() => "converged".to_string(),
+            Some(p) => format!("not converged ({} of {p})", self.stalled),
+            None => "a fixed epoch count, not converged".to_string(),
+        };
+        format!(
+            "{kept}, {} samples, {} images; {state}",
+            thousands(self.samples),
+            thousands(self.images)
+        )
+    }
+}
+
+/// The training note of the model at `model`: None when no record describes it (no
+/// `models.json` beside it, or no record of its file name), else the note for its row.
+/// A `models.json` that is not such a file is an error naming it and the key.
+pub fn training_note(model: &Path) -> Result<Option<String>> {
+    let (Some(dir), Some(name)) = (model.parent(), model.file_name().and_then(|n| n.to_str())) else {
+        return Ok(None);
+    };
+    let records = dir.join(RECORDS);
+    if !records.is_file() || !model.is_file() {
+        return Ok(None);
+    }
+    let bad = |key: &str, message: String| Error::Model {
+        file: records.clone(),
+        message: format!("{key}: {message}"),
+    };
+    let text = std::fs::read_to_string(&records).map_err(|e| Error::io(&records, e))?;
+    let parsed: BTreeMap<String, serde_json::Value> =
+        serde_json::from_str(&text).map_err(|e| bad("(file)", format!("not a model record file: {e}")))?;
+    // The records' other keys (the committed split's Acc) are tests/models.rs's, not the report's.
+    let Some((arch, record)) = parsed
+        .iter()
+        .find(|(_, r)| r.get("file").and_then(|f| f.as_str()) == Some(name))
+    else {
+        return Ok(None);
+    };
+    if record.get("sha256").and_then(|s| s.as_str()) != Some(sha256_file(model)?.as_str()) {
+        return Ok(Some(format!("unknown ({RECORDS} describes another {name})")));
+    }
+    Ok(Some(match record.get("training") {
+        Some(t) if !t.is_null() => Training::deserialize(t)
+            .map_err(|e| bad(&format!("`{arch}.training`"), e.to_string()))?
+            .summary(),
+        _ => "unknown (no training record)".to_string(),
+    }))
+}
+
+fn thousands(n: u64) -> String {
+    let digits = n.to_string();
+    let mut out = String::new();
+    for (i, c) in digits.chars().enumerate() {
+        if i > 0 && (digits.len() - i) % 3 == 0 {
+            out.push(',');
+        }
+        out.push(c);
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::provenance::sha256;
+
+    fn training(patience: Option<u32>, stalled: u32) -> Training {
+        Training {
+            epochs: 4,
+            kept_epoch: Some(3),
+            samples: 16_000,
+            images: 4297,
+            patience,
+            stalled,
+        }
+    }
+
+    #[test]
+    fn the_summary_says_how_far_and_whether_the_run_converged() {
+        assert_eq!(
+            training(Some(5), 1).summary(),
+            "epoch 3 of 4, 16,000 samples, 4,297 images; not converged (1 of 5)"
+        );
+        assert_eq!(
+            training(Some(5), 5).summary(),
+            "epoch 3 of 4, 16,000 samples, 4,297 images; converged"
+        );
+        assert!(training(None, 0)
+            .summary()
+            .ends_with("a fixed epoch count, not converged"));
+        assert!(!training(None, 9).converged());
+        assert_eq!(thousands(400_000), "400,000");
+        assert_eq!(thousands(317), "317");
+        assert_eq!(thousands(1_000_000), "1,000,000");
+    }
+
+    #[test]
+    fn a_note_comes_only_from_a_record_of_this_very_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let model = dir.path().join("net.onnx");
+        std::fs::write(&model, b"weights").unwrap();
+        assert_eq!(
+            training_note(&model).unwrap(),
+            None,
+            "no models.json: a user's own file"
+        );
+        let write = |sha: &str| {
+            let json = format!(
+                r#"{{"net": {{"file": "net.onnx", "sha256": "{sha}", "small": {{"k": 1, "n": 2}},
+                "training": {{"epochs": 4, "kept_epoch": 3, "samples": 16000, "images": 4297,
+                "patience": 5, "stalled": 1}}}}}}"#
+            );
+            std::fs::write(dir.path().join(RECORDS), json).unwrap();
+        };
+        write(&sha256(b"weights"));
+        assert_eq!(
+            training_note(&model).unwrap().as_deref(),
+            Some("epoch 3 of 4, 16,000 samples, 4,297 images; not converged (1 of 5)")
+        );
+        assert_eq!(training_note(&dir.path().join("other.onnx")).unwrap(), None);
+        write(&sha256(b"older weights"));
+        let stale = training_note(&model).unwrap().unwrap();
+        assert!(stale.contains("describes another net.onnx"), "{stale}");
+        let sha = sha256(b"weights");
+        let bad = format!(r#"{{"net": {{"file": "net.onnx", "sha256": "{sha}", "training": {{"epochs": -1}}}}}}"#);
+        std::fs::write(dir.path().join(RECORDS), bad).unwrap();
+        let err = training_note(&model).unwrap_err().to_string();
+        assert!(err.contains("models.json: `net.training`:"), "{err}");
+        std::fs::write(dir.path().join(RECORDS), "[1, 2]").unwrap();
+        let err = training_note(&model).unwrap_err().to_string();
+        assert!(err.contains("models.json: (file): not a model record file"), "{err}");
+    }
+}
