@@ -256,11 +256,9 @@ def rescored(
     its previous card with the Acc lines replaced by the new ones, when there is no run folder,
     there are new accuracy files, and the file is the one the card describes; None otherwise."""
     results = acc_results(arch, acc)
-    record = records.get(arch)
     onnx = model_dir / f"{arch}.onnx"
-    if (runs / arch).is_dir() or all(r is None for r in results.values()) or arch not in cards or record is None:
-        return None
-    if record.get("sha256") != sha256(onnx):
+    record = described(arch, model_dir, cards, records)
+    if (runs / arch).is_dir() or all(r is None for r in results.values()) or record is None:
         return None
     old = [ln for ln in cards[arch].rstrip("\n").split("\n") if not ln.startswith(("- Acc,", RESCORED))]
     paper = next((i for i, ln in enumerate(old) if ln.startswith("- The paper's Acc")), len(old))
@@ -293,13 +291,20 @@ def previous_cards(model_dir: Path) -> tuple[dict[str, str], dict[str, Any]]:
 def kept(arch: str, runs: Path, model_dir: Path, acc: Path, cards: dict[str, str], records: dict[str, Any]) -> tuple[str, dict[str, Any]] | None:
     """The previous card and record of `arch` when nothing new was made for it and its file is
     the one they describe; None otherwise."""
-    fresh = (runs / arch).is_dir() or any((acc / f"{arch}-{s}.json").is_file() for s in ("test", "objects", "small"))
-    record = records.get(arch)
-    if fresh or arch not in cards or record is None:
-        return None
-    if record.get("sha256") != sha256(model_dir / f"{arch}.onnx"):
+    fresh = (runs / arch).is_dir() or any((acc / f"{arch}-{s}.json").is_file() for s in ACC_LABELS)
+    record = described(arch, model_dir, cards, records)
+    if fresh or record is None:
         return None
     return cards[arch], with_training(record, record, cards[arch])
+
+
+def described(arch: str, model_dir: Path, cards: dict[str, str], records: dict[str, Any]) -> dict[str, Any] | None:
+    """The previous record of `arch` when it and a card describe the file there now (same
+    sha256): what a card may be kept or re-scored from; None otherwise."""
+    record = records.get(arch)
+    if arch not in cards or record is None or record.get("sha256") != sha256(model_dir / f"{arch}.onnx"):
+        return None
+    return record
 
 
 def main(argv: Sequence[str] | None = None) -> int:

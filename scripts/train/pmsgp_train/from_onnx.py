@@ -38,15 +38,16 @@ def build_from_onnx(arch: str, path: Path) -> nn.Module:
     file's first convolution, whose output count it is; the others are built as published."""
     from . import models
 
+    path = Path(path)
+    model = onnx.load(str(path))
     channels = None
     if models.ARCHS[arch].channels is not None:
-        model = onnx.load(str(path))
         inits = _initializers(model)
         first = next((n for n in model.graph.node if n.op_type == "Conv"), None)
         if first is None or first.input[1] not in inits:
             raise ValueError(f"{path}: no convolution whose weights the file holds")
         channels = int(inits[first.input[1]].shape[0])
-    return load_onnx_weights(models.build(arch, channels=channels), path)
+    return _load_weights(models.build(arch, channels=channels), model, path)
 
 
 def load_onnx_weights(net: nn.Module, path: Path) -> nn.Module:
@@ -54,7 +55,11 @@ def load_onnx_weights(net: nn.Module, path: Path) -> nn.Module:
     and channels) and puts it in eval mode. Raises ValueError naming the file and the tensor
     when the file does not fit the network."""
     path = Path(path)
-    model = onnx.load(str(path))
+    return _load_weights(net, onnx.load(str(path)), path)
+
+
+def _load_weights(net: nn.Module, model: onnx.ModelProto, path: Path) -> nn.Module:
+    """`load_onnx_weights` on a file already read (`path` names it in errors)."""
     inits = _initializers(model)
     state = net.state_dict()
     new: dict[str, torch.Tensor] = {}
