@@ -2,8 +2,9 @@
 # After scripts/train-all.sh: exports each trained network's best.pt to assets/models/<arch>.onnx
 # (SE-ResUNet with float16 weights, to stay near 33 MB), scores it with `pmsgp accuracy` on the
 # training dataset's whole test split, on the imported-object dataset's `objects` split and on the
-# committed assets/datasets/table-1-test, and writes the model cards (assets/models/README.md)
-# and models.json from those files. A network with a committed file but no training run here
+# committed assets/datasets/table-1-test, scores the model-free `antipodal` detector on the same
+# three as the reference, and writes the model cards (assets/models/README.md) and models.json
+# from those files. A network with a committed file but no training run here
 # is scored again, its card kept otherwise. ARCHS limits it to some networks.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -38,6 +39,12 @@ for arch in $archs; do
     [ -d "$objects" ] && score "$objects" objects objects
     score "$small" test small
 done
+# The model-free detector on the same splits: the reference each network's Acc is read against
+# (the cards' README says it above the cards).
+reference() { target/release/pmsgp accuracy --detector antipodal --dataset "$1" --split "$2" --json "$acc/antipodal-$3.json"; }
+reference "$data" test test
+[ -d "$objects" ] && reference "$objects" objects objects
+reference "$small" test small
 images=$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["images"])' "$data/dataset.json")
 header=()
 [ -f assets/models/HEADER.md ] && header=(--header assets/models/HEADER.md)

@@ -341,6 +341,53 @@ fn accuracy_scores_a_model_by_the_papers_rule_in_jacquards_angle_convention() {
 }
 
 #[test]
+fn accuracy_scores_the_model_free_detector_by_name_and_refuses_a_model_it_would_not_run() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("data");
+    hand_made(&dir, -30.0);
+    let json = dir.join("acc.json");
+    let args = |extra: &[&str]| -> Vec<String> {
+        let mut a: Vec<String> = ["accuracy", "--dataset", dir.to_str().unwrap()]
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
+        a.extend(extra.iter().map(|s| s.to_string()));
+        a
+    };
+    let run = |extra: &[&str]| {
+        let a = args(extra);
+        pmsgp(&a.iter().map(String::as_str).collect::<Vec<_>>(), &[])
+    };
+    let o = run(&["--detector", "antipodal", "--json", json.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        stdout.starts_with("Acc ") && stdout.trim_end().ends_with("by antipodal"),
+        "{stdout}"
+    );
+    let j: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    assert_eq!(j["detector"], "antipodal");
+    assert_eq!(j["images"], 1);
+    assert!(j.get("model").is_none() && j.get("model_sha256").is_none(), "{j}");
+    // A model file with a detector that runs none would be ignored: refused, naming the flag.
+    let model = onnx_model("grconvnet-tiny.onnx");
+    let o = run(&["--detector", "antipodal", "--model", model.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("--model") && stderr(&o).contains("antipodal"),
+        "{}",
+        stderr(&o)
+    );
+    let o = run(&["--detector", "no-such"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("no-such"), "{}", stderr(&o));
+    // Neither a model nor a detector: nothing to score.
+    let o = run(&[]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--model"), "{}", stderr(&o));
+}
+
+#[test]
 fn a_dataset_with_a_missing_mask_a_truncated_tiff_or_a_nan_grasp_is_exit_2_naming_the_file() {
     // The same three cases the Python reader refuses (scripts/train/tests/test_bad_input.py).
     let tmp = tempfile::tempdir().unwrap();

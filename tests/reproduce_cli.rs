@@ -359,8 +359,8 @@ segmenter = "oracle"
     );
     let pmsgp_row = md.lines().find(|l| l.starts_with("| PMSGP |")).unwrap();
     assert!(
-        pmsgp_row.contains("| - | - |"),
-        "PMSGP here runs no network: {pmsgp_row}"
+        pmsgp_row.contains(" (1) | - | - |"),
+        "the model-free detector's Acc, no paper Acc, no training record: {pmsgp_row}"
     );
     assert!(md.contains(&format!("`test` split of `{}`", hit.display())), "{md}");
     // The experiment's note is printed under its table, before the next section.
@@ -370,7 +370,9 @@ segmenter = "oracle"
     assert!(note > md.find("| tiny network").unwrap() && note < md.find("## Time per attempt").unwrap());
     let acc: serde_json::Value = serde_json::from_str(&read(&out.join("table-1").join("accuracy.json"))).unwrap();
     assert_eq!(acc["rows"]["tiny"]["acc"]["k"], 1);
-    assert!(acc["rows"].get("pmsgp").is_none(), "PMSGP here runs no model");
+    // PMSGP here runs the model-free detector (the default): it is scored too.
+    assert_eq!(acc["rows"]["pmsgp"]["detector"], "antipodal", "{acc}");
+    assert!(acc["rows"]["pmsgp"].get("model").is_none(), "{acc}");
 
     // Another dataset, given on the command line, is what the column then says; the trials
     // are the same ones (resumed).

@@ -1,12 +1,14 @@
-//! `pmsgp accuracy`: a GR-ConvNet-format ONNX model's detection accuracy (the paper's Acc) on a
-//! split of a `pmsgp dataset` folder, by the public code's rule ([`crate::dataset::metric`]),
-//! with a 95 % Wilson interval. The model is run exactly as in a trial (`grconvnet-onnx`: the
-//! same input tensor, the same decoding), on the depth a policy sees unless told otherwise.
+//! `pmsgp accuracy`: a grasp detector's detection accuracy (the paper's Acc) on a split of a
+//! `pmsgp dataset` folder, by the public code's rule ([`crate::dataset::metric`]), with a 95 %
+//! Wilson interval. The detector is any registered one: a GR-ConvNet-format ONNX model
+//! (`grconvnet-onnx`), run exactly as in a trial (the same input tensor, the same decoding), or
+//! the model-free `antipodal` one, whose Acc on the same images tells what a network's figure
+//! is worth here. It sees the depth a policy sees unless told otherwise.
 
 use crate::dataset::metric::{correct, top_grasp};
 use crate::dataset::read::{load, manifest, DepthSource, Sample};
-use crate::detect::grconvnet::{GrConvNetOnnx, SIZE};
-use crate::detect::{DetectorInput, GraspDetector};
+use crate::detect::grconvnet::SIZE;
+use crate::detect::{detector_by_name, DetectorInput, GraspDetector};
 use crate::error::{Error, Result};
 use crate::experiment::{AccuracySource, Experiment, SPLITS};
 use crate::grasp::ImageGrasp;
@@ -14,11 +16,15 @@ use crate::output::write_atomic;
 use crate::provenance::{sha256_file, Build};
 use crate::trial::metrics::Rate;
 use serde::Serialize;
+use std::collections::BTreeMap;
 use std::path::PathBuf;
 
 #[derive(Debug, Clone)]
 pub struct AccuracyRequest {
-    pub model: PathBuf,
+    /// The detector by registry name (`grconvnet-onnx`, `antipodal`).
+    pub detector: String,
+    /// Its model file, for a learned detector.
+    pub model: Option<PathBuf>,
     pub dataset: PathBuf,
     /// `train`, `test` or `objects`.
     pub split: String,
@@ -34,8 +40,11 @@ pub struct AccuracyRequest {
 /// The result, as `--json` writes it.
 #[derive(Debug, Clone, Serialize)]
 pub struct AccuracyOutcome {
-    pub model: PathBuf,
-    pub model_sha256: String,
+    pub detector: String,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub model: Option<PathBuf>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub model_sha256: Option<String>,
     pub dataset: PathBuf,
     pub manifest_sha256: String,
     pub split: String,
@@ -67,8 +76,18 @@ pub fn run(req: &AccuracyRequest) -> Result<AccuracyOutcome> {
             message: format!("`{}` is not a split ({})", req.split, SPLITS.join(", ")),
         });
     }
+    if req.model.is_some() && req.detector != "grconvnet-onnx" {
+        return Err(Error::Argument {
+            name: "model".into(),
+            message: format!("the `{}` detector runs no model file", req.detector),
+        });
+    }
     let rows = manifest(&req.dataset)?;
-    let mut detector = GrConvNetOnnx::load(&req.model)?;
+    let models = crate::onnx::ModelFiles {
+        detector_model: req.model.clone(),
+        ..Default::default()
+    };
+    let mut detector = detector_by_name(&req.detector, &models)?;
     let mut verdicts = Vec::new();
     let mut excluded = 0u64;
     for row in rows.iter().filter(|r| r.split == req.split) {
@@ -77,7 +96,7 @@ pub fn run(req: &AccuracyRequest) -> Result<AccuracyOutcome> {
             excluded += 1;
             continue;
         }
-        let (predicted, truth) = predict(&mut detector, &sample)?;
+        let (predicted, truth) = predict(detector.as_mut(), &sample)?;
         let ok = correct(predicted.as_ref(), &truth);
         verdicts.push(PerImage {
             id: row.id.clone(),
@@ -100,8 +119,9 @@ pub fn run(req: &AccuracyRequest) -> Result<AccuracyOutcome> {
     }
     let k = verdicts.iter().filter(|v| v.correct).count() as u64;
     let outcome = AccuracyOutcome {
+        detector: req.detector.clone(),
         model: req.model.clone(),
-        model_sha256: sha256_file(&req.model)?,
+        model_sha256: req.model.as_deref().map(sha256_file).transpose()?,
         dataset: req.dataset.clone(),
         manifest_sha256: sha256_file(&req.dataset.join("manifest.csv"))?,
         split: req.split.clone(),
@@ -130,16 +150,32 @@ pub fn run(req: &AccuracyRequest) -> Result<AccuracyOutcome> {
     Ok(outcome)
 }
 
-/// The Acc of each row of an experiment that runs a GR-ConvNet-format model, on `source`, in
-/// the rows' order (None for a row without a model file, or whose file is missing: that row is
-/// not run either). Rows are scored in parallel, each on its own session.
+/// The Acc of each row of an experiment whose policy plans with a detector, on `source`, in
+/// the rows' order: None for a row without one, or whose model file is missing (that row is not
+/// run either). Rows with the same detector and model share one scoring; the distinct ones are
+/// scored in parallel, each with its own detector.
 pub fn experiment_accuracy(exp: &Experiment, source: &AccuracySource) -> Result<Vec<Option<AccuracyOutcome>>> {
     use rayon::prelude::*;
-    exp.entries
+    type Key = (String, Option<PathBuf>);
+    let key = |e: &crate::experiment::Entry| -> Option<Key> {
+        let c = &e.config;
+        let model = c.models.detector_model.clone();
+        let usable = crate::policy::uses_detector(&e.policy) && model.as_ref().is_none_or(|m| m.is_file());
+        usable.then(|| (c.detector.clone(), model))
+    };
+    let keys: Vec<Option<Key>> = exp.entries.iter().map(key).collect();
+    let distinct: Vec<&Key> = keys
+        .iter()
+        .flatten()
+        .collect::<std::collections::BTreeSet<_>>()
+        .into_iter()
+        .collect();
+    let scored: BTreeMap<&Key, AccuracyOutcome> = distinct
         .par_iter()
-        .map(|e| match &e.config.models.detector_model {
-            Some(model) if e.config.detector == "grconvnet-onnx" && model.is_file() => run(&AccuracyRequest {
-                model: model.clone(),
+        .map(|&k| {
+            run(&AccuracyRequest {
+                detector: k.0.clone(),
+                model: k.1.clone(),
                 dataset: source.dataset.clone(),
                 split: source.split.clone(),
                 depth: DepthSource::Stereo,
@@ -147,14 +183,17 @@ pub fn experiment_accuracy(exp: &Experiment, source: &AccuracySource) -> Result<
                 per_image: None,
                 json: None,
             })
-            .map(Some),
-            _ => Ok(None),
+            .map(|o| (k, o))
         })
-        .collect()
+        .collect::<Result<_>>()?;
+    Ok(keys
+        .iter()
+        .map(|k| k.as_ref().and_then(|k| scored.get(k).cloned()))
+        .collect())
 }
 
-/// The model's top grasp on a sample, and the ground truth, both at the network's 224 pixels.
-fn predict(detector: &mut GrConvNetOnnx, s: &Sample) -> Result<(Option<ImageGrasp>, Vec<ImageGrasp>)> {
+/// The detector's top grasp on a sample, and the ground truth, both at the network's 224 pixels.
+fn predict(detector: &mut dyn GraspDetector, s: &Sample) -> Result<(Option<ImageGrasp>, Vec<ImageGrasp>)> {
     let (rgb, depth, k) = if s.size == SIZE {
         (s.rgb.clone(), s.depth.clone(), 1.0)
     } else {
@@ -162,7 +201,8 @@ fn predict(detector: &mut GrConvNetOnnx, s: &Sample) -> Result<(Option<ImageGras
         let (rgb, depth) = crate::policy::baselines::resize_square(&s.rgb, &s.depth, s.size, s.size, SIZE);
         (rgb, depth, SIZE as f32 / s.size as f32)
     };
-    // A network's maps do not depend on the gripper; the input names the default one.
+    // A network's maps do not depend on the gripper; the model-free detector sizes its grasps
+    // to it: the default one, which the committed scenes and so the dataset's labels use.
     let gripper = crate::scene::GripperSpec::default();
     let input = DetectorInput {
         size: SIZE,

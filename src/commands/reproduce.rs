@@ -8,7 +8,7 @@
 //! DIR/tables.md, DIR/tables.csv
 //! DIR/plots/table-N[-scene]-failures.svg, ...-gsr.svg
 //! DIR/table-N/experiment.toml   the experiment file as run
-//! DIR/table-N/accuracy.json     the Acc of each row's detector model (an experiment with [accuracy])
+//! DIR/table-N/accuracy.json     the Acc of each row's detector (an experiment with [accuracy])
 //! DIR/table-N/<scene>/<id>/     attempts.csv, trials.csv, summary.json, scene.toml, trials/
 //! ```
 
@@ -641,10 +641,11 @@ fn tables_md_text(req: &ReproduceRequest, reports: &[TableReport], pooled: &Metr
         }
         if let Some(a) = &t.accuracy {
             md += &format!(
-                "\nAcc: the detection accuracy of the row's network on the `{}` split of `{}` \
-                 (`pmsgp accuracy`: the top-quality grasp of each image with a positive rectangle is \
-                 correct when it overlaps one by IoU > 25 % within 30 degrees), with its 95 % Wilson \
-                 interval and the images scored; per model in table-{}/accuracy.json.\n",
+                "\nAcc: the detection accuracy of the row's detector (its network, or the model-free \
+                 antipodal one) on the `{}` split of `{}` (`pmsgp accuracy`: the top-quality grasp of \
+                 each image with a positive rectangle is correct when it overlaps one by IoU > 25 % \
+                 within 30 degrees), with its 95 % Wilson interval and the images scored; per row in \
+                 table-{}/accuracy.json.\n",
                 a.split,
                 a.dataset.display(),
                 t.table

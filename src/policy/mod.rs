@@ -292,14 +292,24 @@ enum Make {
 #[derive(Clone, Copy)]
 pub struct Registered {
     pub name: &'static str,
+    /// Whether it plans with the configuration's grasp detector (a table's Acc column scores
+    /// that detector for its row).
+    pub detects: bool,
     make: Make,
 }
 
 const fn pmsgp_with(name: &'static str, stages: pmsgp::Stages) -> Registered {
     Registered {
         name,
+        detects: true,
         make: Make::Pmsgp(stages),
     }
+}
+
+/// Whether the registered policy `name` plans with its configuration's detector (false for an
+/// unknown name).
+pub fn uses_detector(name: &str) -> bool {
+    REGISTRY.iter().any(|r| r.name == name && r.detects)
 }
 
 /// The registry: every policy a name can ask for, in the order `--help` lists them. The one
@@ -310,6 +320,7 @@ pub const REGISTRY: [Registered; 12] = {
     [
         Registered {
             name: "oracle",
+            detects: false,
             make: Make::With(|_, _| Ok(Box::new(oracle::OraclePolicy::default()))),
         },
         pmsgp_with("pmsgp", all),
@@ -328,6 +339,7 @@ pub const REGISTRY: [Registered; 12] = {
         pmsgp_with("pmsgp-no-ogr", Stages { ogr: false, ..all }),
         Registered {
             name: "quality-argmax",
+            detects: true,
             make: Make::With(|c, crop| {
                 let mut p = baselines::quality_argmax::QualityArgmax::new(detector_of(c)?);
                 p.crop = crop;
@@ -336,6 +348,7 @@ pub const REGISTRY: [Registered; 12] = {
         },
         Registered {
             name: "dexnet4-style",
+            detects: false,
             make: Make::With(|_, crop| {
                 Ok(Box::new(baselines::dexnet::Dexnet4Style {
                     crop,
@@ -345,6 +358,7 @@ pub const REGISTRY: [Registered; 12] = {
         },
         Registered {
             name: "graspnet-planar-style",
+            detects: true,
             make: Make::With(|c, crop| {
                 let mut p = baselines::planar::GraspnetPlanar::new(detector_of(c)?);
                 p.crop = crop;
@@ -353,6 +367,7 @@ pub const REGISTRY: [Registered; 12] = {
         },
         Registered {
             name: "mask-guided",
+            detects: true,
             make: Make::With(|c, crop| {
                 let mut p = baselines::mask_guided::MaskGuided::new(segmenter_of(c)?, detector_of(c)?);
                 p.crop = crop;
@@ -361,6 +376,7 @@ pub const REGISTRY: [Registered; 12] = {
         },
         Registered {
             name: "random-antipodal",
+            detects: false,
             make: Make::With(|_, crop| {
                 Ok(Box::new(baselines::random::RandomAntipodal {
                     crop,

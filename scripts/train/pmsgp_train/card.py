@@ -307,6 +307,30 @@ def described(arch: str, model_dir: Path, cards: dict[str, str], records: dict[s
     return record
 
 
+REFERENCE = "## The model-free reference (`antipodal`)"
+
+
+def reference(acc: Path, model_dir: Path) -> str | None:
+    """The section giving the model-free `antipodal` detector's Acc on the same splits (ACC_DIR's
+    antipodal-<split>.json, which scripts/models.sh writes), so that each network's Acc can be
+    read against what the geometry alone gives on these images; without such files, the section
+    README.md already has (the datasets have not changed), or none."""
+    results = acc_results("antipodal", acc)
+    if all(r is None for r in results.values()):
+        readme = model_dir / "README.md"
+        text = readme.read_text() if readme.is_file() else ""
+        start = text.find(REFERENCE)
+        if start < 0:
+            return None
+        end = text.find("\n## ", start + len(REFERENCE))
+        return text[start:end + 1 if end >= 0 else len(text)].rstrip("\n") + "\n"
+    lines = [REFERENCE, "",
+             "No training: the harness's model-free detector (`pmsgp accuracy --detector antipodal`), scored on "
+             "the same splits as the networks, so that each network's Acc can be read against what the geometry "
+             "alone gives on these images.", ""]  # fmt: skip
+    return "\n".join(lines + acc_lines(results)) + "\n"
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m pmsgp_train.card", description=__doc__.split("\n\n")[0])
     p.add_argument("--runs", required=True, type=Path)
@@ -317,6 +341,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--header", type=Path, help="Markdown put before the cards")
     a = p.parse_args(argv)
     head = a.header.read_text() if a.header else "# Trained grasp networks\n\n"
+    ref = reference(a.acc, a.models)
+    if ref is not None:
+        head = head.rstrip("\n") + "\n\n" + ref + "\n"
     old_cards, old_records = previous_cards(a.models)
     cards, records = [], {}
     for arch in ORDER:

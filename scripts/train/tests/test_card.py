@@ -132,3 +132,26 @@ def test_deviations_name_every_lever() -> None:
     d = C.deviations({**r, "epochs": 100, "batches_per_epoch": 250, "channels": 16, "precision": "bf16", "channels_last": True})
     assert d[0].startswith("at most 200,000 samples, 50 %")
     assert any("channel size 16" in x for x in d) and any("bf16" in x for x in d) and any("channels-last" in x for x in d)
+
+
+def test_the_model_free_reference_is_written_from_its_scores_and_kept_without_them(tmp_path: Path) -> None:
+    runs, models, accs = tmp_path / "runs", tmp_path / "models", tmp_path / "acc"
+    for d in (runs, models, accs):
+        d.mkdir(parents=True)
+    (models / "ggcnn.onnx").write_bytes(b"model one")
+    (accs / "ggcnn-small.json").write_text(json.dumps(acc(8, 40)))
+    (accs / "antipodal-test.json").write_text(json.dumps(acc(241, 466)))
+    (accs / "antipodal-small.json").write_text(json.dumps(acc(17, 40)))
+    args = ["--runs", str(runs), "--models", str(models), "--acc", str(accs), "--dataset-command", "d"]
+    assert C.main(args) == 0
+    text = (models / "README.md").read_text()
+    ref = text[text.index(C.REFERENCE):text.index("## GG-CNN (")]
+    assert "(241 of 466)" in ref and "(17 of 40)" in ref and "objects" not in ref
+    assert "(8 of 40)" not in ref, "the network's own Acc is on its card"
+    # Scored again without the reference's files: the section stays, once.
+    for f in accs.glob("antipodal-*.json"):
+        f.unlink()
+    assert C.main(args) == 0
+    again = (models / "README.md").read_text()
+    assert again.count(C.REFERENCE) == 1 and "(241 of 466)" in again
+    assert again.index(C.REFERENCE) < again.index("## GG-CNN (")

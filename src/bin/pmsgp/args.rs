@@ -170,9 +170,9 @@ pub(crate) enum Command {
     /// DIR/manifest.csv (a row per image: scene, seed, view, split, candidates, positives) and
     /// DIR/dataset.json (the resolved request).
     Dataset(DatasetArgs),
-    /// Score a GR-ConvNet-format ONNX model on a split of a `pmsgp dataset` folder by the paper's
-    /// detection accuracy (the top grasp within 30 degrees and over 25 % IoU of a true rectangle),
-    /// with a 95 % interval.
+    /// Score a grasp detector (a GR-ConvNet-format ONNX model, or the model-free `antipodal`) on
+    /// a split of a `pmsgp dataset` folder by the paper's detection accuracy (the top grasp
+    /// within 30 degrees and over 25 % IoU of a true rectangle), with a 95 % interval.
     Accuracy(AccuracyArgs),
     /// Merge the folders of `--shard K/N` runs (reproduce, sweep, run --experiment) into what
     /// one run would have written: every run's files, tables.md, tables.csv and plots (or
@@ -342,9 +342,14 @@ pub(crate) struct SweepArgs {
 
 #[derive(Args)]
 pub(crate) struct AccuracyArgs {
-    /// The model (1 x 4 x 224 x 224 input; quality, cos, sin, width outputs).
-    #[arg(long, value_name = "FILE")]
-    pub(crate) model: PathBuf,
+    /// The model (1 x 4 x 224 x 224 input; quality, cos, sin, width outputs), run by
+    /// `grconvnet-onnx`.
+    #[arg(long, value_name = "FILE", required_unless_present = "detector")]
+    pub(crate) model: Option<PathBuf>,
+    /// A registered detector instead of a model file: `antipodal` (model-free), the reference
+    /// a network's Acc can be read against.
+    #[arg(long, value_name = "NAME")]
+    pub(crate) detector: Option<String>,
     /// A folder written by `pmsgp dataset`.
     #[arg(long, value_name = "DIR")]
     pub(crate) dataset: PathBuf,

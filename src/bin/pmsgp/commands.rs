@@ -370,6 +370,7 @@ pub(crate) fn merge_command(MergeArgs { shards, any_build, out }: MergeArgs, sto
 pub(crate) fn accuracy_command(
     AccuracyArgs {
         model,
+        detector,
         dataset,
         split,
         depth,
@@ -378,7 +379,19 @@ pub(crate) fn accuracy_command(
         json,
     }: AccuracyArgs,
 ) -> anyhow::Result<()> {
+    // A model file names its back-end, as everywhere (`PolicyConfig::resolve`).
+    let detector = pmsgp::policy::PolicyConfig::resolve(
+        None,
+        detector,
+        pmsgp::onnx::ModelFiles {
+            detector_model: model.clone(),
+            ..Default::default()
+        },
+        None,
+    )
+    .detector;
     let req = pmsgp::commands::accuracy::AccuracyRequest {
+        detector,
         model,
         dataset,
         split,
@@ -403,7 +416,9 @@ pub(crate) fn accuracy_command(
         done.split,
         done.dataset.display(),
         done.excluded_empty,
-        done.model.display()
+        done.model
+            .as_ref()
+            .map_or(done.detector.clone(), |m| m.display().to_string())
     );
     Ok(())
 }
