@@ -23,6 +23,7 @@ use crate::experiment::{AccuracySource, Experiment};
 use crate::output::{ensure_dir, write_atomic};
 use crate::render::RendererChoice;
 use crate::report::effects::{effects_markdown, Effect};
+use crate::report::ordering::orderings_markdown;
 use crate::report::plot::{self, FailureSeries, GsrBar};
 use crate::report::{markdown_table, RowResult, TableRow};
 use crate::trial::metrics::{Metrics, CAUSES};
@@ -638,6 +639,11 @@ fn tables_md_text(req: &ReproduceRequest, reports: &[TableReport], pooled: &Metr
         if !t.effects.is_empty() {
             md += "\n";
             md += &effects_markdown(&t.effects);
+        }
+        let orderings = orderings_markdown(&t.rows);
+        if !orderings.is_empty() {
+            md += "\n";
+            md += &orderings;
         }
         if let Some(a) = &t.accuracy {
             md += &format!(

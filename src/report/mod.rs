@@ -13,6 +13,7 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
 pub mod effects;
+pub mod ordering;
 pub mod plot;
 
 /// One row of a table.
