@@ -92,7 +92,7 @@ pub fn plan_experiment(
     let text = std::fs::read(&exp.file).map_err(|e| Error::io(&exp.file, e))?;
     if opts.resume {
         if let Ok(previous) = std::fs::read(out.join("experiment.toml")) {
-            if previous != text {
+            if !same_experiment(&previous, &text) {
                 return Err(Error::Argument {
                     name: "resume".into(),
                     message: format!("{}: holds another experiment; use another `out=`", out.display()),
@@ -140,6 +140,21 @@ pub fn plan_experiment(
         out: out.to_path_buf(),
         text,
     })
+}
+
+/// Whether two experiment files plan the same trials and report them alike: equal, or equal but
+/// for their top-level `note` (Markdown printed under the table, read by nothing that runs), so
+/// that a reworded note does not make a finished reproduction another experiment's.
+fn same_experiment(a: &[u8], b: &[u8]) -> bool {
+    if a == b {
+        return true;
+    }
+    let without_note = |bytes: &[u8]| -> Option<toml::Table> {
+        let mut t: toml::Table = std::str::from_utf8(bytes).ok()?.parse().ok()?;
+        t.remove("note");
+        Some(t)
+    };
+    matches!((without_note(a), without_note(b)), (Some(x), Some(y)) if x == y)
 }
 
 impl ExperimentPlan {
@@ -200,4 +215,30 @@ pub fn run_experiment_shard(
     let runs = check_shard(&requests, out, shard, of)?;
     plan.write_experiment_file()?;
     runs.run(progress)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::same_experiment;
+
+    #[test]
+    fn a_reworded_note_or_comment_is_the_same_experiment_and_anything_else_is_not() {
+        let base = "name = \"t\"\nnote = \"old words\"\ntrials = 5\n\n[[policies]]\nid = \"a\"\nlabel = \"A\"\n";
+        let same = [
+            base.replace("old words", "new words"),
+            base.replace("note = \"old words\"\n", ""),
+            format!("# a comment\n{base}"),
+        ];
+        for b in &same {
+            assert!(same_experiment(base.as_bytes(), b.as_bytes()), "{b}");
+        }
+        let other = [
+            base.replace("trials = 5", "trials = 4"),
+            base.replace("label = \"A\"", "label = \"B\""),
+            "not toml = = =".to_string(),
+        ];
+        for b in &other {
+            assert!(!same_experiment(base.as_bytes(), b.as_bytes()), "{b}");
+        }
+    }
 }
