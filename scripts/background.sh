@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Starts, or carries on, issue 28's long background work on this machine, in the order it needs:
 # the training dataset's pictures (remade from its label record on a machine without them, by the
-# build that labelled it), then at once the PMSGP detector's training (GR-ConvNet) and the
-# imported-object test split, then the other four networks (train-all.sh's order). Everything
+# build that labelled it), then the imported-object test split beside the trainings, two at a
+# time in train-all.sh's order (PMSGP's GR-ConvNet first, the next when one converges). Everything
 # resumes where the last machine saved (the label records in assets/datasets, the training
 # records in assets/training). Safe to run again: a finished image is not labelled again, a
 # converged network is skipped; but do not start a second copy while one runs.
@@ -28,11 +28,12 @@ mkdir -p out
 nohup nice -n 10 bash -c '
     set -e
     RESUME=1 scripts/dataset.sh
-    JOBS=1 ARCHS=grconvnet scripts/train-all.sh &
     # A new objects split (no record yet) is made by the binary of the training split, so both
-    # hold the labels of one build.
-    OBJECTS=1 RESUME=1 PMSGP_BIN=out/dataset.pmsgp nice -n 5 scripts/dataset.sh
-    JOBS=1 ARCHS="ggcnn ggcnn2 fcgnet se-resunet" scripts/train-all.sh
+    # hold the labels of one build; beside the trainings, below them.
+    OBJECTS=1 RESUME=1 PMSGP_BIN=out/dataset.pmsgp nice -n 5 scripts/dataset.sh &
+    # One queue of two workers in train-all.sh order (GR-ConvNet first): when one network
+    # converges the next starts at once, so no core waits for the other training to end.
+    JOBS=2 scripts/train-all.sh
     wait
 ' >> out/background.log 2>&1 &
 echo "background.sh: started (pid $!); progress in out/background.log, out/runs/*/train.log"
