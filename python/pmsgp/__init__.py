@@ -15,7 +15,8 @@ your own policy as a Python callable::
 
 Single piles and grasps: :class:`Scene`, :class:`Pile` (``observe``, ``execute``,
 ``execute_world``). Built-in policies: :class:`BuiltinPolicy` and :data:`POLICIES`; built-in
-detectors on a crop: :class:`Detector`. A thin Gymnasium-style environment: :mod:`pmsgp.env`.
+detectors on a crop: :class:`Detector`; a detector's Acc on a dataset split, yours included
+as a callable: :func:`accuracy`. A thin Gymnasium-style environment: :mod:`pmsgp.env`.
 """
 
 from ._pmsgp import (
@@ -35,6 +36,7 @@ from ._pmsgp import (
     Scene,
     View,
     __version__,
+    accuracy,
     ort_provider,
     run,
     trial_seed,
@@ -58,6 +60,7 @@ __all__ = [
     "Scene",
     "View",
     "__version__",
+    "accuracy",
     "ort_provider",
     "run",
     "trial_seed",

@@ -220,6 +220,25 @@ class Detector:
     ) -> list[ImageGrasp]:
         """Best first, in the crop's pixels."""
 
+DetectorFn = Callable[
+    [npt.NDArray[np.uint8], npt.NDArray[np.float32], float], dict[str, npt.ArrayLike]
+]
+
+def accuracy(
+    dataset: _Path,
+    detector: Union[Detector, DetectorFn],
+    *,
+    split: str = "test",
+    depth: str = "stereo",
+    include_empty: bool = False,
+    name: Optional[str] = None,
+) -> dict[str, Any]:
+    """The paper's detection accuracy (Acc) of a detector on a split of a `pmsgp dataset`
+    folder, by the rule `pmsgp accuracy` and Table I use: a built-in Detector, or a callable
+    (rgb, depth, fx) returning {"quality", "angle", "width"} as Detector.maps does. The result
+    is `pmsgp accuracy --json`'s (`acc`: k, n, value, ci95). An exception the callable raises
+    propagates as it is."""
+
 def run(
     scene: Union[Scene, _Path],
     policy: Union[str, BuiltinPolicy, Policy, PolicyFn],

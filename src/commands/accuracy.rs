@@ -69,25 +69,32 @@ struct PerImage {
     jaw: Option<f32>,
 }
 
+/// Scores the registered detector `req.detector` (with `req.model`, for a learned one).
 pub fn run(req: &AccuracyRequest) -> Result<AccuracyOutcome> {
-    if !SPLITS.contains(&req.split.as_str()) {
-        return Err(Error::Argument {
-            name: "split".into(),
-            message: format!("`{}` is not a split ({})", req.split, SPLITS.join(", ")),
-        });
-    }
     if req.model.is_some() && req.detector != "grconvnet-onnx" {
         return Err(Error::Argument {
             name: "model".into(),
             message: format!("the `{}` detector runs no model file", req.detector),
         });
     }
-    let rows = manifest(&req.dataset)?;
     let models = crate::onnx::ModelFiles {
         detector_model: req.model.clone(),
         ..Default::default()
     };
     let mut detector = detector_by_name(&req.detector, &models)?;
+    score(req, detector.as_mut())
+}
+
+/// Scores `detector`, whatever made it (a registered one, a Python callable), as `req` says;
+/// `req.detector` and `req.model` only name it in the outcome.
+pub fn score(req: &AccuracyRequest, detector: &mut dyn GraspDetector) -> Result<AccuracyOutcome> {
+    if !SPLITS.contains(&req.split.as_str()) {
+        return Err(Error::Argument {
+            name: "split".into(),
+            message: format!("`{}` is not a split ({})", req.split, SPLITS.join(", ")),
+        });
+    }
+    let rows = manifest(&req.dataset)?;
     let mut verdicts = Vec::new();
     let mut excluded = 0u64;
     for row in rows.iter().filter(|r| r.split == req.split) {
@@ -96,7 +103,7 @@ pub fn run(req: &AccuracyRequest) -> Result<AccuracyOutcome> {
             excluded += 1;
             continue;
         }
-        let (predicted, truth) = predict(detector.as_mut(), &sample)?;
+        let (predicted, truth) = predict(detector, &sample)?;
         let ok = correct(predicted.as_ref(), &truth);
         verdicts.push(PerImage {
             id: row.id.clone(),

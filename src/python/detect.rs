@@ -25,13 +25,14 @@ thread_local! {
 #[pyclass(frozen, module = "pmsgp")]
 pub struct Detector {
     #[pyo3(get)]
-    name: String,
-    models: crate::onnx::ModelFiles,
+    pub(super) name: String,
+    pub(super) models: crate::onnx::ModelFiles,
     id: u64,
 }
 
 impl Detector {
-    fn with<T>(&self, f: impl FnOnce(&mut dyn GraspDetector) -> crate::Result<T>) -> crate::Result<T> {
+    /// Runs `f` on this thread's instance of the detector.
+    pub(super) fn with<T>(&self, f: impl FnOnce(&mut dyn GraspDetector) -> crate::Result<T>) -> crate::Result<T> {
         INSTANCES.with(|all| {
             let mut all = all.borrow_mut();
             let d = match all.entry(self.id) {

@@ -6,10 +6,11 @@
 //! One file per concern: [`errors`] turns the library's errors into Python exceptions;
 //! [`world`] the scene, its pile, views and single grasps; [`policy`] a Python callable as a
 //! [`crate::policy::Policy`], the live observation it is handed and the built-in policies;
-//! [`detect`] the built-in detectors on a crop; [`run`] whole experiments by the paper's
-//! protocol. The library does the work; these files
+//! [`detect`] the built-in detectors on a crop; [`accuracy`] a detector's Acc on a dataset;
+//! [`run`] whole experiments by the paper's protocol. The library does the work; these files
 //! only convert, and release the GIL wherever the physics or the renderer runs long.
 
+mod accuracy;
 mod detect;
 mod errors;
 mod policy;
@@ -44,5 +45,6 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(world::use_ort_provider, m)?)?;
     m.add_function(wrap_pyfunction!(world::ort_provider, m)?)?;
     m.add_function(wrap_pyfunction!(run::run, m)?)?;
+    m.add_function(wrap_pyfunction!(accuracy::accuracy, m)?)?;
     Ok(())
 }
