@@ -328,7 +328,10 @@ def reference(acc: Path, model_dir: Path) -> str | None:
              "No training: the harness's model-free detector (`pmsgp accuracy --detector antipodal`), scored on "
              "the same splits as the networks, so that each network's Acc can be read against what the geometry "
              "alone gives on these images.", ""]  # fmt: skip
-    return "\n".join(lines + acc_lines(results)) + "\n"
+    # The committed split's label names tests/models.rs, which re-scores the networks, not this.
+    labels = {**ACC_LABELS, "small": "Acc, the committed split (assets/datasets/table-1-test)"}
+    lines += [f"- {labels[split]}: {pct(res['acc'])}." for split, res in results.items() if res is not None]
+    return "\n".join(lines) + "\n"
 
 
 def main(argv: Sequence[str] | None = None) -> int:
