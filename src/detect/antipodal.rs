@@ -325,7 +325,13 @@ impl Antipodal {
             return None;
         }
         let jaws = input.gripper;
-        let max_steps = ((jaws.stroke / 2.0 + jaws.finger_thickness) * input.fx / nearest).ceil() as usize + 2;
+        // A ray leaves the crop within size * sqrt(2) steps and every later step lies in the
+        // padding, so a longer march changes nothing; the bound keeps a near-zero depth (the
+        // edge of a hole after resampling: 5e-6 m in some of the dataset's perfect-depth
+        // crops) from asking for a padded crop of gigabytes.
+        let reach = (input.size as f32 * std::f32::consts::SQRT_2).ceil() + 2.0;
+        let max_steps =
+            (((jaws.stroke / 2.0 + jaws.finger_thickness) * input.fx / nearest).ceil() + 2.0).min(reach) as usize;
         // The border is at least as wide as the largest window.
         let crop = Padded::new(input.depth, input.size as usize, (max_steps + 1).max(17));
         Some((farthest, max_steps, crop))
@@ -472,6 +478,29 @@ fn gradient(depth: &[f32], n: usize) -> Vec<(f32, f32)> {
 mod tests {
     use super::*;
     use crate::detect::candidates;
+
+    #[test]
+    fn a_near_zero_depth_bounds_the_march_by_the_crop() {
+        // One pixel 5 micrometres from the camera (a resampled hole's edge) once asked for a
+        // 104 GB padded crop; the march is bounded by the crop's diagonal instead.
+        let n = 32;
+        let mut depth = boxed(n, 10..20, 10..20);
+        depth[5 * n + 5] = 5e-6;
+        let gripper = GripperSpec::default();
+        let rgb = vec![[255u8; 3]; n * n];
+        let input = DetectorInput {
+            size: n as u32,
+            rgb: &rgb,
+            depth: &depth,
+            fx: 600.0,
+            gripper: &gripper,
+            focus: None,
+        };
+        let (_, max_steps, crop) = Antipodal::default().prepare(&input).unwrap();
+        assert_eq!(max_steps, (n as f32 * std::f32::consts::SQRT_2).ceil() as usize + 2);
+        assert!(crop.width <= n + 2 * (max_steps + 1), "padded width {}", crop.width);
+        assert!(Antipodal::default().detect(&input).is_ok());
+    }
 
     /// An `n x n` crop: table at 0.35 m, a box top at 0.32 m over x in `x`, y in `y`.
     fn boxed(n: usize, x: std::ops::Range<usize>, y: std::ops::Range<usize>) -> Vec<f32> {
