@@ -231,6 +231,7 @@ pub fn plan(req: &ReproduceRequest) -> Result<Planned> {
         cache: req.cache.clone(),
     };
     let mut loaded = Vec::new();
+    let mut hashes = crate::provenance::FileHashes::default();
     for &t in &tables {
         let exp = Experiment::load(req.experiments.join(format!("table-{t}.toml")))?;
         let plan = plan_experiment(&exp, &req.out.join(format!("table-{t}")), &opts)?;
@@ -249,7 +250,10 @@ pub fn plan(req: &ReproduceRequest) -> Result<Planned> {
         let trained = exp
             .entries
             .iter()
-            .map(|e| e.config.models.detector_model.as_deref().map(training_note).transpose())
+            .map(|e| {
+                let model = e.config.models.detector_model.as_deref();
+                model.map(|m| training_note(m, &mut hashes)).transpose()
+            })
             .collect::<Result<Vec<_>>>()?
             .into_iter()
             .map(Option::flatten)

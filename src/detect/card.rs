@@ -8,7 +8,7 @@
 //! than describe a file that is not there.
 
 use crate::error::{Error, Result};
-use crate::provenance::sha256_file;
+use crate::provenance::FileHashes;
 use serde::Deserialize;
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -62,8 +62,9 @@ impl Training {
 
 /// The training note of the model at `model`: None when no record describes it (no
 /// `models.json` beside it, or no record of its file name), else the note for its row.
-/// A `models.json` that is not such a file is an error naming it and the key.
-pub fn training_note(model: &Path) -> Result<Option<String>> {
+/// A `models.json` that is not such a file is an error naming it and the key. `hashes` reads
+/// each model file once however many rows name it.
+pub fn training_note(model: &Path, hashes: &mut FileHashes) -> Result<Option<String>> {
     let (Some(dir), Some(name)) = (model.parent(), model.file_name().and_then(|n| n.to_str())) else {
         return Ok(None);
     };
@@ -85,7 +86,7 @@ pub fn training_note(model: &Path) -> Result<Option<String>> {
     else {
         return Ok(None);
     };
-    if record.get("sha256").and_then(|s| s.as_str()) != Some(sha256_file(model)?.as_str()) {
+    if record.get("sha256").and_then(|s| s.as_str()) != Some(hashes.sha256(model)?.as_str()) {
         return Ok(Some(format!("unknown ({RECORDS} describes another {name})")));
     }
     Ok(Some(match record.get("training") {
@@ -149,7 +150,7 @@ mod tests {
         let model = dir.path().join("net.onnx");
         std::fs::write(&model, b"weights").unwrap();
         assert_eq!(
-            training_note(&model).unwrap(),
+            training_note(&model, &mut FileHashes::default()).unwrap(),
             None,
             "no models.json: a user's own file"
         );
@@ -163,20 +164,27 @@ mod tests {
         };
         write(&sha256(b"weights"));
         assert_eq!(
-            training_note(&model).unwrap().as_deref(),
+            training_note(&model, &mut FileHashes::default()).unwrap().as_deref(),
             Some("epoch 3 of 4, 16,000 samples, 4,297 images; not converged (1 of 5)")
         );
-        assert_eq!(training_note(&dir.path().join("other.onnx")).unwrap(), None);
+        assert_eq!(
+            training_note(&dir.path().join("other.onnx"), &mut FileHashes::default()).unwrap(),
+            None
+        );
         write(&sha256(b"older weights"));
-        let stale = training_note(&model).unwrap().unwrap();
+        let stale = training_note(&model, &mut FileHashes::default()).unwrap().unwrap();
         assert!(stale.contains("describes another net.onnx"), "{stale}");
         let sha = sha256(b"weights");
         let bad = format!(r#"{{"net": {{"file": "net.onnx", "sha256": "{sha}", "training": {{"epochs": -1}}}}}}"#);
         std::fs::write(dir.path().join(RECORDS), bad).unwrap();
-        let err = training_note(&model).unwrap_err().to_string();
+        let err = training_note(&model, &mut FileHashes::default())
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("models.json: `net.training`:"), "{err}");
         std::fs::write(dir.path().join(RECORDS), "[1, 2]").unwrap();
-        let err = training_note(&model).unwrap_err().to_string();
+        let err = training_note(&model, &mut FileHashes::default())
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("models.json: (file): not a model record file"), "{err}");
     }
 }

@@ -62,9 +62,9 @@ impl CallableDetector {
             }
             maps.push(array.as_array().iter().copied().collect::<Vec<f32>>());
         }
-        let width = maps.pop().unwrap_or_default();
-        let angle = maps.pop().unwrap_or_default();
-        let quality = maps.pop().unwrap_or_default();
+        let Ok([quality, angle, width]) = <[Vec<f32>; 3]>::try_from(maps) else {
+            return Ok(Err(Error::Internal("three maps read".into())));
+        };
         Ok(Ok(GraspMaps {
             size: input.size,
             quality,

@@ -83,28 +83,26 @@ pub fn agreement(rows: &[Ranked]) -> Agreement {
 
 /// The rows of a table that have a measured GSR and the paper's, in table order.
 pub fn by_gsr(rows: &[TableRow]) -> Vec<Ranked> {
-    rows.iter()
-        .filter_map(|r| match (&r.result, r.paper_gsr) {
-            (RowResult::Ran { gsr, .. }, Some(paper)) => Some(Ranked {
-                label: short(&r.label),
-                ours: *gsr,
-                paper,
-            }),
-            _ => None,
-        })
-        .collect()
+    with_figures(rows, |r| match (&r.result, r.paper_gsr) {
+        (RowResult::Ran { gsr, .. }, Some(paper)) => Some((*gsr, paper)),
+        _ => None,
+    })
 }
 
 /// The rows of a table that have a measured Acc and the paper's, in table order.
 pub fn by_acc(rows: &[TableRow]) -> Vec<Ranked> {
+    with_figures(rows, |r| Some((r.acc?, r.paper_acc?)))
+}
+
+fn with_figures(rows: &[TableRow], figures: impl Fn(&TableRow) -> Option<(Rate, f64)>) -> Vec<Ranked> {
     rows.iter()
-        .filter_map(|r| match (&r.acc, r.paper_acc) {
-            (Some(acc), Some(paper)) => Some(Ranked {
+        .filter_map(|r| {
+            let (ours, paper) = figures(r)?;
+            Some(Ranked {
                 label: short(&r.label),
-                ours: *acc,
+                ours,
                 paper,
-            }),
-            _ => None,
+            })
         })
         .collect()
 }
