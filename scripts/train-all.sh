@@ -19,6 +19,9 @@
 #   grconvnet    the 16-channel published variant, channels-last (fp32)
 #   ggcnn, ggcnn2    channels-last (fp32): 1.6x and 1.35x cheaper than contiguous on one thread
 #   fcgnet, se-resunet   fp32 as published
+# The angle and width maps are taught only inside the positive rectangles (REGRESSION, default
+# grasps; `all` is the public code's every pixel, which on these sparse labels taught a constant
+# angle: scripts/train/README.md, "Where the angle and width are taught"); part of the recipe.
 # bf16 autocast is not used: it pays only on a CPU with bf16 units (avx512_bf16 or AMX), and a
 # machine here may have none (AVX2 only, 2026-12-22: GR-ConvNet-16 10x slower in bf16), while a
 # run's precision cannot change when it is resumed on another machine.
@@ -82,7 +85,7 @@ for arch in $archs; do
         # shellcheck disable=SC2046
         PYTHONPATH=scripts/train nice -n "$lower" "$py" -m pmsgp_train.train --arch "$arch" --dataset "$data" \
             --out "$out" --recipe cpu --epochs "${EPOCHS:-100}" --batches-per-epoch "${BATCHES:-500}" \
-            --patience "${PATIENCE:-5}" \
+            --patience "${PATIENCE:-5}" --regression "${REGRESSION:-grasps}" \
             --threads "${THREADS:-1}" $(levers "$arch") --val-images "$val" --quiet "${resume[@]}" \
             >> "$out/train.log" 2>&1 &
     else
@@ -91,6 +94,7 @@ for arch in $archs; do
         [ -n "${EPOCHS:-}" ] && epochs=(--epochs "$EPOCHS" --batches-per-epoch "${BATCHES:-1000}")
         PYTHONPATH=scripts/train "$py" -m pmsgp_train.train --arch "$arch" --dataset "$data" --out "$out" \
             --recipe paper --device "$device" --workers "${WORKERS:-2}" "${epochs[@]}" $(levers "$arch") \
+            --regression "${REGRESSION:-grasps}" \
             --val-images "$val" --quiet "${resume[@]}" >> "$out/train.log" 2>&1 &
     fi
 done

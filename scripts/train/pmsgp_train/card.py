@@ -166,6 +166,9 @@ def deviations(r: dict[str, Any]) -> list[str]:
         out.append(f"{r['precision']} autocast in training (weights and loss fp32; validated and exported in fp32)")
     if r.get("channels_last"):
         out.append("channels-last activations (the same arithmetic, another memory order)")
+    if r.get("regression", "all") == "grasps":
+        out.append("angle and width taught only inside the positive rectangles (the public code teaches them on every "
+                   "pixel, angle 0 and width 0 outside, which these sparse labels turn into a constant)")
     if not r["augment"]:
         out.append("no augmentation")
     return out or ["none"]

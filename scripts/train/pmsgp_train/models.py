@@ -489,15 +489,33 @@ def set_dropout_generator(model: nn.Module, generator: torch.Generator | None) -
             m.generator = generator
 
 
-def loss_fn(name: LossName, pred: Maps, target: torch.Tensor) -> torch.Tensor:
+REGRESSIONS = ("all", "grasps")
+
+
+def loss_fn(name: LossName, pred: Maps, target: torch.Tensor, regression: str = "all") -> torch.Tensor:
     """Sum over the four maps of the per-map mean loss, as the public `compute_loss`; with a
     fifth target channel (the loss weight: 0 on pixels of objects the labels never tried), the
-    mean is over the weighted pixels only, so an untried object is not taught as ungraspable."""
+    mean is over the weighted pixels only, so an untried object is not taught as ungraspable.
+
+    `regression` says where the angle (cos, sin) and width maps are taught. "all" is the public
+    code: every weighted pixel, with angle 0 and width 0 outside the grasp rectangles. On labels
+    as sparse as the harness's (positives cover about 2 % of a view's pixels, where Cornell's
+    cover most of each object) that target is nearly everywhere cos 1, sin 0, width 0, and the
+    networks learned exactly that: angle errors on the positives no better than a constant
+    guess, widths at two thirds of the labels' (scripts/train/README.md, "Where the angle and
+    width are taught"). "grasps": the angle and width losses are means over the pixels inside a
+    positive rectangle (pos target 1, weight > 0), the only pixels where a grasp has an angle
+    and a width and the only ones the decoders read them at (the quality peak); the quality
+    loss stays over every weighted pixel. A batch without a positive pixel teaches only quality."""
+    if regression not in REGRESSIONS:
+        raise ValueError(f"regression {regression!r}: one of {', '.join(REGRESSIONS)}")
     f = F.mse_loss if name == "mse" else F.smooth_l1_loss
-    if target.shape[1] < 5:
+    if regression == "all" and target.shape[1] < 5:
         return sum(f(p, target[:, i : i + 1]) for i, p in enumerate(pred))  # type: ignore[return-value]
-    w = target[:, 4:5]
-    n = w.sum().clamp_min(1.0)
+    w = target[:, 4:5] if target.shape[1] >= 5 else torch.ones_like(target[:, :1])
+    grasp = w * (target[:, 0:1] > 0.5) if regression == "grasps" else w
+    n, n_grasp = w.sum().clamp_min(1.0), grasp.sum().clamp_min(1.0)
     return sum(  # type: ignore[return-value]
-        (f(p, target[:, i : i + 1], reduction="none") * w).sum() / n for i, p in enumerate(pred)
+        (f(p, target[:, i : i + 1], reduction="none") * (w if i == 0 else grasp)).sum() / (n if i == 0 else n_grasp)
+        for i, p in enumerate(pred)
     )

@@ -84,6 +84,10 @@ class Recipe:
     channels: int | None = None
     precision: str = "fp32"
     channels_last: bool = False
+    # Where the angle and width maps are taught (models.loss_fn): "all" pixels, as the public
+    # code, or only inside the positive "grasps". A checkpoint written before the field existed
+    # was trained with "all".
+    regression: str = "all"
 
 
 RECIPES: dict[str, dict[str, Any]] = {
@@ -213,7 +217,7 @@ def train_epoch(
         x, y = x.to(device, memory_format=layout), y.to(device)
         with torch.autocast(device.type, dtype=torch.bfloat16, enabled=recipe.precision == "bf16"):
             out = model(x)
-        loss = models.loss_fn(spec.loss, tuple(o.float() for o in out), y)
+        loss = models.loss_fn(spec.loss, tuple(o.float() for o in out), y, recipe.regression)
         optimiser.zero_grad()
         loss.backward()
         optimiser.step()
@@ -242,7 +246,7 @@ def validate(
         x = torch.from_numpy(np.stack([s.x for s in samples])).to(device)
         y = torch.from_numpy(np.stack([s.y for s in samples])).to(device)
         out = model(x)
-        loss_sum += float(models.loss_fn(spec.loss, out, y).item()) * len(samples)
+        loss_sum += float(models.loss_fn(spec.loss, out, y, recipe.regression).item()) * len(samples)
         maps = [o[:, 0].float().cpu().numpy() for o in out]
         for j, s in enumerate(samples):
             results.append(evaluate_maps(tuple(m[j] for m in maps), s.grasps, s.id))  # type: ignore[arg-type]
@@ -517,7 +521,9 @@ def _check_resumable(ckpt: dict[str, Any], recipe: Recipe, sha: str) -> None:
         raise ValueError(f"checkpoint format {ckpt.get('format')} is not {CHECKPOINT_FORMAT}")
     if ckpt["manifest_sha256"] != sha:
         raise ValueError("the dataset's manifest changed since the checkpoint was written")
-    old, new = ckpt["recipe"], dataclasses.asdict(recipe)
+    # A field added to the recipe after the checkpoint was written has its default there.
+    defaults = {f.name: f.default for f in dataclasses.fields(Recipe) if f.default is not dataclasses.MISSING}
+    old, new = {**defaults, **ckpt["recipe"]}, dataclasses.asdict(recipe)
     diff = [k for k in new if k not in _RESUMABLE_CHANGES and old.get(k) != new[k]]
     if diff:
         raise ValueError("the recipe differs from the checkpoint's in: " + ", ".join(f"{k} ({old.get(k)} -> {new[k]})" for k in diff))
@@ -545,6 +551,13 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     p.add_argument("--channels", type=int, help="channel size, for a network whose public code takes one (GR-ConvNet: 32)")
     p.add_argument("--precision", choices=PRECISIONS, default="fp32", help="bf16: autocast the forward pass (CPU with bf16 units)")
     p.add_argument("--channels-last", action="store_true", help="channels-last activations (faster convolutions on CPU)")
+    p.add_argument(
+        "--regression",
+        choices=models.REGRESSIONS,
+        default="grasps",
+        help="where the angle and width maps are taught: inside the positive rectangles (grasps, the default: "
+        "what learns on sparse labels) or on every pixel with 0 outside (all, the public code)",
+    )
     p.add_argument("--depth", choices=("stereo", "perfect"), default="stereo")
     p.add_argument("--background", choices=("keep", "white"), default="keep", help="RGB outside the mask")
     p.add_argument("--device", default="cpu", help="cpu or cuda (or cuda:N)")
@@ -584,6 +597,7 @@ def recipe_from_args(a: argparse.Namespace) -> Recipe:
         channels=a.channels,
         precision=a.precision,
         channels_last=a.channels_last,
+        regression=a.regression,
         **base,
     )
 

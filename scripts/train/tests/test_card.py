@@ -132,6 +132,9 @@ def test_deviations_name_every_lever() -> None:
     d = C.deviations({**r, "epochs": 100, "batches_per_epoch": 250, "channels": 16, "precision": "bf16", "channels_last": True})
     assert d[0].startswith("at most 200,000 samples, 50 %")
     assert any("channel size 16" in x for x in d) and any("bf16" in x for x in d) and any("channels-last" in x for x in d)
+    # Where the angle and width are taught: "all" is the public code's, "grasps" a deviation.
+    assert C.deviations({**r, "regression": "all"}) == ["none"]
+    assert any("only inside the positive rectangles" in x for x in C.deviations({**r, "regression": "grasps"}))
 
 
 def test_the_model_free_reference_is_written_from_its_scores_and_kept_without_them(tmp_path: Path) -> None:

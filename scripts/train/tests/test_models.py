@@ -42,6 +42,43 @@ def test_losses_follow_the_public_code() -> None:
     assert models.loss_fn("smooth_l1", pred, target).item() == pytest.approx(4 * 2.5)
 
 
+def test_grasps_regression_teaches_angle_and_width_only_inside_positive_rectangles() -> None:
+    # 4 x 4 maps: a positive rectangle on the left two columns, a pixel left out (weight 0).
+    target = torch.zeros(1, 5, 4, 4)
+    target[:, 0, :, :2] = 1.0  # pos
+    target[:, 1] = 1.0  # cos 2a: 1 outside, as the public targets
+    target[:, 1, :, :2] = -1.0  # a = 90 degrees inside
+    target[:, 3, :, :2] = 0.4  # width
+    target[:, 4] = 1.0
+    target[:, 4, 0, 0] = 0.0
+    right = tuple(target[:, i : i + 1].clone() for i in range(4))
+    for r in models.REGRESSIONS:
+        assert models.loss_fn("mse", right, target, r).item() == 0.0
+    # Angle and width wrong outside the rectangle: taught by "all" only.
+    outside = [p.clone() for p in right]
+    outside[1][..., 3] = -1.0
+    outside[3][..., 3] = 0.9
+    assert models.loss_fn("mse", tuple(outside), target, "grasps").item() == 0.0
+    assert models.loss_fn("mse", tuple(outside), target, "all").item() > 0.0
+    # Wrong inside: a mean over the 7 weighted positive pixels, not over all 15 weighted ones.
+    inside = [p.clone() for p in right]
+    inside[3][0, 0, 1, 0] = 0.4 + 0.7
+    assert models.loss_fn("mse", tuple(inside), target, "grasps").item() == pytest.approx(0.49 / 7)
+    assert models.loss_fn("mse", tuple(inside), target, "all").item() == pytest.approx(0.49 / 15)
+    # Quality is taught everywhere it is weighted, in both.
+    quality = [p.clone() for p in right]
+    quality[0][..., 3] = 1.0
+    for r in models.REGRESSIONS:
+        assert models.loss_fn("mse", tuple(quality), target, r).item() == pytest.approx(4 / 15)
+    # A batch without a positive pixel teaches only quality; a bad name is refused.
+    empty = target.clone()
+    empty[:, 0] = 0.0
+    anything = (torch.zeros(1, 1, 4, 4),) + tuple(torch.rand(1, 1, 4, 4, generator=torch.Generator().manual_seed(0)) for _ in range(3))
+    assert models.loss_fn("mse", anything, empty, "grasps").item() == 0.0
+    with pytest.raises(ValueError, match="regression"):
+        models.loss_fn("mse", right, target, "positives")
+
+
 def test_ggcnn_keeps_its_228_layers_and_crops_the_centre() -> None:
     model = models.build("ggcnn").eval()
     seen = {}

@@ -97,6 +97,22 @@ def test_resume_refuses_a_changed_recipe(tiny_dataset: Path, tmp_path: Path) -> 
         T.main(tiny_args("ggcnn", tiny_dataset, out, 2, "--resume", "--batch-size", "4"))
 
 
+def test_a_checkpoint_from_before_the_regression_field_resumes_as_all_and_refuses_grasps(
+    tiny_dataset: Path, tmp_path: Path
+) -> None:
+    out = tmp_path / "run"
+    T.main(tiny_args("ggcnn", tiny_dataset, out, 1, "--regression", "all"))
+    assert json.loads((out / "recipe.json").read_text())["recipe"]["regression"] == "all"
+    # As the checkpoints written before the field existed (the committed training records).
+    for name in ("checkpoint.pt", "best.pt"):
+        ckpt = torch.load(out / name, weights_only=False)
+        del ckpt["recipe"]["regression"]
+        torch.save(ckpt, out / name)
+    with pytest.raises(ValueError, match=r"regression \(all -> grasps\)"):
+        T.main(tiny_args("ggcnn", tiny_dataset, out, 2, "--resume"))
+    assert T.main(tiny_args("ggcnn", tiny_dataset, out, 2, "--resume", "--regression", "all")) == 0
+
+
 def test_recipes_resolve_to_the_public_defaults() -> None:
     r = T.recipe_from_args(T.parse_args(["--arch", "grconvnet", "--dataset", "d", "--out", "o"]))
     assert (r.epochs, r.batches_per_epoch, r.batch_size, r.lr, r.augment, r.dropout) == (50, 1000, 8, 1e-3, True, 0.1)
