@@ -8,7 +8,10 @@ with ground truth, against the targets training draws (`data.draw_targets`):
 - the mean angle error on the positive pixels (modulo 180 degrees; a constant guess scores 45),
 - the median ratio of predicted to labelled width on those pixels,
 - the deciles of the top grasp's angle (the public metric's peak, GR-ConvNet's angle in degrees):
-  a network that learned a constant angle has them all near one value.
+  a network that learned a constant angle has them all near one value;
+- Acc, and Acc with the angle taken from the labels: the share of images whose top grasp,
+  turned to some positive's angle, overlaps that positive by the metric's IoU. The gap between
+  the two is what the angle alone costs.
 
 A pixel's angle error is a blunt measure: on a round object every angle is a good grasp and the
 label is whichever candidate was drawn last, so even a perfect network scores about 45 degrees
@@ -28,7 +31,7 @@ from typing import Sequence
 import numpy as np
 
 from .data import DatasetError, GraspDataset, read_manifest, rows_of_split
-from .metric import detect_top, post_process
+from .metric import IOU_THRESHOLD, Detection, detect_top, is_correct, post_process, raster_iou
 from .predict import Predictor, load_predictor
 
 
@@ -39,6 +42,8 @@ class Diagnosis:
     width_ratio: float  # median over images of the median predicted / labelled width there
     top_angle_deciles_deg: list[float]  # of the top grasps (images with a peak over 0.2)
     peaks: int  # images with such a peak
+    acc: float  # the metric's Acc (images with ground truth)
+    acc_label_angle: float  # Acc with the top grasp turned to each positive's angle in turn
 
 
 def angle_error_deg(pred_cos: np.ndarray, pred_sin: np.ndarray, target: np.ndarray, where: np.ndarray) -> float:
@@ -50,7 +55,7 @@ def angle_error_deg(pred_cos: np.ndarray, pred_sin: np.ndarray, target: np.ndarr
 
 
 def diagnose(predict: Predictor, data: GraspDataset) -> Diagnosis:
-    errors, ratios, tops = [], [], []
+    errors, ratios, tops, correct, placed = [], [], [], 0, 0
     for i in range(len(data)):
         s = data.sample(i)
         if not s.grasps:
@@ -64,6 +69,11 @@ def diagnose(predict: Predictor, data: GraspDataset) -> Diagnosis:
         top = detect_top(*post_process(pos, cos, sin, width))
         if top is not None:
             tops.append(math.degrees(top.angle))
+            correct += is_correct(top, s.grasps)
+            placed += any(
+                raster_iou(Detection(top.row, top.col, g.gr_angle, top.length, top.jaw).corners(), g.corners()) > IOU_THRESHOLD
+                for g in s.grasps
+            )
     deciles = [round(float(v), 1) for v in np.quantile(tops, np.linspace(0.1, 0.9, 9))] if tops else []
     return Diagnosis(
         images=len(errors),
@@ -71,6 +81,8 @@ def diagnose(predict: Predictor, data: GraspDataset) -> Diagnosis:
         width_ratio=float(np.median(ratios)) if ratios else float("nan"),
         top_angle_deciles_deg=deciles,
         peaks=len(tops),
+        acc=correct / len(errors) if errors else float("nan"),
+        acc_label_angle=placed / len(errors) if errors else float("nan"),
     )
 
 
@@ -90,7 +102,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     d = diagnose(predict, data)
     print(
         f"{a.model}: {d.images} images; angle error on the positives {d.angle_error_deg:.1f} deg (a constant guess: 45), "
-        f"width {d.width_ratio:.2f} x the labels', top grasps' angle deciles {d.top_angle_deciles_deg} deg ({d.peaks} peaks)"
+        f"width {d.width_ratio:.2f} x the labels', top grasps' angle deciles {d.top_angle_deciles_deg} deg ({d.peaks} peaks); "
+        f"Acc {100 * d.acc:.1f} %, {100 * d.acc_label_angle:.1f} % with the labels' angle"
     )
     if a.json:
         a.json.write_text(json.dumps(asdict(d), indent=2) + "\n")

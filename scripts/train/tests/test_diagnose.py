@@ -27,6 +27,10 @@ def test_the_targets_themselves_score_no_error_and_a_constant_angle_scores_one_d
     assert good.angle_error_deg < 1e-6 and abs(good.width_ratio - 1.0) < 1e-6
     assert flat.angle_error_deg > 10.0 and abs(flat.width_ratio - 0.5) < 1e-6
     assert flat.top_angle_deciles_deg and set(flat.top_angle_deciles_deg) == {0.0}
+    # The targets' own top grasp is in place and at its label's angle; the constant one is in
+    # place but, at half width and angle 0, matches no more often than when turned.
+    assert good.acc_label_angle == good.acc == 1.0
+    assert flat.acc <= flat.acc_label_angle
 
 
 def test_a_missing_dataset_is_exit_2(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
