@@ -69,16 +69,17 @@ def pct(rate: dict[str, Any]) -> str:
 
 
 def best_epoch(log: Path) -> tuple[int, float] | None:
-    """The epoch best.pt holds, as train.py chooses it (`selection_key`: MGA survival on aligned
-    views, then Acc, then the loss; logs without `val_mga` by Acc), and its Acc."""
+    """The epoch best.pt holds, as train.py chose it (`train.key_of_log`: by `val_plan`, or for a
+    run logged before it by MGA survival on aligned views; then Acc, then the loss; logs without
+    either share by Acc), and its Acc."""
     if not log.is_file():
         return None
     rows = list(csv.DictReader(log.open()))
     if not rows:
         return None
-    from .train import selection_key
+    from .train import key_of_log
 
-    best = max(rows, key=lambda r: selection_key(float(r.get("val_mga") or "nan"), float(r["val_acc"]), float(r["val_loss"])))
+    best = max(rows, key=key_of_log(rows))
     return int(best["epoch"]), float(best["val_acc"])
 
 

@@ -61,12 +61,18 @@ def learning_curve_svg(history: Sequence[dict[str, Any]], title: str, best_epoch
     """The SVG text for a run's log rows (log.csv's columns)."""
     epochs = max((int(r["epoch"]) for r in history), default=1)
     losses = [("train loss", "#1f77b4", _values(history, "train_loss")), ("val loss", "#d62728", _values(history, "val_loss"))]
-    acc = [("val Acc", "#2ca02c", _values(history, "val_acc"))]
+    # The selection key's share (a run logged before it has it for its kept epochs only) and
+    # MGA survival beside the field's Acc.
+    acc = [
+        ("val Acc", "#2ca02c", _values(history, "val_acc")),
+        ("planned right (the key)", "#9467bd", _values(history, "val_plan")),
+        ("MGA survival", "#ff7f0e", _values(history, "val_mga")),
+    ]
     body = "\n".join(
         [
             f'<text x="{WIDTH / 2}" y="18" text-anchor="middle" font-weight="bold">{escape(title)}</text>',
             _panel(LEFT, "loss", losses, epochs, best_epoch),
-            _panel(LEFT + PANEL_W + 60, "validation Acc", acc, epochs, best_epoch),
+            _panel(LEFT + PANEL_W + 60, "validation", acc, epochs, best_epoch),
         ]
     )
     return (

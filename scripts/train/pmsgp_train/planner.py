@@ -24,6 +24,8 @@ import numpy as np
 from scipy.ndimage import gaussian_filter, maximum_filter
 
 from . import WIDTH_SCALE
+from .data import Grasp
+from .metric import Detection, is_correct
 
 THRESHOLD = 0.3
 DEPTH_THRESHOLD = 0.009
@@ -94,3 +96,11 @@ def survives_mga(g: TopGrasp, mask: np.ndarray, depth: np.ndarray) -> bool:
         return False
     ds = [float(_at(depth, p, 0.0)) for p in fingers]
     return all(d > d0 + DEPTH_THRESHOLD for d in ds if d > 0.0)
+
+
+def is_right(g: TopGrasp, truth: list[Grasp]) -> bool:
+    """Whether the planner's top grasp is a correct grasp by the metric's rule (IoU over 25 %
+    with a true rectangle within 30 degrees), its rectangle the planner's (`w` long, `w / 2`
+    across, at the pixel its centre lies in)."""
+    d = Detection(row=math.floor(g.y), col=math.floor(g.x), angle=-g.theta, length=g.w, jaw=g.h)
+    return is_correct(d, truth)

@@ -21,8 +21,9 @@ a straight run exactly too.
 
 Outputs in OUT: checkpoint.pt (after every epoch, written then renamed), best.pt (the best
 validation so far, by `selection_key`), log.csv (epoch, train_loss, val_loss, val_acc, val_mga,
-seconds; val_mga: the share of aligned validation views whose top grasp at the planner's 0.3
-survives MGA, `planner`), curve.svg (the
+seconds, val_plan; val_mga: the share of aligned validation views whose top grasp at the
+planner's 0.3 survives MGA, `planner`; val_plan: the share of validation views whose planner top
+grasp is a correct grasp and, on an aligned view, survives MGA), curve.svg (the
 learning curve, redrawn after every epoch), recipe.json. `--patience N` stops once N epochs
 pass without a better validation: neither a better `selection_key` nor a lower validation loss
 (`stalled_for`).
@@ -53,7 +54,8 @@ from .curves import write_curve
 from .metric import evaluate_maps, summarise
 
 CHECKPOINT_FORMAT = 2
-LOG_COLUMNS = ("epoch", "train_loss", "val_loss", "val_acc", "val_mga", "seconds")
+# val_plan came last, after runs had logs: an old log's rows have no such column.
+LOG_COLUMNS = ("epoch", "train_loss", "val_loss", "val_acc", "val_mga", "seconds", "val_plan")
 
 # Stream tags keep the seeds of the different random draws apart.
 _SUBSET, _ORDER, _AUGMENT, _DROPOUT, _VAL_SUBSET = 0, 1, 2, 3, 4
@@ -230,16 +232,29 @@ def train_epoch(
     return total / max(count, 1)
 
 
+@dataclass(frozen=True)
+class Validation:
+    """One validation pass on un-augmented images. `acc` leaves out images with no ground
+    truth; `mga` is over the aligned views with ground truth; `plan` over every image with
+    ground truth: its planner top grasp (`planner.top_grasp`, the 0.3 threshold) is a correct
+    grasp and, on an aligned view, survives MGA, which is what a policy needs of the network (the
+    quality-argmax baselines take that grasp on the home view, PMSGP on the aligned view after
+    MGA). NaN where there is no such image."""
+
+    loss: float
+    acc: float
+    mga: float
+    plan: float
+
+
 @torch.no_grad()
 def validate(
     model: torch.nn.Module, recipe: Recipe, data: GraspDataset, device: torch.device, batch_size: int = 8
-) -> tuple[float, float, float]:
-    """(mean loss, Acc, MGA survival) on un-augmented images; Acc leaves out images with no
-    ground truth; MGA survival is over the aligned views with ground truth (NaN without any)."""
+) -> Validation:
     spec = models.ARCHS[recipe.arch]
     model.eval()
     results, loss_sum = [], 0.0
-    survived, aligned = 0, 0
+    survived, aligned, planned, truths = 0, 0, 0, 0
     for start in range(0, len(data), batch_size):
         raws = [data.raw(i) for i in range(start, min(start + batch_size, len(data)))]
         samples = [data.sample_of(r) for r in raws]
@@ -250,15 +265,24 @@ def validate(
         maps = [o[:, 0].float().cpu().numpy() for o in out]
         for j, s in enumerate(samples):
             results.append(evaluate_maps(tuple(m[j] for m in maps), s.grasps, s.id))  # type: ignore[arg-type]
-            row = data.rows[start + j]
-            if row.fields.get("view") == "aligned" and s.grasps:
+            if not s.grasps:
+                continue
+            truths += 1
+            g = planner.top_grasp(*(m[j] for m in maps))
+            right = g is not None and planner.is_right(g, s.grasps)
+            if data.rows[start + j].fields.get("view") == "aligned":
                 aligned += 1
-                g = planner.top_grasp(*(m[j] for m in maps))
-                if g is not None:
-                    survived += planner.survives_mga(g, data.mask(start + j), raws[j].depth)
-    acc = summarise(results).acc
-    mga = survived / aligned if aligned else float("nan")
-    return (loss_sum / len(data) if len(data) else float("nan")), acc, mga
+                kept = g is not None and planner.survives_mga(g, data.mask(start + j), raws[j].depth)
+                survived += kept
+                right = right and kept
+            planned += right
+    nan = float("nan")
+    return Validation(
+        loss=loss_sum / len(data) if len(data) else nan,
+        acc=summarise(results).acc,
+        mga=survived / aligned if aligned else nan,
+        plan=planned / truths if truths else nan,
+    )
 
 
 def save_atomic(obj: Any, path: Path) -> None:
@@ -293,27 +317,50 @@ def append_log(path: Path, row: dict[str, Any]) -> None:
         csv.DictWriter(f, fieldnames=LOG_COLUMNS).writerow(row)
 
 
-def selection_key(mga: float, acc: float, loss: float) -> tuple[float, float, float]:
-    """What a checkpoint is chosen by: the share of aligned validation views whose top grasp at
-    the planner's threshold survives MGA (what PMSGP uses), then Acc, then the loss; a NaN
-    (no aligned view, no validation truth) ranks lowest."""
+def selection_key(plan: float, acc: float, loss: float) -> tuple[float, float, float]:
+    """What a checkpoint is chosen by: `val_plan` (the planner's top grasp right and, on aligned
+    views, through MGA: what the policies use), then Acc, then the loss; a NaN (no validation
+    truth, or an epoch logged before val_plan existed) ranks lowest.
+
+    Why not MGA survival alone, as before: it counts about 100 aligned views and says nothing of
+    whether the grasp that survives is a good one. GG-CNN's epochs 1 and 4 (2026-12-23) both had
+    0.28 of them surviving, while epoch 4's Acc was 58.9 % against 37.0 % and its Table I row
+    40.3 % GSR against 27.6 %."""
     nan_low = lambda v: -1.0 if math.isnan(v) else v  # noqa: E731
-    return (nan_low(mga), nan_low(acc), -loss)
+    return (nan_low(plan), nan_low(acc), -loss)
+
+
+def row_key(row: dict[str, Any]) -> tuple[float, float, float]:
+    """`selection_key` of a log row (a row without val_plan has NaN there)."""
+    return selection_key(float(row.get("val_plan") or "nan"), float(row["val_acc"]), float(row["val_loss"]))
+
+
+def _mga_key(row: dict[str, Any]) -> tuple[float, float, float]:
+    # The key before val_plan: MGA survival, then Acc, then the loss.
+    return selection_key(float(row.get("val_mga") or "nan"), float(row["val_acc"]), float(row["val_loss"]))
+
+
+def key_of_log(rows: Sequence[dict[str, Any]]) -> Callable[[dict[str, Any]], tuple[float, float, float]]:
+    """The key a run's best.pt was chosen by, from its log: `row_key` once any row has val_plan,
+    else the key of runs written before it (MGA survival, then Acc), so a card describes an
+    older file's choice as it was made."""
+    return row_key if any(r.get("val_plan") for r in rows) else _mga_key
 
 
 def stalled_for(history: Sequence[dict[str, Any]]) -> int:
     """Epochs since the last one that set a new best by `selection_key` or a new lowest
-    validation loss: the convergence test `--patience` applies. Why both: val_mga counts a few
-    dozen aligned views (50 in the `cpu` recipe, a binomial standard error near 6 points), so one
+    validation loss: the convergence test `--patience` applies. Why both: the key's shares count a
+    few hundred validation views at most (a binomial standard error of a few points), so one
     lucky epoch could otherwise set a best that later, truly better epochs do not measure above,
     and stop the run on noise; the loss, over every validation image, keeps it going while the
     network still learns. The checkpoint kept (best.pt) is still chosen by `selection_key` alone."""
+    key_fn = key_of_log(history)
     best_key: tuple[float, float, float] | None = None
     best_loss = math.inf
     last = 0
     for i, row in enumerate(history, start=1):
         loss = float(row["val_loss"])
-        key = selection_key(float(row.get("val_mga") or "nan"), float(row["val_acc"]), loss)
+        key = key_fn(row)
         gained = False
         if _better(key, best_key):
             best_key, gained = key, True
@@ -391,6 +438,9 @@ def train(
         best, best_epoch = ckpt["best_key"], ckpt["best_epoch"]
         if best is not None:
             best = tuple(best)
+        if any("val_plan" not in r for r in history):
+            best, best_epoch = _fill_val_plan(ckpt, model, recipe, val_data, dev, best_path)
+            history = list(ckpt["history"])
         write_log(log_path, history)
     elif ckpt_path.exists():
         raise FileExistsError(f"{ckpt_path} exists: pass --resume to continue it, or choose another --out")
@@ -468,19 +518,20 @@ def train(
         train_loss = train_epoch(
             model, optimiser, recipe, train_data, epoch, dev, workers, progress, resumed, save_partial
         )
-        val_loss, val_acc, val_mga = validate(model, recipe, val_data, dev, recipe.batch_size)
+        v = validate(model, recipe, val_data, dev, recipe.batch_size)
         seconds = before + time.perf_counter() - t0
         wall += seconds
         row = {
             "epoch": str(epoch + 1),
             "train_loss": f"{train_loss:.6f}",
-            "val_loss": f"{val_loss:.6f}",
-            "val_acc": f"{val_acc:.6f}",
-            "val_mga": f"{val_mga:.6f}",
+            "val_loss": f"{v.loss:.6f}",
+            "val_acc": f"{v.acc:.6f}",
+            "val_mga": f"{v.mga:.6f}",
             "seconds": f"{seconds:.3f}",
+            "val_plan": f"{v.plan:.6f}",
         }
         history.append(row)
-        key = selection_key(val_mga, val_acc, val_loss)
+        key = row_key(row)
         improved = _better(key, best)
         if improved:
             best, best_epoch = key, epoch + 1
@@ -509,11 +560,40 @@ def train(
         record()
         if progress:
             print(
-                f"epoch {epoch + 1}: train loss {train_loss:.4f}, val loss {val_loss:.4f}, "
-                f"val Acc {val_acc:.4f}, MGA {val_mga:.4f}, {seconds:.1f} s" + (" (best)" if improved else ""),
+                f"epoch {epoch + 1}: train loss {train_loss:.4f}, val loss {v.loss:.4f}, "
+                f"val Acc {v.acc:.4f}, MGA {v.mga:.4f}, planned {v.plan:.4f}, {seconds:.1f} s"
+                + (" (best)" if improved else ""),
                 file=sys.stderr,
             )
     return TrainResult(out=out, epochs_done=len(history), history=history, best_epoch=best_epoch)
+
+
+def _fill_val_plan(
+    ckpt: dict[str, Any], model: torch.nn.Module, recipe: Recipe, val_data: GraspDataset, dev: torch.device, best_path: Path
+) -> tuple[tuple[float, float, float] | None, int | None]:
+    """A run logged before val_plan existed, resumed: val_plan is measured for the two epochs
+    whose weights are kept, the checkpoint's (`model` holds them) and best.pt's, written into
+    their rows of `ckpt["history"]` (the others stay without it and rank below them), and best.pt
+    chosen again between the two by the new key. Returns the best key and epoch to go on with.
+    Validation draws nothing at random, so the figures are what those epochs would have logged."""
+    history = ckpt["history"]
+    measured = {int(ckpt["epoch"]): validate(model, recipe, val_data, dev, recipe.batch_size).plan}
+    best_ckpt = torch.load(best_path, map_location=dev, weights_only=False) if best_path.exists() else None
+    if best_ckpt is not None and int(best_ckpt["epoch"]) not in measured:
+        other = models.build(recipe.arch, seed=recipe.seed, dropout=recipe.dropout, channels=recipe.channels).to(dev)
+        if recipe.channels_last:
+            other = other.to(memory_format=torch.channels_last)
+        other.load_state_dict(best_ckpt["model"])
+        measured[int(best_ckpt["epoch"])] = validate(other, recipe, val_data, dev, recipe.batch_size).plan
+    for row in history:
+        row.setdefault("val_plan", f"{measured[int(row['epoch'])]:.6f}" if int(row["epoch"]) in measured else "")
+    kept = [r for r in history if int(r["epoch"]) in measured]
+    top = max(kept, key=row_key)
+    best_epoch = int(top["epoch"])
+    ckpt["best_key"], ckpt["best_epoch"] = row_key(top), best_epoch
+    if best_ckpt is None or int(best_ckpt["epoch"]) != best_epoch:
+        save_atomic(ckpt, best_path)
+    return row_key(top), best_epoch
 
 
 def _check_resumable(ckpt: dict[str, Any], recipe: Recipe, sha: str) -> None:

@@ -51,3 +51,18 @@ def test_mga_wants_the_centre_on_the_object_and_the_fingers_off_it_and_lower() -
     # A centre off the object.
     off = top_grasp(*maps(peak=(150, 120), gr_angle=-math.pi / 2, width_px=40.0))
     assert off is not None and not survives_mga(off, mask, depth)
+
+
+def test_a_top_grasp_is_right_where_the_metric_matches_it_to_a_true_rectangle() -> None:
+    from pmsgp_train.data import Grasp
+    from pmsgp_train.planner import TopGrasp, is_right
+
+    # A true rectangle closing at 30 degrees in the harness's convention (x towards y down).
+    truth = [Grasp(x=120.0, y=100.0, theta_deg=30.0, opening=60.0, jaw=30.0)]
+    at = lambda theta_deg, x=120.5, w=60.0: TopGrasp(x=x, y=100.5, theta=math.radians(theta_deg), w=w, h=w / 2, quality=0.9)  # noqa: E731
+    assert is_right(at(30.0), truth)
+    assert is_right(at(55.0), truth), "within the metric's 30 degrees"
+    # The mirrored angle is 60 degrees off: a sign slip between the conventions would pass it.
+    assert not is_right(at(-30.0), truth)
+    assert not is_right(at(30.0, x=180.5), truth), "beside the rectangle"
+    assert not is_right(at(30.0, w=15.0), truth), "a quarter of its size: IoU under 25 %"

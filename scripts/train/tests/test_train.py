@@ -142,7 +142,7 @@ def test_validation_is_held_out_of_the_train_split_and_never_trained_on(tiny_dat
 
 def test_patience_stops_a_run_that_no_longer_improves(tiny_dataset: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     # Validation that never beats the first epoch: with patience 2 the run stops after epoch 3.
-    scores = iter([(1.0, 0.5, 0.5), (2.0, 0.4, 0.4), (3.0, 0.3, 0.3), (4.0, 0.2, 0.2), (5.0, 0.1, 0.1)])
+    scores = iter(T.Validation(v, 1.5 - v, 1.5 - v, 1.5 - v) for v in (1.0, 2.0, 3.0, 4.0, 5.0))
     monkeypatch.setattr(T, "validate", lambda *a, **k: next(scores))
     out = tmp_path / "run"
     assert T.main(tiny_args("ggcnn", tiny_dataset, out, 5, "--patience", "2")) == 0
@@ -168,6 +168,54 @@ def test_a_lucky_mga_epoch_does_not_stop_a_run_whose_loss_still_falls() -> None:
     # NaN validation (no aligned view) is no gain; an empty history has not stalled.
     assert T.stalled_for(history + [row(0.2, float("nan"))]) == 4
     assert T.stalled_for([]) == 0
+
+
+def test_the_key_is_the_planned_share_and_an_older_log_keeps_its_own() -> None:
+    def row(plan: str, mga: str, acc: str, loss: str = "0.2") -> dict[str, str]:
+        return {"val_loss": loss, "val_acc": acc, "val_mga": mga, "val_plan": plan}
+
+    # Equal MGA survival (GG-CNN's epochs 1 and 4): the grasps the planner gets right decide.
+    rows = [row("0.20", "0.28", "0.37"), row("0.30", "0.27", "0.45"), row("0.41", "0.28", "0.59")]
+    assert max(rows, key=T.key_of_log(rows))["val_acc"] == "0.59"
+    assert max(rows[:2], key=T.key_of_log(rows[:2]))["val_acc"] == "0.45", "more planned beats more MGA"
+    # A row logged before val_plan existed ranks below every measured one.
+    assert T.row_key(row("", "0.9", "0.9")) < T.row_key(row("0.0", "0.0", "0.0"))
+    # A log without val_plan at all was chosen by MGA survival, and a card says so.
+    old = [{k: v for k, v in r.items() if k != "val_plan"} for r in rows[:2]]
+    assert max(old, key=T.key_of_log(old))["val_mga"] == "0.28"
+
+
+def test_a_run_logged_before_val_plan_resumes_with_it_measured_for_its_kept_epochs(
+    tiny_dataset: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # A few steps train no network to a peak over 0.3, so every real share would be 0: the share
+    # is made a fingerprint of the weights validated, so measuring the wrong epoch's shows.
+    real = T.validate
+
+    def fingerprinted(model, *a, **k):  # type: ignore[no-untyped-def]
+        v = real(model, *a, **k)
+        return T.Validation(v.loss, v.acc, v.mga, float(sum(p.detach().double().abs().sum() for p in model.parameters())) % 1.0)
+
+    monkeypatch.setattr(T, "validate", fingerprinted)
+    straight, old = tmp_path / "straight", tmp_path / "old"
+    T.main(tiny_args("ggcnn", tiny_dataset, straight, 3))
+    T.main(tiny_args("ggcnn", tiny_dataset, old, 2))
+    # As a run written before the column: no val_plan in its history, best.pt chosen by MGA.
+    for name in ("checkpoint.pt", "best.pt"):
+        ckpt = torch.load(old / name, weights_only=False)
+        for r in ckpt["history"]:
+            del r["val_plan"]
+        torch.save(ckpt, old / name)
+    assert T.main(tiny_args("ggcnn", tiny_dataset, old, 3, "--resume")) == 0
+    want = {r["epoch"]: r["val_plan"] for r in csv.DictReader((straight / "log.csv").open())}
+    got = {r["epoch"]: r["val_plan"] for r in csv.DictReader((old / "log.csv").open())}
+    kept = {"2", str(torch.load(old / "best.pt", weights_only=False)["epoch"])}
+    # The kept epochs measured as a straight run logged them, the others left blank.
+    assert all(got[e] == want[e] for e in kept | {"3"}), (got, want)
+    assert all(got[e] == "" for e in got if e not in kept | {"3"})
+    # Measuring changed nothing the training computes.
+    a, b = (torch.load(d / "checkpoint.pt", weights_only=False)["model"] for d in (old, straight))
+    assert all(torch.equal(a[k], b[k]) for k in a)
 
 
 def test_the_learning_curve_draws_every_epoch_and_marks_the_best() -> None:
