@@ -6,8 +6,8 @@
 # DEVICE=cpu (default): each network is trained to convergence, not to a budget chosen in
 # advance: the `cpu` recipe's epochs of 500 batches of 8 (4,000 samples, about one pass over the
 # training images), until PATIENCE (default 5) epochs pass with neither a better selection key
-# (train.selection_key: the top grasp's survival through MGA on aligned views, then Acc) nor a
-# lower validation loss (train.stalled_for: the MGA share is over 50 views, noisy), at
+# (train.selection_key: the planner's top grasp right and, on aligned views, through MGA, then
+# Acc) nor a lower validation loss (train.stalled_for: the shares are over 200 views, noisy), at
 # most EPOCHS (default 100). One background process per network, `nice`, THREADS (default 1)
 # torch threads each, its output in RUNS/<arch>/train.log; JOBS of them at once (default: the
 # machine's cores), taken in ARCHS order (default: PMSGP's GR-ConvNet first, then the cheap
