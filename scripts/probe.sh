@@ -41,27 +41,31 @@ quiet() { "$@" 2>&1 | { grep -v XDG_RUNTIME_DIR || true; }; }
 } | tee "$out/probe.md"
 trials=${TRIALS:-5}
 committed=assets/models/$arch.onnx
-row() { # id policy model
-    printf '\n[[policies]]\nid = "%s"\npolicy = "%s"\ndetector_model = "%s"\n' "$1" "$2" "$(realpath "$3")"
+# The committed file's rows are the same for every probe of it: they run once into a folder
+# named by the file's contents and the trial count, and later probes resume them (no trial run
+# again). A new build refuses that resume; the rows are then run afresh.
+[ ! -f "$committed" ] || base=out/probe/committed-$arch-$(sha256sum "$committed" | cut -c1-12)-t$trials
+experiment() { # dir name scene policy id model
+    printf 'name = "probe-%s"\ntitle = "probe: %s"\nscenes = ["%s"]\ntrials = %s\n' "$2" "$5" "$(realpath "$3")" "$trials"
+    printf '\n[[policies]]\nid = "%s"\npolicy = "%s"\ndetector_model = "%s"\n' "$5" "$4" "$(realpath "$6")"
 }
-experiment() { # name scene policy
-    printf 'name = "probe-%s"\ntitle = "probe: %s epoch %s"\nscenes = ["%s"]\ntrials = %s\n' \
-        "$1" "$arch" "$epoch" "$(realpath "$2")" "$trials"
-    row "$3-probe" "$3" "$out/model.onnx"
-    [ ! -f "$committed" ] || row "$3-committed" "$3" "$committed"
+run() { # dir name scene policy id model
+    mkdir -p "$1"
+    experiment "$@" > "$1/$2.toml"
+    quiet "$bin" run --experiment "$1/$2.toml" --out "$1/$2" --resume | tail -n 2 > /dev/null && return
+    rm -rf "${1:?}/$2" && quiet "$bin" run --experiment "$1/$2.toml" --out "$1/$2" | tail -n 2 > /dev/null
 }
-experiment table-1 scenes/mid-clutter.toml quality-argmax > "$out/table-1.toml"
-experiment table-3 scenes/mid-clutter-household.toml pmsgp > "$out/table-3.toml"
-for t in table-1 table-3; do
-    quiet "$bin" run --experiment "$out/$t.toml" --out "$out/$t" --resume | tail -n 2 > /dev/null
+for t in "table-1 scenes/mid-clutter.toml quality-argmax" "table-3 scenes/mid-clutter-household.toml pmsgp"; do
+    set -- $t
+    run "$out" "$1" "$2" "$3" "$3-probe" "$out/model.onnx"
+    [ -z "${base:-}" ] || run "$base" "$1" "$2" "$3" "$3-committed" "$committed"
 done
 # One line a row: paper GSR with its interval, and the failures by cause.
-"$py" - "$out" >> "$out/probe.md" <<'EOF'
+"$py" - "$out" ${base:+"$base"} >> "$out/probe.md" <<'EOF'
 import collections, csv, json, sys
 from pathlib import Path
-out = Path(sys.argv[1])
 print("\n## GSR (paper definition), the scenes' seeds")
-for summary in sorted(out.glob("table-*/*/*/summary.json")):
+for summary in sorted(s for d in sys.argv[1:] for s in Path(d).glob("table-*/*/*/summary.json")):
     g = json.loads(summary.read_text())["metrics"]["gsr_paper"]
     rows = list(csv.DictReader(open(summary.parent / "attempts.csv")))
     causes = collections.Counter(r["failure_cause"] for r in rows if r["failure_cause"])

@@ -330,14 +330,13 @@ def selection_key(plan: float, acc: float, loss: float) -> tuple[float, float, f
     return (nan_low(plan), nan_low(acc), -loss)
 
 
-def row_key(row: dict[str, Any]) -> tuple[float, float, float]:
-    """`selection_key` of a log row (a row without val_plan has NaN there)."""
-    return selection_key(float(row.get("val_plan") or "nan"), float(row["val_acc"]), float(row["val_loss"]))
+def _key_by(share: str) -> Callable[[dict[str, Any]], tuple[float, float, float]]:
+    """`selection_key` of a log row with `share` first (NaN where the row has none)."""
+    return lambda row: selection_key(float(row.get(share) or "nan"), float(row["val_acc"]), float(row["val_loss"]))
 
 
-def _mga_key(row: dict[str, Any]) -> tuple[float, float, float]:
-    # The key before val_plan: MGA survival, then Acc, then the loss.
-    return selection_key(float(row.get("val_mga") or "nan"), float(row["val_acc"]), float(row["val_loss"]))
+# A log row's key; and the key before val_plan existed: MGA survival, then Acc, then the loss.
+row_key, _mga_key = _key_by("val_plan"), _key_by("val_mga")
 
 
 def key_of_log(rows: Sequence[dict[str, Any]]) -> Callable[[dict[str, Any]], tuple[float, float, float]]:
@@ -419,9 +418,7 @@ def train(
             "autocast emulates it, measured 10x slower than fp32 here (scripts/train/README.md)",
             file=sys.stderr,
         )
-    model = models.build(recipe.arch, seed=recipe.seed, dropout=recipe.dropout, channels=recipe.channels).to(dev)
-    if recipe.channels_last:
-        model = model.to(memory_format=torch.channels_last)
+    model = _network(recipe, dev)
     optimiser = torch.optim.Adam(model.parameters(), lr=recipe.lr)
     ckpt_path, best_path, log_path = out / "checkpoint.pt", out / "best.pt", out / "log.csv"
     partial_path = out / "partial.pt"
@@ -580,20 +577,24 @@ def _fill_val_plan(
     measured = {int(ckpt["epoch"]): validate(model, recipe, val_data, dev, recipe.batch_size).plan}
     best_ckpt = torch.load(best_path, map_location=dev, weights_only=False) if best_path.exists() else None
     if best_ckpt is not None and int(best_ckpt["epoch"]) not in measured:
-        other = models.build(recipe.arch, seed=recipe.seed, dropout=recipe.dropout, channels=recipe.channels).to(dev)
-        if recipe.channels_last:
-            other = other.to(memory_format=torch.channels_last)
+        other = _network(recipe, dev)
         other.load_state_dict(best_ckpt["model"])
         measured[int(best_ckpt["epoch"])] = validate(other, recipe, val_data, dev, recipe.batch_size).plan
     for row in history:
         row.setdefault("val_plan", f"{measured[int(row['epoch'])]:.6f}" if int(row["epoch"]) in measured else "")
     kept = [r for r in history if int(r["epoch"]) in measured]
     top = max(kept, key=row_key)
-    best_epoch = int(top["epoch"])
-    ckpt["best_key"], ckpt["best_epoch"] = row_key(top), best_epoch
+    best_key, best_epoch = row_key(top), int(top["epoch"])
+    ckpt["best_key"], ckpt["best_epoch"] = best_key, best_epoch
     if best_ckpt is None or int(best_ckpt["epoch"]) != best_epoch:
         save_atomic(ckpt, best_path)
-    return row_key(top), best_epoch
+    return best_key, best_epoch
+
+
+def _network(recipe: Recipe, dev: torch.device) -> torch.nn.Module:
+    """The recipe's network, freshly initialised from its seed, on `dev` in its memory layout."""
+    model = models.build(recipe.arch, seed=recipe.seed, dropout=recipe.dropout, channels=recipe.channels).to(dev)
+    return model.to(memory_format=torch.channels_last) if recipe.channels_last else model
 
 
 def _check_resumable(ckpt: dict[str, Any], recipe: Recipe, sha: str) -> None:
