@@ -7,6 +7,8 @@
 //!   segmentation, CPS, detection, MSP. Target <= 50 ms.
 //! - `plan/pmsgp-grconvnet/seedN`: PMSGP as the paper's tables run it, on the committed
 //!   GR-ConvNet (assets/models/grconvnet.onnx; skipped when it is missing). Target <= 250 ms.
+//! - `plan/pmsgp-no-cps-grconvnet/seedN`: Table IV's ablation on the same network (M_r = M_f:
+//!   the mask a single prompt gives, so MGA's five-view fallback runs on most plans).
 //! - `plan/pmsgp-no-msp/seedN`, `plan/pmsgp-no-tva/seedN`: the ablations' planning.
 //! - `plan/{quality-argmax,random-antipodal,graspnet-planar-style,mask-guided,dexnet4-style}/seed0`:
 //!   the baselines' planning on the first view.
@@ -69,9 +71,9 @@ fn planning(c: &mut Criterion) {
     let mut group = c.benchmark_group("plan");
     group.sample_size(10);
     let grconvnet = PathBuf::from("assets/models/grconvnet.onnx");
-    let paper_pmsgp = || -> Option<Box<dyn Policy>> {
+    let paper_pmsgp = |policy: &str| -> Option<Box<dyn Policy>> {
         if !grconvnet.is_file() {
-            eprintln!("plan/pmsgp-grconvnet skipped: {} is missing", grconvnet.display());
+            eprintln!("plan/{policy}-grconvnet skipped: {} is missing", grconvnet.display());
             return None;
         }
         let config = PolicyConfig {
@@ -82,11 +84,12 @@ fn planning(c: &mut Criterion) {
             },
             ..Default::default()
         };
-        Some(build_policy("pmsgp", &config).expect("the committed GR-ConvNet loads"))
+        Some(build_policy(policy, &config).expect("the committed GR-ConvNet loads"))
     };
     let policies: Vec<(&str, Box<dyn Policy>)> = [
         ("pmsgp", Some(policy_by_name("pmsgp").expect("registered"))),
-        ("pmsgp-grconvnet", paper_pmsgp()),
+        ("pmsgp-grconvnet", paper_pmsgp("pmsgp")),
+        ("pmsgp-no-cps-grconvnet", paper_pmsgp("pmsgp-no-cps")),
         (
             "pmsgp-no-msp",
             Some(policy_by_name("pmsgp-no-msp").expect("registered")),

@@ -7,6 +7,10 @@ four float32 outputs `pos`, `cos`, `sin`, `width` of B x 1 x 224 x 224, in eval 
 off, batch norms at their running statistics and folded where the exporter can). The batch
 dimension B is dynamic (named `batch`): the harness runs MGA's rotated views as one batch.
 
+Transposed convolutions are rewritten as ordinary convolutions (deconv.py: the same sums, which
+ONNX Runtime's CPU kernels run a quarter faster for GR-ConvNet and GG-CNN); the comparison
+below checks the rewritten graph.
+
 `--fp16` stores the weights as float16 and casts each back to float32 inside the graph (a
 Cast node per weight), so the file is half the size (SE-ResUNet about 33 MB instead of 65)
 while the input, outputs and arithmetic stay float32, which is what the harness feeds and reads.
@@ -34,7 +38,7 @@ import onnx
 import torch
 from onnx import TensorProto, helper, numpy_helper
 
-from . import SIZE
+from . import SIZE, deconv
 from .predict import INPUT_NAME, OUTPUT_NAMES, load_checkpoint
 
 OPSET = 17
@@ -116,6 +120,7 @@ class ExportReport:
     epoch: int
     fp16: bool
     fp16_tensors: int
+    deconvs_rewritten: int
     bytes: int
     max_abs_diff: dict[str, float]
     tolerance: float
@@ -146,6 +151,7 @@ def export(checkpoint: Path, out: Path, fp16: bool = False) -> ExportReport:
         )
     proto = onnx.load(str(tmp))
     pin_output_shapes(proto)
+    rewritten = deconv.rewrite(proto)
     converted = weights_to_fp16(proto) if fp16 else 0
     proto.producer_name = "pmsgp_train"
     onnx.save(proto, str(tmp))
@@ -168,6 +174,7 @@ def export(checkpoint: Path, out: Path, fp16: bool = False) -> ExportReport:
         epoch=int(ckpt["epoch"]),
         fp16=fp16,
         fp16_tensors=converted,
+        deconvs_rewritten=rewritten,
         bytes=out.stat().st_size,
         max_abs_diff=diff,
         tolerance=TOLERANCE[fp16],

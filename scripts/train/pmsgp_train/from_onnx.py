@@ -9,7 +9,8 @@ convolutions are the graph's Conv nodes whose weight has no state-dict name, mat
 order to the model's convolutions missing from the file (checked shape by shape), and their
 batch norms are set to the identity (weight 1, bias 0, mean 0, variance 1 - eps), so the module
 computes what the file computes. `--fp16` exports (weights stored as `NAME__fp16` behind a
-Cast) are read too. The test compares the result with onnxruntime on the committed file.
+Cast) are read too, and so are exports whose transposed convolutions were rewritten as
+convolutions (deconv.py): their weights come back under their own names. The test compares the result with onnxruntime on the committed file.
 """
 
 from __future__ import annotations
@@ -21,6 +22,8 @@ import onnx
 import torch
 from onnx import numpy_helper
 from torch import nn
+
+from . import deconv
 
 
 def _initializers(model: onnx.ModelProto) -> dict[str, np.ndarray]:
@@ -61,6 +64,7 @@ def load_onnx_weights(net: nn.Module, path: Path) -> nn.Module:
 def _load_weights(net: nn.Module, model: onnx.ModelProto, path: Path) -> nn.Module:
     """`load_onnx_weights` on a file already read (`path` names it in errors)."""
     inits = _initializers(model)
+    inits.update(deconv.original_weights(model, inits))
     state = net.state_dict()
     new: dict[str, torch.Tensor] = {}
 
@@ -78,7 +82,9 @@ def _load_weights(net: nn.Module, model: onnx.ModelProto, path: Path) -> nn.Modu
         for name, m in net.named_modules()
         if isinstance(m, nn.Conv2d) and f"{name}.weight" not in inits
     ]
-    folded = [n for n in model.graph.node if n.op_type == "Conv" and n.input[1] not in state]
+    folded = [
+        n for n in model.graph.node if n.op_type == "Conv" and n.input[1] not in state and deconv.replaced(n) is None
+    ]
     if len(folded) != len(convs):
         raise ValueError(
             f"{path}: {len(folded)} folded convolutions in the file, {len(convs)} in the network"
