@@ -9,7 +9,7 @@
 #     Table III's scene (20 household objects, 5 trials), with the scenes' own seeds, so each row
 #     is paired trial for trial with results/reference's row of the committed file.
 # Nothing is written outside out/probe. Run it beside the trainings: it takes the cores for a
-# few minutes (GG-CNN) to about 15 (GR-ConvNet).
+# few minutes (GG-CNN) to about 15 (GR-ConvNet), and an epoch of each training as much.
 #   scripts/probe.sh ARCH [CHECKPOINT]    CHECKPOINT: default out/runs/ARCH/best.pt
 #   TRIALS=2 scripts/probe.sh ...          fewer trials (not paired with the reference's 5)
 set -euo pipefail
@@ -60,9 +60,11 @@ for t in "table-1 scenes/mid-clutter.toml quality-argmax" "table-3 scenes/mid-cl
     run "$out" "$1" "$2" "$3" "$3-probe" "$out/model.onnx"
     [ -z "${base:-}" ] || run "$base" "$1" "$2" "$3" "$3-committed" "$committed"
 done
-# One line a row: paper GSR with its interval, and the failures by cause.
+# One line a row: paper GSR with its interval, the failures by cause, and the median plan
+# (issue 29's target is PMSGP's; a committed file's rows ran when first needed, under that
+# run's load, so compare plans only between rows run together).
 "$py" - "$out" ${base:+"$base"} >> "$out/probe.md" <<'EOF'
-import collections, csv, json, sys
+import collections, csv, json, statistics, sys
 from pathlib import Path
 print("\n## GSR (paper definition), the scenes' seeds")
 for summary in sorted(s for d in sys.argv[1:] for s in Path(d).glob("table-*/*/*/summary.json")):
@@ -71,7 +73,8 @@ for summary in sorted(s for d in sys.argv[1:] for s in Path(d).glob("table-*/*/*
     causes = collections.Counter(r["failure_cause"] for r in rows if r["failure_cause"])
     print(f"- {summary.parts[-4]} {summary.parent.name}: {100 * g['value']:.1f} % "
           f"[{100 * g['ci95'][0]:.1f}, {100 * g['ci95'][1]:.1f}] ({g['k']} of {g['n']}); "
-          f"failures {dict(sorted(causes.items()))}")
+          f"failures {dict(sorted(causes.items()))}; median plan "
+          f"{statistics.median(float(r['plan_ms']) for r in rows):.0f} ms")
 EOF
 tail -n 6 "$out/probe.md"
 echo "probe.sh: $out/probe.md"
