@@ -182,8 +182,10 @@ def rewrite(model: onnx.ModelProto) -> int:
     del graph.node[:]
     graph.node.extend(nodes)
     graph.initializer.extend(added)
-    # Weights no node reads any more.
-    kept = [i for i in graph.initializer if uses.get(i.name, 1) > 0 or i.name in {a.name for a in added}]
+    # Weights no node reads any more (an initializer that is also a graph input stays: an old
+    # IR version lists them there, and the input would be left without its value).
+    fresh = {a.name for a in added} | {i.name for i in graph.input}
+    kept = [i for i in graph.initializer if uses.get(i.name, 1) > 0 or i.name in fresh]
     del graph.initializer[:]
     graph.initializer.extend(kept)
     return count
