@@ -141,7 +141,9 @@ def rewrite(model: onnx.ModelProto) -> int:
     """Rewrites every transposed convolution the module docstring covers, in place; returns how
     many. Weights are new initializers, so a tensor shared with another node is left as it was."""
     graph = model.graph
-    weights = {i.name: numpy_helper.to_array(i) for i in graph.initializer}
+    # Only the tensors a transposed convolution reads are decoded (SE-ResUNet holds 16 M others).
+    read = {x for n in graph.node if n.op_type == "ConvTranspose" for x in n.input[1:]}
+    weights = {i.name: numpy_helper.to_array(i) for i in graph.initializer if i.name in read}
     uses: dict[str, int] = {}
     for n in graph.node:
         for name in n.input:
@@ -217,9 +219,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except Exception as e:  # onnx raises DecodeError, OSError, ...: one line either way
         print(f"error: {a.model}: not an ONNX model ({e})", file=sys.stderr)
         return 2
+    original = onnx.ModelProto()
+    original.CopyFrom(model)
     n = rewrite(model)
     onnx.checker.check_model(model, full_check=True)
-    diff = max_difference(onnx.load(str(a.model)), model)
+    diff = max_difference(original, model)
     tmp = a.out.with_name(a.out.name + ".tmp")
     onnx.save(model, str(tmp))
     tmp.replace(a.out)

@@ -10,7 +10,8 @@ order to the model's convolutions missing from the file (checked shape by shape)
 batch norms are set to the identity (weight 1, bias 0, mean 0, variance 1 - eps), so the module
 computes what the file computes. `--fp16` exports (weights stored as `NAME__fp16` behind a
 Cast) are read too, and so are exports whose transposed convolutions were rewritten as
-convolutions (deconv.py): their weights come back under their own names. The test compares the result with onnxruntime on the committed file.
+convolutions (deconv.py): their weights come back under their own names. The test compares the
+result with onnxruntime on the committed file.
 """
 
 from __future__ import annotations
