@@ -5,9 +5,10 @@
 #   - `pmsgp_train.diagnose` on the committed small split (angle error on the positives, width
 #     ratio, Acc and Acc with the labels' angle: what the network has learned and what it lacks);
 #   - `pmsgp accuracy` on the training dataset's test split and the objects split (part 5's Acc);
-#   - Table I's row for the network (quality-argmax on mid clutter, 5 trials) and PMSGP on it in
-#     Table III's scene (20 household objects, 5 trials), with the scenes' own seeds, so each row
-#     is paired trial for trial with results/reference's row of the committed file.
+#   - Table I's row for the network (quality-argmax on mid clutter, 5 trials), PMSGP on it in
+#     Table I's scene (part 5's >= 80 % target) and in Table III's (20 household objects), with
+#     the scenes' own seeds, so each row is paired trial for trial with results/reference's row
+#     of the committed file.
 # Nothing is written outside out/probe. Run it beside the trainings: it takes the cores for a
 # few minutes (GG-CNN) to about 15 (GR-ConvNet), and an epoch of each training as much.
 #   scripts/probe.sh ARCH [CHECKPOINT]    CHECKPOINT: default out/runs/ARCH/best.pt
@@ -55,7 +56,8 @@ run() { # dir name scene policy id model
     quiet "$bin" run --experiment "$1/$2.toml" --out "$1/$2" --resume | tail -n 2 > /dev/null && return
     rm -rf "${1:?}/$2" && quiet "$bin" run --experiment "$1/$2.toml" --out "$1/$2" | tail -n 2 > /dev/null
 }
-for t in "table-1 scenes/mid-clutter.toml quality-argmax" "table-3 scenes/mid-clutter-household.toml pmsgp"; do
+for t in "table-1 scenes/mid-clutter.toml quality-argmax" "table-1-pmsgp scenes/mid-clutter.toml pmsgp" \
+    "table-3 scenes/mid-clutter-household.toml pmsgp"; do
     set -- $t
     run "$out" "$1" "$2" "$3" "$3-probe" "$out/model.onnx"
     [ -z "${base:-}" ] || run "$base" "$1" "$2" "$3" "$3-committed" "$committed"
