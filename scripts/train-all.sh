@@ -8,8 +8,10 @@
 # training images), until PATIENCE (default 5) epochs pass with neither a better selection key
 # (train.selection_key: the planner's top grasp right and, on aligned views, through MGA, then
 # Acc) nor a lower validation loss (train.stalled_for: the shares are over 200 views, noisy), at
-# most EPOCHS (default 100). One background process per network, `nice`, THREADS (default 1)
-# torch threads each, its output in RUNS/<arch>/train.log; JOBS of them at once (default: the
+# most EPOCHS (default 100); the first LR_CUTS (default 1) such plateaus cut the learning rate
+# tenfold instead of stopping (train.plateau_step; at Adam's 1e-3 the validation shares swung
+# 5-9 points epoch to epoch: scripts/train/README.md, "Deviations from the public code"). One
+# background process per network, `nice`, THREADS (default 1) torch threads each, its output in RUNS/<arch>/train.log; JOBS of them at once (default: the
 # machine's cores), taken in ARCHS order (default: PMSGP's GR-ConvNet first, then the cheap
 # GG-CNNs, then the expensive FCG-Net and SE-ResUNet), the next started when one converges; the
 # script waits for them all. Interrupted, it loses at most the last two minutes of each network's
@@ -85,7 +87,7 @@ for arch in $archs; do
         # shellcheck disable=SC2046
         PYTHONPATH=scripts/train nice -n "$lower" "$py" -m pmsgp_train.train --arch "$arch" --dataset "$data" \
             --out "$out" --recipe cpu --epochs "${EPOCHS:-100}" --batches-per-epoch "${BATCHES:-500}" \
-            --patience "${PATIENCE:-5}" --regression "${REGRESSION:-grasps}" \
+            --patience "${PATIENCE:-5}" --lr-cuts "${LR_CUTS:-1}" --regression "${REGRESSION:-grasps}" \
             --threads "${THREADS:-1}" $(levers "$arch") --val-images "$val" --quiet "${resume[@]}" \
             >> "$out/train.log" 2>&1 &
     else

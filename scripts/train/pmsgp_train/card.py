@@ -91,17 +91,32 @@ def stopping(recipe: dict[str, Any], log: Path) -> str:
     or how far it got. Our rule, not the public code's (it trains a fixed count of epochs)."""
     patience = patience_of(recipe)
     rows = list(csv.DictReader(log.open())) if log.is_file() else []
-    from .train import stalled_for
-
-    stalled = stalled_for(rows)
     if patience is None:
         return f"a fixed {recipe['recipe']['epochs']} epochs (no `--patience`)"
+    stalled = stalled_of(recipe["recipe"], rows, patience)
     state = (
         "converged" if stalled >= patience else
         f"not converged: {stalled} of {patience} epochs without a gain when this card was written"
     )
+    from .train import lr_cuts_done
+
+    cuts = int(recipe["recipe"].get("lr_cuts", 0))
+    schedule = (f", each plateau but the last cutting the learning rate (`--lr-cuts`: {lr_cuts_done(rows, float(recipe['recipe']['lr']))} "
+                f"of {cuts} made)") if cuts else ""
     return (f"until {patience} epochs pass with neither a better selection key nor a lower validation loss "
-            f"(`train.stalled_for`, a deviation from the public code's fixed epoch count); {state}")
+            f"(`train.stalled_for`, a deviation from the public code's fixed epoch count){schedule}; {state}")
+
+
+def stalled_of(r: dict[str, Any], rows: Sequence[dict[str, Any]], patience: int | None) -> int:
+    """Epochs without a gain at the current learning rate; a plateau with a cut still to come is
+    not convergence (the run goes on at the lower rate), so it counts one short of `patience`."""
+    from .train import plateau_step, stalled_at_rate
+
+    lr, cuts = float(r["lr"]), int(r.get("lr_cuts", 0))
+    stalled = stalled_at_rate(rows, lr)
+    if patience is not None and plateau_step(rows, patience, lr, cuts) == "cut":
+        stalled = patience - 1
+    return stalled
 
 
 def patience_of(recipe: dict[str, Any]) -> int | None:
@@ -114,8 +129,6 @@ def training_record(recipe: dict[str, Any], log: Path) -> dict[str, Any]:
     is None for a fixed epoch count; the run converged when `stalled` >= `patience`."""
     r = recipe["recipe"]
     rows = list(csv.DictReader(log.open())) if log.is_file() else []
-    from .train import stalled_for
-
     best = best_epoch(log)
     epochs = int(recipe["epochs_done"])
     return {
@@ -124,7 +137,7 @@ def training_record(recipe: dict[str, Any], log: Path) -> dict[str, Any]:
         "samples": epochs * int(r["batches_per_epoch"]) * int(r["batch_size"]),
         "images": int(recipe["train_images"]),
         "patience": patience_of(recipe),
-        "stalled": stalled_for(rows),
+        "stalled": stalled_of(r, rows, patience_of(recipe)),
     }
 
 
@@ -170,6 +183,9 @@ def deviations(r: dict[str, Any]) -> list[str]:
     if r.get("regression", "all") == "grasps":
         out.append("angle and width taught only inside the positive rectangles (the public code teaches them on every "
                    "pixel, angle 0 and width 0 outside, which these sparse labels turn into a constant)")
+    if r.get("lr_cuts", 0):
+        out.append(f"the learning rate cut x{r.get('lr_cut_factor', 0.1):g} at a plateau, up to {r['lr_cuts']} times "
+                   "(the public code keeps Adam's rate fixed)")
     if not r["augment"]:
         out.append("no augmentation")
     return out or ["none"]

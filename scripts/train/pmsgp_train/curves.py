@@ -1,6 +1,7 @@
 """The learning curve of a run as an SVG beside its log.csv: training and validation loss per
-epoch on the left, validation Acc on the right, the best epoch marked. Plain SVG written by
-hand, so the pinned environment needs no plotting package and the file diffs as text."""
+epoch on the left, validation Acc on the right, the best epoch and any learning-rate cut
+marked. Plain SVG written by hand, so the pinned environment needs no plotting package and the
+file diffs as text."""
 
 from __future__ import annotations
 
@@ -26,8 +27,28 @@ def _values(history: Sequence[dict[str, Any]], key: str) -> list[tuple[int, floa
     return out
 
 
-def _panel(x0: float, title: str, series: list[tuple[str, str, list[tuple[int, float]]]], epochs: int, best: int | None) -> str:
-    """One plot at x offset `x0`: each series a (label, colour, points) polyline."""
+def lr_changes(history: Sequence[dict[str, Any]]) -> list[tuple[int, str]]:
+    """(first epoch, rate) where the logged learning rate changes (`--lr-cuts`); a log without
+    the column has none."""
+    out, last = [], None
+    for row in history:
+        lr = row.get("lr") or None
+        if lr is not None and last is not None and lr != last:
+            out.append((int(row["epoch"]), lr))
+        last = lr or last
+    return out
+
+
+def _panel(
+    x0: float,
+    title: str,
+    series: list[tuple[str, str, list[tuple[int, float]]]],
+    epochs: int,
+    best: int | None,
+    cuts: Sequence[tuple[int, str]] = (),
+) -> str:
+    """One plot at x offset `x0`: each series a (label, colour, points) polyline; the best epoch
+    a dashed line, each learning-rate cut a dotted one labelled with the new rate."""
     values = [v for _, _, pts in series for _, v in pts]
     lo, hi = (min(values), max(values)) if values else (0.0, 1.0)
     if hi - lo < 1e-9:
@@ -49,6 +70,10 @@ def _panel(x0: float, title: str, series: list[tuple[str, str, list[tuple[int, f
     if best is not None:
         bx, _ = xy(best, lo)
         parts.append(f'<line x1="{bx:.1f}" y1="{TOP}" x2="{bx:.1f}" y2="{TOP + PANEL_H}" stroke="#bbb" stroke-dasharray="4 3"/>')
+    for e, lr in cuts:
+        cx, _ = xy(e, lo)
+        parts.append(f'<line x1="{cx:.1f}" y1="{TOP}" x2="{cx:.1f}" y2="{TOP + PANEL_H}" stroke="#555" stroke-dasharray="1 2"/>')
+        parts.append(f'<text x="{cx + 3:.1f}" y="{TOP + PANEL_H - 6}" fill="#555">lr {escape(lr)}</text>')
     for k, (label, colour, pts) in enumerate(series):
         if pts:
             coords = " ".join(f"{x:.1f},{y:.1f}" for x, y in (xy(e, v) for e, v in pts))
@@ -71,8 +96,8 @@ def learning_curve_svg(history: Sequence[dict[str, Any]], title: str, best_epoch
     body = "\n".join(
         [
             f'<text x="{WIDTH / 2}" y="18" text-anchor="middle" font-weight="bold">{escape(title)}</text>',
-            _panel(LEFT, "loss", losses, epochs, best_epoch),
-            _panel(LEFT + PANEL_W + 60, "validation", acc, epochs, best_epoch),
+            _panel(LEFT, "loss", losses, epochs, best_epoch, lr_changes(history)),
+            _panel(LEFT + PANEL_W + 60, "validation", acc, epochs, best_epoch, lr_changes(history)),
         ]
     )
     return (

@@ -54,8 +54,9 @@ from .curves import write_curve
 from .metric import evaluate_maps, summarise
 
 CHECKPOINT_FORMAT = 2
-# val_plan came last, after runs had logs: an old log's rows have no such column.
-LOG_COLUMNS = ("epoch", "train_loss", "val_loss", "val_acc", "val_mga", "seconds", "val_plan")
+# val_plan and lr came last, after runs had logs: an old log's rows have no such columns (an
+# epoch without lr ran at the recipe's).
+LOG_COLUMNS = ("epoch", "train_loss", "val_loss", "val_acc", "val_mga", "seconds", "val_plan", "lr")
 
 # Stream tags keep the seeds of the different random draws apart.
 _SUBSET, _ORDER, _AUGMENT, _DROPOUT, _VAL_SUBSET = 0, 1, 2, 3, 4
@@ -90,6 +91,13 @@ class Recipe:
     # code, or only inside the positive "grasps". A checkpoint written before the field existed
     # was trained with "all".
     regression: str = "all"
+    # Learning-rate cuts at a plateau (ReduceLROnPlateau with the stop rule's patience): where
+    # `--patience` would stop the run, the rate is multiplied by `lr_cut_factor` instead, up to
+    # `lr_cuts` times, and the run stops at the plateau after the last cut. The public code keeps
+    # Adam's 1e-3 throughout (0 cuts). A cut comes only where the run would otherwise have
+    # stopped, so more cuts on a run continue it as a straight run with them would have gone.
+    lr_cuts: int = 0
+    lr_cut_factor: float = 0.1
 
 
 RECIPES: dict[str, dict[str, Any]] = {
@@ -103,8 +111,8 @@ RECIPES: dict[str, dict[str, Any]] = {
 PRECISIONS = ("fp32", "bf16")
 
 # Fields that may change between a run and its resumption: they do not change what an epoch
-# computes, only how many epochs there are.
-_RESUMABLE_CHANGES = {"epochs"}
+# computes, only how many epochs there are (fewer cuts than the log shows are refused).
+_RESUMABLE_CHANGES = {"epochs", "lr_cuts"}
 
 
 def cpu_has_bf16() -> bool:
@@ -370,6 +378,36 @@ def stalled_for(history: Sequence[dict[str, Any]]) -> int:
     return len(history) - last
 
 
+def _lr_text(lr: float) -> str:
+    return f"{lr:.3g}"
+
+
+def lr_cuts_done(history: Sequence[dict[str, Any]], base_lr: float) -> int:
+    """How many times the logged learning rate changed (a row without one ran at `base_lr`)."""
+    logged = [_lr_text(base_lr)] + [r.get("lr") or _lr_text(base_lr) for r in history]
+    return sum(a != b for a, b in zip(logged, logged[1:]))
+
+
+def stalled_at_rate(history: Sequence[dict[str, Any]], base_lr: float) -> int:
+    """`stalled_for`, counted from the first epoch at the current learning rate at the earliest:
+    a cut starts the patience afresh."""
+    at_rate = 0
+    current = (history[-1].get("lr") or _lr_text(base_lr)) if history else None
+    for row in reversed(history):
+        if (row.get("lr") or _lr_text(base_lr)) != current:
+            break
+        at_rate += 1
+    return min(stalled_for(history), at_rate)
+
+
+def plateau_step(history: Sequence[dict[str, Any]], patience: int | None, lr: float, cuts: int) -> str:
+    """What the next epoch does, from the log alone (so a resumed run decides as a straight one):
+    "train" on, "cut" the rate first (a plateau with cuts left), or "stop" (converged)."""
+    if patience is None or stalled_at_rate(history, lr) < patience:
+        return "train"
+    return "cut" if lr_cuts_done(history, lr) < cuts else "stop"
+
+
 def _better(key: tuple[float, float, float], best: Sequence[float] | None) -> bool:
     return best is None or key > tuple(best)
 
@@ -478,12 +516,23 @@ def train(
     record()
     curve = out / "curve.svg"
 
-    def converged() -> bool:
-        return patience is not None and stalled_for(history) >= patience
+    if recipe.lr_cuts < 0 or not 0.0 < recipe.lr_cut_factor <= 0.9:
+        raise ValueError(f"lr_cuts {recipe.lr_cuts}, lr_cut_factor {recipe.lr_cut_factor}: cuts >= 0 and a factor in (0, 0.9]")
+    if lr_cuts_done(history, recipe.lr) > recipe.lr_cuts:
+        raise ValueError(
+            f"the log shows {lr_cuts_done(history, recipe.lr)} learning-rate cuts; lr_cuts {recipe.lr_cuts} cannot undo them"
+        )
 
     for epoch in range(start, recipe.epochs):
-        if converged():
+        step = plateau_step(history, patience, recipe.lr, recipe.lr_cuts)
+        if step == "stop":
             break
+        # The rate from the base and the cuts (never parsed back from the log, so a resumed run
+        # sets the same float a straight one does).
+        cuts = lr_cuts_done(history, recipe.lr) + (step == "cut")
+        lr = recipe.lr * recipe.lr_cut_factor**cuts
+        for group in optimiser.param_groups:
+            group["lr"] = lr
         t0 = time.perf_counter()
         resumed, partial = partial, None
         before = float(resumed["epoch_seconds"]) if resumed else 0.0
@@ -526,6 +575,7 @@ def train(
             "val_mga": f"{v.mga:.6f}",
             "seconds": f"{seconds:.3f}",
             "val_plan": f"{v.plan:.6f}",
+            "lr": _lr_text(lr),
         }
         history.append(row)
         key = row_key(row)
@@ -558,7 +608,7 @@ def train(
         if progress:
             print(
                 f"epoch {epoch + 1}: train loss {train_loss:.4f}, val loss {v.loss:.4f}, "
-                f"val Acc {v.acc:.4f}, MGA {v.mga:.4f}, planned {v.plan:.4f}, {seconds:.1f} s"
+                f"val Acc {v.acc:.4f}, MGA {v.mga:.4f}, planned {v.plan:.4f}, lr {lr:.3g}, {seconds:.1f} s"
                 + (" (best)" if improved else ""),
                 file=sys.stderr,
             )
@@ -657,6 +707,14 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
         type=int,
         help="stop once this many epochs pass without a better validation (at most --epochs)",
     )
+    p.add_argument(
+        "--lr-cuts",
+        type=int,
+        default=0,
+        help="with --patience: at a plateau cut the learning rate by --lr-cut-factor instead of stopping, up to this many "
+        "times (0, the public code: never)",
+    )
+    p.add_argument("--lr-cut-factor", type=float, default=0.1, help="what a cut multiplies the learning rate by")
     p.add_argument("--quiet", action="store_true", help="no progress bar or epoch lines")
     return p.parse_args(argv)
 
@@ -679,6 +737,8 @@ def recipe_from_args(a: argparse.Namespace) -> Recipe:
         precision=a.precision,
         channels_last=a.channels_last,
         regression=a.regression,
+        lr_cuts=a.lr_cuts,
+        lr_cut_factor=a.lr_cut_factor,
         **base,
     )
 

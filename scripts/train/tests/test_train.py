@@ -153,6 +153,72 @@ def test_patience_stops_a_run_that_no_longer_improves(tiny_dataset: Path, tmp_pa
     assert len(list(csv.DictReader((out / "log.csv").open()))) == 3
 
 
+def never_better(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Validation that never beats the first epoch (each later loss higher, each share lower)."""
+    scores = iter(T.Validation(v, 1.5 - v / 10, 1.5 - v / 10, 1.5 - v / 10) for v in range(1, 100))
+    monkeypatch.setattr(T, "validate", lambda *a, **k: next(scores))
+
+
+def lrs(out: Path) -> list[str]:
+    return [r["lr"] for r in csv.DictReader((out / "log.csv").open())]
+
+
+def test_a_plateau_cuts_the_rate_instead_of_stopping_until_the_cuts_are_spent(
+    tiny_dataset: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # Patience 2: the plateau after epoch 3 cuts the rate, the patience starts afresh at the new
+    # rate, and the plateau after epoch 5 stops the run (one cut allowed).
+    never_better(monkeypatch)
+    out = tmp_path / "run"
+    assert T.main(tiny_args("ggcnn", tiny_dataset, out, 9, "--patience", "2", "--lr-cuts", "1")) == 0
+    assert lrs(out) == ["0.001"] * 3 + ["0.0001"] * 2
+    ckpt = torch.load(out / "checkpoint.pt", weights_only=False)
+    assert ckpt["optimizer"]["param_groups"][0]["lr"] == pytest.approx(1e-4, rel=1e-12)
+    assert "lr 0.0001" in (out / "curve.svg").read_text()
+    # A factor that would not change the rate, or a negative count, is refused before training.
+    for bad in (("--lr-cut-factor", "1.0"), ("--lr-cuts", "-1")):
+        with pytest.raises(ValueError, match="lr_cut"):
+            T.main(tiny_args("ggcnn", tiny_dataset, tmp_path / "bad", 2, "--patience", "2", "--lr-cuts", "1", *bad))
+
+
+def test_more_cuts_on_a_stopped_run_continue_it_as_a_straight_run_and_fewer_are_refused(
+    tiny_dataset: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    straight, later = tmp_path / "straight", tmp_path / "later"
+    never_better(monkeypatch)
+    T.main(tiny_args("ggcnn", tiny_dataset, straight, 9, "--patience", "2", "--lr-cuts", "1"))
+    never_better(monkeypatch)
+    T.main(tiny_args("ggcnn", tiny_dataset, later, 9, "--patience", "2"))
+    assert lrs(later) == ["0.001"] * 3  # converged without cuts
+    never_better(monkeypatch)
+    # The scores restart from the first: the resumed run's validations are epochs 4 and 5's.
+    scores = iter(T.Validation(v, 1.5 - v / 10, 1.5 - v / 10, 1.5 - v / 10) for v in range(4, 100))
+    monkeypatch.setattr(T, "validate", lambda *a, **k: next(scores))
+    T.main(tiny_args("ggcnn", tiny_dataset, later, 9, "--patience", "2", "--lr-cuts", "1", "--resume"))
+    assert_same_run(straight, later, epochs=5)
+    with pytest.raises(ValueError, match="cannot undo"):
+        T.main(tiny_args("ggcnn", tiny_dataset, later, 9, "--patience", "2", "--resume"))
+
+
+def test_the_plateau_step_is_decided_from_the_log_alone() -> None:
+    def row(loss: float, lr: str | None = None) -> dict[str, str]:
+        r = {"val_loss": str(loss), "val_acc": "0.4", "val_mga": "0.1", "val_plan": "0.1"}
+        return r if lr is None else {**r, "lr": lr}
+
+    flat = [row(0.5), row(0.6), row(0.7)]
+    assert T.plateau_step(flat, None, 1e-3, 1) == "train"
+    assert T.plateau_step(flat, 3, 1e-3, 1) == "train"
+    assert T.plateau_step(flat, 2, 1e-3, 1) == "cut"
+    assert T.plateau_step(flat, 2, 1e-3, 0) == "stop"
+    # Rows logged before the column ran at the base rate; a cut restarts the count.
+    cut = flat + [row(0.8, "0.0001")]
+    assert T.lr_cuts_done(cut, 1e-3) == 1 and T.stalled_at_rate(cut, 1e-3) == 1
+    assert T.plateau_step(cut, 2, 1e-3, 1) == "train"
+    assert T.plateau_step(cut + [row(0.9, "0.0001")], 2, 1e-3, 1) == "stop"
+    # A gain at the lower rate counts as one.
+    assert T.stalled_at_rate(cut + [row(0.4, "0.0001")], 1e-3) == 0
+
+
 def test_a_lucky_mga_epoch_does_not_stop_a_run_whose_loss_still_falls() -> None:
     def row(loss: float, mga: float) -> dict[str, str]:
         return {"val_loss": str(loss), "val_acc": "0.4", "val_mga": str(mga)}
