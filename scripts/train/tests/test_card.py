@@ -137,6 +137,28 @@ def test_deviations_name_every_lever() -> None:
     assert any("only inside the positive rectangles" in x for x in C.deviations({**r, "regression": "grasps"}))
 
 
+def test_a_plateau_with_a_cut_left_is_not_convergence_and_the_card_says_the_cuts_made(tmp_path: Path) -> None:
+    r = {"epochs": 100, "batches_per_epoch": 500, "batch_size": 8, "lr": 0.001, "augment": True, "lr_cuts": 1}
+    recipe = {"recipe": r, "epochs_done": 4, "train_images": 10, "argv": ["--patience", "2"]}
+    log = tmp_path / "log.csv"
+    head = "epoch,train_loss,val_loss,val_acc,val_mga,seconds,val_plan,lr\n"
+    # Two epochs past the best at the base rate: a plain run would stop, this one cuts next.
+    log.write_text(head + "1,1,0.5,0.4,0.1,1,0.2,0.001\n2,1,0.6,0.3,0.1,1,0.1,0.001\n3,1,0.7,0.3,0.1,1,0.1,0.001\n")
+    text = C.stopping(recipe, log)
+    assert "(`--lr-cuts`: 0 of 1 made)" in text and "not converged: 1 of 2 epochs" in text
+    assert C.training_record(recipe, log)["stalled"] == 1
+    # After the cut the patience counts afresh; two more epochs without a gain end the run.
+    log.write_text(log.read_text() + "4,1,0.8,0.3,0.1,1,0.1,0.0001\n")
+    assert "not converged: 1 of 2 epochs" in C.stopping(recipe, log) and "1 of 1 made" in C.stopping(recipe, log)
+    log.write_text(log.read_text() + "5,1,0.9,0.3,0.1,1,0.1,0.0001\n")
+    assert C.stopping(recipe, log).endswith("; converged")
+    # Without cuts the same first three epochs are a converged run.
+    plain = tmp_path / "plain.csv"
+    plain.write_text("".join(log.read_text().splitlines(keepends=True)[:4]))
+    assert C.stopping({**recipe, "recipe": {**r, "lr_cuts": 0}}, plain).endswith("; converged")
+    assert any("cut x0.1 at a plateau, up to 1 times" in x for x in C.deviations(r))
+
+
 def test_the_model_free_reference_is_written_from_its_scores_and_kept_without_them(tmp_path: Path) -> None:
     runs, models, accs = tmp_path / "runs", tmp_path / "models", tmp_path / "acc"
     for d in (runs, models, accs):
