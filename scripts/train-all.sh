@@ -11,8 +11,8 @@
 # most EPOCHS (default 100); the first LR_CUTS (default 1) such plateaus cut the learning rate
 # tenfold instead of stopping (train.plateau_step; at Adam's 1e-3 the validation shares swung
 # 5-9 points epoch to epoch: scripts/train/README.md, "Deviations from the public code"). One
-# background process per network, `nice`, THREADS (default 1) torch threads each, its output in RUNS/<arch>/train.log; JOBS of them at once (default: the
-# machine's cores), taken in ARCHS order (default: PMSGP's GR-ConvNet first, then the cheap
+# background process per network, `nice`, THREADS (default 1) torch threads each, its output in
+# RUNS/<arch>/train.log; JOBS of them at once (default: the machine's cores), taken in ARCHS order (default: PMSGP's GR-ConvNet first, then the cheap
 # GG-CNNs, then the expensive FCG-Net and SE-ResUNet), the next started when one converges; the
 # script waits for them all. Interrupted, it loses at most the last two minutes of each network's
 # training (train.py's partial.pt within an epoch): run it again.

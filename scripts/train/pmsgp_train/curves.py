@@ -27,16 +27,28 @@ def _values(history: Sequence[dict[str, Any]], key: str) -> list[tuple[int, floa
     return out
 
 
-def lr_changes(history: Sequence[dict[str, Any]]) -> list[tuple[int, str]]:
-    """(first epoch, rate) where the logged learning rate changes (`--lr-cuts`); a log without
-    the column has none."""
-    out, last = [], None
-    for row in history:
-        lr = row.get("lr") or None
-        if lr is not None and last is not None and lr != last:
-            out.append((int(row["epoch"]), lr))
-        last = lr or last
-    return out
+def rate_text(lr: float) -> str:
+    """A learning rate as log.csv's `lr` column holds it."""
+    return f"{lr:.3g}"
+
+
+def logged_rates(history: Sequence[dict[str, Any]], base_lr: float) -> list[str]:
+    """Each epoch's learning rate as logged; a row from before the `lr` column ran at `base_lr`."""
+    base = rate_text(base_lr)
+    return [r.get("lr") or base for r in history]
+
+
+def rate_changes(history: Sequence[dict[str, Any]], base_lr: float) -> list[int]:
+    """The row indices of the learning-rate cuts (`--lr-cuts`): each row whose rate differs from
+    the row before it, the first compared with `base_lr`."""
+    rates = [rate_text(base_lr)] + logged_rates(history, base_lr)
+    return [k for k in range(len(history)) if rates[k] != rates[k + 1]]
+
+
+def lr_changes(history: Sequence[dict[str, Any]], base_lr: float) -> list[tuple[int, str]]:
+    """(epoch, new rate) for each learning-rate cut."""
+    rates = logged_rates(history, base_lr)
+    return [(int(history[k]["epoch"]), rates[k]) for k in rate_changes(history, base_lr)]
 
 
 def _panel(
@@ -82,8 +94,11 @@ def _panel(
     return "\n".join(parts)
 
 
-def learning_curve_svg(history: Sequence[dict[str, Any]], title: str, best_epoch: int | None) -> str:
-    """The SVG text for a run's log rows (log.csv's columns)."""
+def learning_curve_svg(
+    history: Sequence[dict[str, Any]], title: str, best_epoch: int | None, base_lr: float | None = None
+) -> str:
+    """The SVG text for a run's log rows (log.csv's columns); with the recipe's `base_lr`, each
+    learning-rate cut marked."""
     epochs = max((int(r["epoch"]) for r in history), default=1)
     losses = [("train loss", "#1f77b4", _values(history, "train_loss")), ("val loss", "#d62728", _values(history, "val_loss"))]
     # The selection key's share (a run logged before it has it for its kept epochs only) and
@@ -93,11 +108,12 @@ def learning_curve_svg(history: Sequence[dict[str, Any]], title: str, best_epoch
         ("planned right (the key)", "#9467bd", _values(history, "val_plan")),
         ("MGA survival", "#ff7f0e", _values(history, "val_mga")),
     ]
+    cuts = lr_changes(history, base_lr) if base_lr is not None else []
     body = "\n".join(
         [
             f'<text x="{WIDTH / 2}" y="18" text-anchor="middle" font-weight="bold">{escape(title)}</text>',
-            _panel(LEFT, "loss", losses, epochs, best_epoch, lr_changes(history)),
-            _panel(LEFT + PANEL_W + 60, "validation", acc, epochs, best_epoch, lr_changes(history)),
+            _panel(LEFT, "loss", losses, epochs, best_epoch, cuts),
+            _panel(LEFT + PANEL_W + 60, "validation", acc, epochs, best_epoch, cuts),
         ]
     )
     return (
@@ -106,8 +122,8 @@ def learning_curve_svg(history: Sequence[dict[str, Any]], title: str, best_epoch
     )
 
 
-def write_curve(path: Path, history: Sequence[dict[str, Any]], title: str, best_epoch: int | None) -> None:
+def write_curve(path: Path, history: Sequence[dict[str, Any]], title: str, best_epoch: int | None, base_lr: float) -> None:
     """Writes the SVG whole under a temporary name, then renames it."""
     tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(learning_curve_svg(history, title, best_epoch))
+    tmp.write_text(learning_curve_svg(history, title, best_epoch, base_lr))
     tmp.replace(path)

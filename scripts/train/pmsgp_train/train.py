@@ -50,7 +50,7 @@ from tqdm import tqdm
 
 from . import models, planner
 from .data import DatasetError, GraspDataset, ManifestRow, draw_augment, manifest_sha256, read_manifest, rows_of_split
-from .curves import write_curve
+from .curves import logged_rates, rate_changes, rate_text, write_curve
 from .metric import evaluate_maps, summarise
 
 CHECKPOINT_FORMAT = 2
@@ -378,25 +378,16 @@ def stalled_for(history: Sequence[dict[str, Any]]) -> int:
     return len(history) - last
 
 
-def _lr_text(lr: float) -> str:
-    return f"{lr:.3g}"
-
-
 def lr_cuts_done(history: Sequence[dict[str, Any]], base_lr: float) -> int:
     """How many times the logged learning rate changed (a row without one ran at `base_lr`)."""
-    logged = [_lr_text(base_lr)] + [r.get("lr") or _lr_text(base_lr) for r in history]
-    return sum(a != b for a, b in zip(logged, logged[1:]))
+    return len(rate_changes(history, base_lr))
 
 
 def stalled_at_rate(history: Sequence[dict[str, Any]], base_lr: float) -> int:
     """`stalled_for`, counted from the first epoch at the current learning rate at the earliest:
     a cut starts the patience afresh."""
-    at_rate = 0
-    current = (history[-1].get("lr") or _lr_text(base_lr)) if history else None
-    for row in reversed(history):
-        if (row.get("lr") or _lr_text(base_lr)) != current:
-            break
-        at_rate += 1
+    rates = logged_rates(history, base_lr)
+    at_rate = next((k for k, r in enumerate(reversed(rates)) if r != rates[-1]), len(rates))
     return min(stalled_for(history), at_rate)
 
 
@@ -518,10 +509,8 @@ def train(
 
     if recipe.lr_cuts < 0 or not 0.0 < recipe.lr_cut_factor <= 0.9:
         raise ValueError(f"lr_cuts {recipe.lr_cuts}, lr_cut_factor {recipe.lr_cut_factor}: cuts >= 0 and a factor in (0, 0.9]")
-    if lr_cuts_done(history, recipe.lr) > recipe.lr_cuts:
-        raise ValueError(
-            f"the log shows {lr_cuts_done(history, recipe.lr)} learning-rate cuts; lr_cuts {recipe.lr_cuts} cannot undo them"
-        )
+    if (done := lr_cuts_done(history, recipe.lr)) > recipe.lr_cuts:
+        raise ValueError(f"the log shows {done} learning-rate cuts; lr_cuts {recipe.lr_cuts} cannot undo them")
 
     for epoch in range(start, recipe.epochs):
         step = plateau_step(history, patience, recipe.lr, recipe.lr_cuts)
@@ -575,7 +564,7 @@ def train(
             "val_mga": f"{v.mga:.6f}",
             "seconds": f"{seconds:.3f}",
             "val_plan": f"{v.plan:.6f}",
-            "lr": _lr_text(lr),
+            "lr": rate_text(lr),
         }
         history.append(row)
         key = row_key(row)
@@ -603,7 +592,7 @@ def train(
         save_atomic(ckpt, ckpt_path)
         partial_path.unlink(missing_ok=True)
         append_log(log_path, row)
-        write_curve(curve, history, f"{recipe.arch} ({dataset.name})", best_epoch)
+        write_curve(curve, history, f"{recipe.arch} ({dataset.name})", best_epoch, recipe.lr)
         record()
         if progress:
             print(
