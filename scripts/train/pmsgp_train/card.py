@@ -269,6 +269,13 @@ def rescored_line(dataset_cmd: str) -> str:
             "committed split); the file and its training are the earlier run's, as above.")
 
 
+def trained_here(runs: Path, arch: str) -> bool:
+    """Whether `runs` holds a training run of `arch`: its recipe, which train.py writes first. A
+    bare folder (train-all.sh makes one for a network still waiting its turn) is no run, so the
+    card and record of the file already there are kept or re-scored, not erased."""
+    return (runs / arch / "recipe.json").is_file()
+
+
 def rescored(
     arch: str, runs: Path, model_dir: Path, acc: Path, cards: dict[str, str], records: dict[str, Any], dataset_cmd: str
 ) -> tuple[str, dict[str, Any]] | None:
@@ -278,7 +285,7 @@ def rescored(
     results = acc_results(arch, acc)
     onnx = model_dir / f"{arch}.onnx"
     record = described(arch, model_dir, cards, records)
-    if (runs / arch).is_dir() or all(r is None for r in results.values()) or record is None:
+    if trained_here(runs, arch) or all(r is None for r in results.values()) or record is None:
         return None
     old = [ln for ln in cards[arch].rstrip("\n").split("\n") if not ln.startswith(("- Acc,", RESCORED))]
     paper = next((i for i, ln in enumerate(old) if ln.startswith("- The paper's Acc")), len(old))
@@ -311,7 +318,7 @@ def previous_cards(model_dir: Path) -> tuple[dict[str, str], dict[str, Any]]:
 def kept(arch: str, runs: Path, model_dir: Path, acc: Path, cards: dict[str, str], records: dict[str, Any]) -> tuple[str, dict[str, Any]] | None:
     """The previous card and record of `arch` when nothing new was made for it and its file is
     the one they describe; None otherwise."""
-    fresh = (runs / arch).is_dir() or any((acc / f"{arch}-{s}.json").is_file() for s in ACC_LABELS)
+    fresh = trained_here(runs, arch) or any((acc / f"{arch}-{s}.json").is_file() for s in ACC_LABELS)
     record = described(arch, model_dir, cards, records)
     if fresh or record is None:
         return None

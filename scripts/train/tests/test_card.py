@@ -126,6 +126,23 @@ def test_a_model_without_a_run_keeps_its_card_while_its_file_is_unchanged(tmp_pa
     assert "small" not in record["grconvnet"]
 
 
+def test_a_bare_run_folder_waiting_its_turn_keeps_the_card_it_would_erase(tmp_path: Path) -> None:
+    runs, models, accs = tmp_path / "runs", tmp_path / "models", tmp_path / "acc"
+    for d in (runs, models, accs):
+        d.mkdir(parents=True)
+    (models / "ggcnn2.onnx").write_bytes(b"an earlier model")
+    (accs / "ggcnn2-small.json").write_text(json.dumps(acc(5, 40)))
+    args = ["--runs", str(runs), "--models", str(models), "--acc", str(accs), "--dataset-command", "d"]
+    assert C.main(args) == 0
+    # train-all.sh made ggcnn2's folder before its training began; the file is scored again.
+    (runs / "ggcnn2").mkdir()
+    (accs / "ggcnn2-small.json").write_text(json.dumps(acc(6, 40)))
+    assert C.main(args) == 0
+    section = (models / "README.md").read_text().split("## GG-CNN2 (")[1]
+    assert section.count(C.RESCORED) == 1, "scored again, as without the folder"
+    assert "(6 of 40)" in section and "(5 of 40)" not in section
+
+
 def test_deviations_name_every_lever() -> None:
     r = {"epochs": 50, "batches_per_epoch": 1000, "batch_size": 8, "augment": True}
     assert C.deviations(r) == ["none"]
