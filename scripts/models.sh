@@ -17,15 +17,22 @@ py=.venv-train/bin/python
 acc=$runs/acc
 mkdir -p assets/models "$acc"
 cargo build --release --locked --quiet
+# The runs as they were when exported: a training still running writes epochs and a new best.pt
+# after its export, and the card must describe the file exported (pmsgp_train.card refuses a
+# run whose kept epoch is not the export's).
+snap=$acc/runs
 for arch in $archs; do
     if [ -f "$runs/$arch/best.pt" ]; then
+        rm -rf "${snap:?}/$arch"
+        mkdir -p "$snap/$arch"
+        cp "$runs/$arch/best.pt" "$runs/$arch/log.csv" "$runs/$arch/recipe.json" "$runs/$arch/curve.svg" "$snap/$arch/"
         fp16=()
         [ "$arch" = se-resunet ] && fp16=(--fp16)
-        PYTHONPATH=scripts/train "$py" -m pmsgp_train.export --checkpoint "$runs/$arch/best.pt" \
+        PYTHONPATH=scripts/train "$py" -m pmsgp_train.export --checkpoint "$snap/$arch/best.pt" \
             --out "assets/models/$arch.onnx" "${fp16[@]}" > "$acc/$arch-export.json"
         # The validation curve of the run the file comes from, beside its card.
-        cp "$runs/$arch/curve.svg" "assets/models/$arch-curve.svg"
-        cp "$runs/$arch/log.csv" "assets/models/$arch-log.csv"
+        cp "$snap/$arch/curve.svg" "assets/models/$arch-curve.svg"
+        cp "$snap/$arch/log.csv" "assets/models/$arch-log.csv"
     elif [ -f "assets/models/$arch.onnx" ]; then
         # Not trained here (yet): the committed file is scored again on these datasets, and its
         # card keeps what it says of its training (pmsgp_train.card, "re-scored").
@@ -48,5 +55,5 @@ reference "$small" test small
 images=$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["images"])' "$data/dataset.json")
 header=()
 [ -f assets/models/HEADER.md ] && header=(--header assets/models/HEADER.md)
-PYTHONPATH=scripts/train "$py" -m pmsgp_train.card --runs "$runs" --models assets/models --acc "$acc" \
+PYTHONPATH=scripts/train "$py" -m pmsgp_train.card --runs "$snap" --models assets/models --acc "$acc" \
     --dataset-command "scripts/dataset.sh ($images images, seed 0; the request in $data/dataset.json)" "${header[@]}"

@@ -361,6 +361,20 @@ def reference(acc: Path, model_dir: Path) -> str | None:
     return "\n".join(lines) + "\n"
 
 
+def export_clash(arch: str, runs: Path, acc: Path) -> str | None:
+    """Why the run folder cannot describe the exported file, or None: the export's record
+    (`<acc>/<arch>-export.json`, pmsgp_train.export's output, which names the checkpoint's epoch)
+    names another epoch than the one the run's log says best.pt holds. A training still running
+    after the export would otherwise be carded as the file (scripts/models.sh cards a snapshot
+    of the run taken with the export)."""
+    export = read_json(acc / f"{arch}-export.json")
+    best = best_epoch(runs / arch / "log.csv")
+    if export is None or best is None or "epoch" not in export or int(export["epoch"]) == best[0]:
+        return None
+    return (f"{acc / f'{arch}-export.json'}: `epoch` {export['epoch']}, but {runs / arch / 'log.csv'} keeps "
+            f"epoch {best[0]}: the run moved on after the export; export and card one snapshot of it")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m pmsgp_train.card", description=__doc__.split("\n\n")[0])
     p.add_argument("--runs", required=True, type=Path)
@@ -382,6 +396,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         old = kept(arch, a.runs, a.models, a.acc, old_cards, old_records) or rescored(
             arch, a.runs, a.models, a.acc, old_cards, old_records, a.dataset_command
         )
+        if old is None and (clash := export_clash(arch, a.runs, a.acc)) is not None:
+            print(f"python -m pmsgp_train.card: {clash}", file=sys.stderr)
+            return 2
         text, record = old if old is not None else card(arch, a.runs, a.models, a.acc, a.dataset_command, a.device_note)
         cards.append(text)
         records[arch] = record

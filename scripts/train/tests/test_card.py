@@ -50,6 +50,32 @@ def test_a_card_lists_recipe_best_epoch_and_every_accuracy_and_models_json_keeps
     }  # fmt: skip
 
 
+def test_a_run_that_moved_on_after_the_export_is_refused_and_nothing_is_written(tmp_path: Path) -> None:
+    runs, models, accs = tmp_path / "runs", tmp_path / "models", tmp_path / "acc"
+    for d in (runs / "ggcnn", models, accs):
+        d.mkdir(parents=True)
+    (models / "ggcnn.onnx").write_bytes(b"exported at epoch 2")
+    recipe = {
+        "recipe": {"epochs": 20, "batches_per_epoch": 500, "batch_size": 8, "lr": 0.001, "augment": True,
+                   "dropout": 0.0, "depth": "stereo", "seed": 0},
+        "epochs_done": 3, "train_images": 2430, "val_images": 200, "device": "cpu", "threads": 1,
+        "torch": "2.15.0", "wall_s": 3.0, "manifest_sha256": "ab" * 32, "argv": ["--patience", "5"],
+    }  # fmt: skip
+    (runs / "ggcnn" / "recipe.json").write_text(json.dumps(recipe))
+    # The training went on after the export: epoch 3 is better, the file holds epoch 2.
+    (runs / "ggcnn" / "log.csv").write_text(
+        "epoch,train_loss,val_loss,val_acc,seconds\n1,1,0.5,0.30,1\n2,1,0.4,0.45,1\n3,1,0.3,0.50,1\n"
+    )
+    (accs / "ggcnn-export.json").write_text(json.dumps({"epoch": 2}))
+    args = ["--runs", str(runs), "--models", str(models), "--acc", str(accs), "--dataset-command", "d"]
+    assert C.main(args) == 2
+    assert not (models / "README.md").exists() and not (models / "models.json").exists()
+    # The snapshot taken with the export agrees, and is carded.
+    (runs / "ggcnn" / "log.csv").write_text("epoch,train_loss,val_loss,val_acc,seconds\n1,1,0.5,0.30,1\n2,1,0.4,0.45,1\n")
+    assert C.main(args) == 0
+    assert "Kept: epoch 2 " in (models / "README.md").read_text()
+
+
 def test_training_is_read_back_from_a_card_written_before_models_json_kept_it(tmp_path: Path) -> None:
     runs, models, accs = tmp_path / "runs", tmp_path / "models", tmp_path / "acc"
     for d in (runs, models, accs):
