@@ -12,19 +12,23 @@ def acc(k: int, n: int) -> dict:
     return {"acc": {"k": k, "n": n, "value": k / n, "ci95": [0.1, 0.9]}}
 
 
+def recipe(epochs_done: int, patience: int, wall_s: float) -> str:
+    """A run's recipe.json of 20 planned epochs of 500 batches of 8."""
+    return json.dumps({
+        "recipe": {"epochs": 20, "batches_per_epoch": 500, "batch_size": 8, "lr": 0.001, "augment": True,
+                   "dropout": 0.0, "depth": "stereo", "seed": 0, "validation": "train"},
+        "epochs_done": epochs_done, "train_images": 2430, "val_images": 200, "device": "cpu", "threads": 2,
+        "torch": "2.15.0", "wall_s": wall_s, "manifest_sha256": "ab" * 32,
+        "argv": ["--arch", "ggcnn", "--patience", str(patience)],
+    })  # fmt: skip
+
+
 def test_a_card_lists_recipe_best_epoch_and_every_accuracy_and_models_json_keeps_the_small_split(tmp_path: Path) -> None:
     runs, models, accs = tmp_path / "runs", tmp_path / "models", tmp_path / "acc"
     for d in (runs / "ggcnn", models, accs):
         d.mkdir(parents=True)
     (models / "ggcnn.onnx").write_bytes(b"not really a model")
-    recipe = {
-        "recipe": {"epochs": 20, "batches_per_epoch": 500, "batch_size": 8, "lr": 0.001, "augment": True,
-                   "dropout": 0.0, "depth": "stereo", "seed": 0, "validation": "train"},
-        "epochs_done": 20, "train_images": 2430, "val_images": 200, "device": "cpu", "threads": 2,
-        "torch": "2.15.0", "wall_s": 3600.0, "manifest_sha256": "ab" * 32,
-        "argv": ["--arch", "ggcnn", "--patience", "2"],
-    }  # fmt: skip
-    (runs / "ggcnn" / "recipe.json").write_text(json.dumps(recipe))
+    (runs / "ggcnn" / "recipe.json").write_text(recipe(20, 2, 3600.0))
     (runs / "ggcnn" / "log.csv").write_text(
         "epoch,train_loss,val_loss,val_acc,seconds\n1,1,0.5,0.30,1\n2,1,0.4,0.45,1\n3,1,0.3,0.45,1\n4,1,0.2,0.40,1\n"
     )
@@ -55,13 +59,7 @@ def test_a_run_that_moved_on_after_the_export_is_refused_and_nothing_is_written(
     for d in (runs / "ggcnn", models, accs):
         d.mkdir(parents=True)
     (models / "ggcnn.onnx").write_bytes(b"exported at epoch 2")
-    recipe = {
-        "recipe": {"epochs": 20, "batches_per_epoch": 500, "batch_size": 8, "lr": 0.001, "augment": True,
-                   "dropout": 0.0, "depth": "stereo", "seed": 0},
-        "epochs_done": 3, "train_images": 2430, "val_images": 200, "device": "cpu", "threads": 1,
-        "torch": "2.15.0", "wall_s": 3.0, "manifest_sha256": "ab" * 32, "argv": ["--patience", "5"],
-    }  # fmt: skip
-    (runs / "ggcnn" / "recipe.json").write_text(json.dumps(recipe))
+    (runs / "ggcnn" / "recipe.json").write_text(recipe(3, 5, 3.0))
     # The training went on after the export: epoch 3 is better, the file holds epoch 2.
     (runs / "ggcnn" / "log.csv").write_text(
         "epoch,train_loss,val_loss,val_acc,seconds\n1,1,0.5,0.30,1\n2,1,0.4,0.45,1\n3,1,0.3,0.50,1\n"
