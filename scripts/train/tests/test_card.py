@@ -12,6 +12,15 @@ def acc(k: int, n: int) -> dict:
     return {"acc": {"k": k, "n": n, "value": k / n, "ci95": [0.1, 0.9]}}
 
 
+def folders(tmp_path: Path, run: str | None = None, dataset_command: str = "d") -> tuple[Path, Path, Path, list[str]]:
+    """The runs, models and accuracy folders of a card test (with `run`'s run folder), and the
+    card's arguments for them."""
+    runs, models, accs = tmp_path / "runs", tmp_path / "models", tmp_path / "acc"
+    for d in (runs / run if run else runs, models, accs):
+        d.mkdir(parents=True)
+    return runs, models, accs, ["--runs", str(runs), "--models", str(models), "--acc", str(accs), "--dataset-command", dataset_command]
+
+
 def recipe(epochs_done: int, patience: int, wall_s: float) -> str:
     """A run's recipe.json of 20 planned epochs of 500 batches of 8."""
     return json.dumps({
@@ -24,9 +33,7 @@ def recipe(epochs_done: int, patience: int, wall_s: float) -> str:
 
 
 def test_a_card_lists_recipe_best_epoch_and_every_accuracy_and_models_json_keeps_the_small_split(tmp_path: Path) -> None:
-    runs, models, accs = tmp_path / "runs", tmp_path / "models", tmp_path / "acc"
-    for d in (runs / "ggcnn", models, accs):
-        d.mkdir(parents=True)
+    runs, models, accs, args = folders(tmp_path, "ggcnn", "scripts/dataset.sh")
     (models / "ggcnn.onnx").write_bytes(b"not really a model")
     (runs / "ggcnn" / "recipe.json").write_text(recipe(20, 2, 3600.0))
     (runs / "ggcnn" / "log.csv").write_text(
@@ -35,7 +42,7 @@ def test_a_card_lists_recipe_best_epoch_and_every_accuracy_and_models_json_keeps
     for split, (k, n) in {"test": (120, 300), "objects": (10, 40), "small": (17, 40)}.items():
         (accs / f"ggcnn-{split}.json").write_text(json.dumps(acc(k, n)))
     (models / "ggcnn-curve.svg").write_text("<svg/>")
-    assert C.main(["--runs", str(runs), "--models", str(models), "--acc", str(accs), "--dataset-command", "scripts/dataset.sh"]) == 0
+    assert C.main(args) == 0
     text = (models / "README.md").read_text()
     assert "- Learning curve: `ggcnn-curve.svg`, per epoch in `ggcnn-log.csv`" in text
     assert "## GG-CNN (`ggcnn.onnx`)" in text and "70,196" in text
@@ -55,9 +62,7 @@ def test_a_card_lists_recipe_best_epoch_and_every_accuracy_and_models_json_keeps
 
 
 def test_a_run_that_moved_on_after_the_export_is_refused_and_nothing_is_written(tmp_path: Path) -> None:
-    runs, models, accs = tmp_path / "runs", tmp_path / "models", tmp_path / "acc"
-    for d in (runs / "ggcnn", models, accs):
-        d.mkdir(parents=True)
+    runs, models, accs, args = folders(tmp_path, "ggcnn")
     (models / "ggcnn.onnx").write_bytes(b"exported at epoch 2")
     (runs / "ggcnn" / "recipe.json").write_text(recipe(3, 5, 3.0))
     # The training went on after the export: epoch 3 is better, the file holds epoch 2.
@@ -65,7 +70,6 @@ def test_a_run_that_moved_on_after_the_export_is_refused_and_nothing_is_written(
         "epoch,train_loss,val_loss,val_acc,seconds\n1,1,0.5,0.30,1\n2,1,0.4,0.45,1\n3,1,0.3,0.50,1\n"
     )
     (accs / "ggcnn-export.json").write_text(json.dumps({"epoch": 2}))
-    args = ["--runs", str(runs), "--models", str(models), "--acc", str(accs), "--dataset-command", "d"]
     assert C.main(args) == 2
     assert not (models / "README.md").exists() and not (models / "models.json").exists()
     # The snapshot taken with the export agrees, and is carded.
@@ -75,9 +79,7 @@ def test_a_run_that_moved_on_after_the_export_is_refused_and_nothing_is_written(
 
 
 def test_training_is_read_back_from_a_card_written_before_models_json_kept_it(tmp_path: Path) -> None:
-    runs, models, accs = tmp_path / "runs", tmp_path / "models", tmp_path / "acc"
-    for d in (runs, models, accs):
-        d.mkdir(parents=True)
+    runs, models, accs, args = folders(tmp_path)
     (models / "ggcnn.onnx").write_bytes(b"model one")
     (models / "grconvnet.onnx").write_bytes(b"model two")
     fixed = ("## GG-CNN (`ggcnn.onnx`)\n\n- Recipe: 1 of 1 epochs x 300 batches of 8 (2,400 samples planned), Adam lr "
@@ -95,7 +97,7 @@ def test_training_is_read_back_from_a_card_written_before_models_json_kept_it(tm
     }))  # fmt: skip
     # GG-CNN is scored again (the re-scored path), GR-ConvNet kept as it is.
     (accs / "ggcnn-small.json").write_text(json.dumps(acc(9, 40)))
-    assert C.main(["--runs", str(runs), "--models", str(models), "--acc", str(accs), "--dataset-command", "d"]) == 0
+    assert C.main(args) == 0
     record = json.loads((models / "models.json").read_text())
     assert record["ggcnn"]["training"] == {
         "epochs": 1, "kept_epoch": 1, "samples": 2400, "images": 317, "patience": None, "stalled": 0,
@@ -108,14 +110,11 @@ def test_training_is_read_back_from_a_card_written_before_models_json_kept_it(tm
 
 
 def test_a_model_without_a_run_keeps_its_card_while_its_file_is_unchanged(tmp_path: Path) -> None:
-    runs, models, accs = tmp_path / "runs", tmp_path / "models", tmp_path / "acc"
-    for d in (runs, models, accs):
-        d.mkdir(parents=True)
+    runs, models, accs, args = folders(tmp_path)
     (models / "ggcnn.onnx").write_bytes(b"model one")
     (models / "grconvnet.onnx").write_bytes(b"model two")
     (accs / "ggcnn-small.json").write_text(json.dumps(acc(8, 40)))
     (accs / "grconvnet-small.json").write_text(json.dumps(acc(7, 40)))
-    args = ["--runs", str(runs), "--models", str(models), "--acc", str(accs), "--dataset-command", "d"]
     assert C.main(args) == 0
     first = (models / "README.md").read_text()
     assert "(7 of 40)" in first
@@ -151,12 +150,9 @@ def test_a_model_without_a_run_keeps_its_card_while_its_file_is_unchanged(tmp_pa
 
 
 def test_a_bare_run_folder_waiting_its_turn_keeps_the_card_it_would_erase(tmp_path: Path) -> None:
-    runs, models, accs = tmp_path / "runs", tmp_path / "models", tmp_path / "acc"
-    for d in (runs, models, accs):
-        d.mkdir(parents=True)
+    runs, models, accs, args = folders(tmp_path)
     (models / "ggcnn2.onnx").write_bytes(b"an earlier model")
     (accs / "ggcnn2-small.json").write_text(json.dumps(acc(5, 40)))
-    args = ["--runs", str(runs), "--models", str(models), "--acc", str(accs), "--dataset-command", "d"]
     assert C.main(args) == 0
     # train-all.sh made ggcnn2's folder before its training began; the file is scored again.
     (runs / "ggcnn2").mkdir()
@@ -201,14 +197,11 @@ def test_a_plateau_with_a_cut_left_is_not_convergence_and_the_card_says_the_cuts
 
 
 def test_the_model_free_reference_is_written_from_its_scores_and_kept_without_them(tmp_path: Path) -> None:
-    runs, models, accs = tmp_path / "runs", tmp_path / "models", tmp_path / "acc"
-    for d in (runs, models, accs):
-        d.mkdir(parents=True)
+    runs, models, accs, args = folders(tmp_path)
     (models / "ggcnn.onnx").write_bytes(b"model one")
     (accs / "ggcnn-small.json").write_text(json.dumps(acc(8, 40)))
     (accs / "antipodal-test.json").write_text(json.dumps(acc(241, 466)))
     (accs / "antipodal-small.json").write_text(json.dumps(acc(17, 40)))
-    args = ["--runs", str(runs), "--models", str(models), "--acc", str(accs), "--dataset-command", "d"]
     assert C.main(args) == 0
     text = (models / "README.md").read_text()
     ref = text[text.index(C.REFERENCE):text.index("## GG-CNN (")]
