@@ -1,18 +1,21 @@
 //! Debug images of a PMSGP plan, like the paper's Fig. 2 and Fig. 4: the aligned block with
 //! M_f (yellow) and M_r (cyan) outlined and the CPS prompts (magenta) on the left; the detector's
 //! candidates (grey), the survivors of MGA's mask test (orange) and depth test (green), and g*
-//! (red) on the right. Both panels are the 224 block scaled by 2.
+//! (red) on the right. Both panels are V''' scaled by 2: the context square the masks and MGA
+//! use, with the detector's 224 block outlined in white.
 
 use crate::grasp::ImageGrasp;
 use crate::segment::Mask;
 use image::{Rgb, RgbImage};
 use imageproc::drawing::{draw_filled_circle_mut, draw_line_segment_mut};
 
-/// What one plan saw and chose, in block pixels.
+/// What one plan saw and chose, in the pixels of its view (a square of side `size`).
 #[derive(Debug, Clone, Default)]
 pub struct PlanTrace {
     pub size: u32,
     pub rgb: Vec<[u8; 3]>,
+    /// The detector's block within the view: corner x, y and side.
+    pub block: Option<(u32, u32, u32)>,
     pub first: Option<Mask>,
     pub refined: Option<Mask>,
     pub prompts: Vec<(u32, u32)>,
@@ -55,9 +58,30 @@ fn rectangle(img: &mut RgbImage, g: &ImageGrasp, colour: Rgb<u8>) {
     }
 }
 
+fn block_outline(img: &mut RgbImage, trace: &PlanTrace) {
+    if let Some((x, y, n)) = trace.block {
+        let (x0, y0, x1, y1) = (
+            x as f32 * SCALE,
+            y as f32 * SCALE,
+            (x + n) as f32 * SCALE,
+            (y + n) as f32 * SCALE,
+        );
+        let white = Rgb([255, 255, 255]);
+        for (a, b) in [
+            ((x0, y0), (x1, y0)),
+            ((x1, y0), (x1, y1)),
+            ((x1, y1), (x0, y1)),
+            ((x0, y1), (x0, y0)),
+        ] {
+            draw_line_segment_mut(img, a, b, white);
+        }
+    }
+}
+
 /// The two panels side by side.
 pub fn render(trace: &PlanTrace) -> RgbImage {
     let mut left = panel(trace);
+    block_outline(&mut left, trace);
     if let Some(m) = &trace.first {
         outline(&mut left, m, Rgb([255, 220, 0]));
     }
@@ -68,6 +92,7 @@ pub fn render(trace: &PlanTrace) -> RgbImage {
         draw_filled_circle_mut(&mut left, ((x * 2) as i32, (y * 2) as i32), 4, Rgb([255, 0, 255]));
     }
     let mut right = panel(trace);
+    block_outline(&mut right, trace);
     for g in &trace.candidates {
         rectangle(&mut right, g, Rgb([160, 160, 160]));
     }

@@ -78,33 +78,20 @@ impl PmsgpPolicy {
         }
     }
 
-    fn detector_input<'a>(
-        &self,
-        view: &'a View,
-        rgb: &'a [[u8; 3]],
-        focus: Option<&'a [bool]>,
-        gripper: &'a GripperSpec,
-    ) -> DetectorInput<'a> {
-        DetectorInput {
-            size: view.region.width,
-            rgb,
-            depth: &view.depth,
-            fx: view.camera.intrinsics.fx,
-            gripper,
-            focus,
-        }
-    }
-
-    /// Plans on the block `view` with the prompt `centre` (block pixels) for `gripper`; the
-    /// grasp is in block pixels.
+    /// Plans on V''' as `view` (the context square) with the prompt `centre` (view pixels) for
+    /// `gripper`: segmentation, MGA and OGR on the whole view, where the fingers land; the
+    /// detector on `block` (image pixels, inside the view), the input its networks take. The
+    /// grasp is in view pixels.
     fn plan_block(
         &mut self,
         view: &View,
+        block: Region,
         ids: Option<&[u32]>,
         centre: (u32, u32),
         gripper: &GripperSpec,
     ) -> Result<Option<ImageGrasp>> {
         let (w, h) = (view.region.width, view.region.height);
+        let inner = Inner::of(view, block)?;
         let input = SegmentInput {
             width: w,
             height: h,
@@ -125,6 +112,7 @@ impl PmsgpPolicy {
             self.trace = Some(PlanTrace {
                 size: w,
                 rgb: view.rgb.clone(),
+                block: Some((inner.x, inner.y, inner.n)),
                 first: Some(first),
                 refined: Some(refined.clone()),
                 prompts: prompted,
@@ -143,10 +131,18 @@ impl PmsgpPolicy {
         // MGA keeps only grasps centred in M_r, so the detector need not look elsewhere; the
         // margin keeps the quality smoothing at M_r's border as if it had.
         let focus = focus_of(&refined);
+        let block_view = BlockInput {
+            rgb: inner.crop(&painted, w),
+            depth: inner.crop(&view.depth, w),
+            focus: inner.crop(&focus.data, w),
+        };
         let maps = self
             .detector
-            .detect(&self.detector_input(view, &painted, Some(&focus.data), gripper))?;
-        let found = candidates(&maps, &self.detector.peak_spec());
+            .detect(&block_view.input(inner.n, view.camera.intrinsics.fx, gripper))?;
+        let found: Vec<ImageGrasp> = candidates(&maps, &self.detector.peak_spec())
+            .iter()
+            .map(|g| inner.out(g))
+            .collect();
         if !self.stages.msp {
             let best = found.first().copied();
             self.record(|t| {
@@ -175,7 +171,7 @@ impl PmsgpPolicy {
         }
         let best = match select(&turned, &refined, &view.depth, &self.msp) {
             Some(g) => Some(g),
-            None => self.rotated_views(view, &painted, &refined, &focus, gripper)?,
+            None => self.rotated_views(view, &inner, &block_view, &refined, gripper)?,
         };
         let Some(best) = best else { return Ok(None) };
         let best = if self.stages.ogr {
@@ -194,16 +190,17 @@ impl PmsgpPolicy {
     }
 
     /// MGA's fallback: detect again on the block turned by each of the fallback angles (a lower
-    /// peak threshold), map the candidates back (eq. 8), and select among them.
+    /// peak threshold), map the candidates back (eq. 8) into the view, and select among them
+    /// on the view's mask and depth.
     fn rotated_views(
         &mut self,
         view: &View,
-        painted: &[[u8; 3]],
+        inner: &Inner,
+        block: &BlockInput,
         mask: &Mask,
-        focus: &Mask,
         gripper: &GripperSpec,
     ) -> Result<Option<ImageGrasp>> {
-        let n = view.region.width;
+        let n = inner.n;
         let spec = crate::detect::PeakSpec {
             threshold: self.msp.fallback_threshold,
             ..self.detector.peak_spec()
@@ -217,16 +214,18 @@ impl PmsgpPolicy {
                 let a = deg.to_radians();
                 Turned {
                     a,
-                    rgb: rotate(painted, n, a, [255, 255, 255]),
-                    depth: rotate(&view.depth, n, a, 0.0),
-                    focus: rotate(&focus.data, n, a, false),
+                    block: BlockInput {
+                        rgb: rotate(&block.rgb, n, a, [255, 255, 255]),
+                        depth: rotate(&block.depth, n, a, 0.0),
+                        focus: rotate(&block.focus, n, a, false),
+                    },
                 }
             })
             .collect();
         // A network runs the views as one batch; a per-pixel detector stops at the first view
         // with a grasp. Either way the views are tried in the same order, so the grasp is the same.
         let mut batch = if self.detector.batches() {
-            let inputs: Vec<DetectorInput> = turned.iter().map(|t| t.input(n, fx, gripper)).collect();
+            let inputs: Vec<DetectorInput> = turned.iter().map(|t| t.block.input(n, fx, gripper)).collect();
             Some(self.detector.detect_batch(&inputs)?.into_iter())
         } else {
             None
@@ -234,10 +233,13 @@ impl PmsgpPolicy {
         for view_k in &turned {
             let maps = match batch.as_mut().and_then(Iterator::next) {
                 Some(maps) => maps,
-                None => self.detector.detect(&view_k.input(n, fx, gripper))?,
+                None => self.detector.detect(&view_k.block.input(n, fx, gripper))?,
             };
             let a = view_k.a;
-            let back: Vec<ImageGrasp> = candidates(&maps, &spec).iter().map(|g| unrotate(g, n, a)).collect();
+            let back: Vec<ImageGrasp> = candidates(&maps, &spec)
+                .iter()
+                .map(|g| inner.out(&unrotate(g, n, a)))
+                .collect();
             let back = if self.stages.gac {
                 gac_all(&back, mask, &self.msp)
             } else {
@@ -258,15 +260,62 @@ impl PmsgpPolicy {
     }
 }
 
-/// One of MGA's fallback views: the block turned by `a` radians.
-struct Turned {
-    a: f32,
+/// Where the detector's block lies in V''' (view pixels): its corner and side.
+struct Inner {
+    x: u32,
+    y: u32,
+    n: u32,
+}
+
+impl Inner {
+    /// `block` (image pixels) within `view`; a block not inside the view is an internal error.
+    fn of(view: &View, block: Region) -> Result<Inner> {
+        let r = view.region;
+        let inside = block.width == block.height
+            && block.x >= r.x
+            && block.y >= r.y
+            && block.x + block.width <= r.x + r.width
+            && block.y + block.height <= r.y + r.height;
+        if !inside {
+            return Err(crate::error::Error::Internal(format!(
+                "pmsgp: the detector's block {block:?} is not inside the view {r:?}"
+            )));
+        }
+        Ok(Inner {
+            x: block.x - r.x,
+            y: block.y - r.y,
+            n: block.width,
+        })
+    }
+
+    /// The block's pixels of a `width`-wide view image.
+    fn crop<T: Copy>(&self, img: &[T], width: u32) -> Vec<T> {
+        (self.y..self.y + self.n)
+            .flat_map(|y| {
+                let row = (y * width + self.x) as usize;
+                img[row..row + self.n as usize].iter().copied()
+            })
+            .collect()
+    }
+
+    /// A grasp in block pixels, in view pixels.
+    fn out(&self, g: &ImageGrasp) -> ImageGrasp {
+        ImageGrasp {
+            x: g.x + self.x as f32,
+            y: g.y + self.y as f32,
+            ..*g
+        }
+    }
+}
+
+/// What the detector is given: the block's painted colour, depth and focus.
+struct BlockInput {
     rgb: Vec<[u8; 3]>,
     depth: Vec<f32>,
     focus: Vec<bool>,
 }
 
-impl Turned {
+impl BlockInput {
     fn input<'a>(&'a self, n: u32, fx: f32, gripper: &'a GripperSpec) -> DetectorInput<'a> {
         DetectorInput {
             size: n,
@@ -279,8 +328,12 @@ impl Turned {
     }
 }
 
-/// The `n x n` image turned by `a` radians about its centre (image axes: x right, y down, so a
-/// positive angle turns x towards y), nearest neighbour, `fill` where nothing maps.
+/// One of MGA's fallback views: the block turned by `a` radians.
+struct Turned {
+    a: f32,
+    block: BlockInput,
+}
+
 /// Where the detector looks: M_r and `FOCUS_MARGIN` pixels around it.
 const FOCUS_MARGIN: usize = 4;
 
@@ -288,6 +341,8 @@ fn focus_of(mask: &Mask) -> Mask {
     (0..FOCUS_MARGIN).fold(mask.clone(), |m, _| m.dilate3())
 }
 
+/// The `n x n` image turned by `a` radians about its centre (image axes: x right, y down, so a
+/// positive angle turns x towards y), nearest neighbour, `fill` where nothing maps.
 fn rotate<T: Copy>(img: &[T], n: u32, a: f32, fill: T) -> Vec<T> {
     let c = n as f32 / 2.0;
     let (s, co) = a.sin_cos();
@@ -346,16 +401,21 @@ impl Policy for PmsgpPolicy {
     fn plan(&mut self, obs: &mut Observation) -> Result<Option<ImageGrasp>> {
         self.trace = None;
         let gripper = obs.gripper();
-        let (view, centre) = if self.stages.tva {
+        let (view, block, centre) = if self.stages.tva {
             let Some(view) = align(obs, &self.tva)? else {
                 return Ok(None);
             };
-            let c = (view.region.width / 2, view.region.height / 2);
-            (view, c)
+            let block = Region::centred(&view.camera.intrinsics, self.tva.block);
+            let c = (
+                block.x - view.region.x + block.width / 2,
+                block.y - view.region.y + block.height / 2,
+            );
+            (view, block, c)
         } else {
             // No camera moves: the prompt is the best-quality pixel of the detector run on the
             // home view's centre crop over the pile (the baselines' crop), and the block is
-            // the home image's 224 around it, rendered from where the camera is.
+            // the home image's 224 around it, rendered from where the camera is, inside the
+            // context square around the same pixel.
             let crop = HomeCrop::take(obs, &CropSpec::default())?;
             let maps = self.detector.detect(&crop.input(gripper))?;
             let Some(k) = maps
@@ -378,27 +438,31 @@ impl Policy for PmsgpPolicy {
                 quality: 0.0,
             });
             let intrinsics = obs.camera().intrinsics;
-            let b = self.tva.block.min(intrinsics.width).min(intrinsics.height);
-            let clamp = |v: f32, limit: u32| ((v as i64 - b as i64 / 2).max(0) as u32).min(limit - b);
-            let region = Region {
-                x: clamp(at.x, intrinsics.width),
-                y: clamp(at.y, intrinsics.height),
-                width: b,
-                height: b,
+            let around = |side: u32| {
+                let b = side.min(intrinsics.width).min(intrinsics.height);
+                let clamp = |v: f32, limit: u32| ((v as i64 - b as i64 / 2).max(0) as u32).min(limit - b);
+                Region {
+                    x: clamp(at.x, intrinsics.width),
+                    y: clamp(at.y, intrinsics.height),
+                    width: b,
+                    height: b,
+                }
             };
-            let view = obs.render(region)?.clone();
+            let block = around(self.tva.block);
+            let context = around(self.tva.context.max(self.tva.block));
+            let view = obs.render(context)?.clone();
             let c = (
-                (at.x as u32).saturating_sub(region.x).min(b - 1),
-                (at.y as u32).saturating_sub(region.y).min(b - 1),
+                (at.x as u32).saturating_sub(context.x).min(context.width - 1),
+                (at.y as u32).saturating_sub(context.y).min(context.height - 1),
             );
-            (view, c)
+            (view, block, c)
         };
         let ids = if self.is_oracle() {
             Some(obs.ground_truth_ids()?.to_vec())
         } else {
             None
         };
-        let g = self.plan_block(&view, ids.as_deref(), centre, gripper)?;
+        let g = self.plan_block(&view, block, ids.as_deref(), centre, gripper)?;
         Ok(g.map(|g| ImageGrasp {
             x: g.x + view.region.x as f32,
             y: g.y + view.region.y as f32,
@@ -454,5 +518,84 @@ mod tests {
             let diff = crate::grasp::wrap_half_turn(back.theta - phi);
             assert!(diff.abs() < 0.06, "{deg}: {} vs {phi}", back.theta);
         }
+    }
+
+    /// A detector that offers one grasp wherever it is asked: a 9 x 9 patch of quality 1 at
+    /// block pixel `at`, closing along x, `width` pixels open.
+    struct Fixed {
+        at: (u32, u32),
+        width: f32,
+    }
+
+    impl GraspDetector for Fixed {
+        fn name(&self) -> &'static str {
+            "fixed"
+        }
+
+        fn detect(&mut self, input: &DetectorInput) -> Result<crate::detect::GraspMaps> {
+            let n = input.size;
+            let near = |k: u32| (k % n).abs_diff(self.at.0) <= 4 && (k / n).abs_diff(self.at.1) <= 4;
+            Ok(crate::detect::GraspMaps {
+                size: n,
+                quality: (0..n * n).map(|k| if near(k) { 1.0 } else { 0.0 }).collect(),
+                angle: vec![0.0; (n * n) as usize],
+                width: vec![self.width; (n * n) as usize],
+            })
+        }
+    }
+
+    /// V''' as `align` renders it (the 512 context around the 224 block, home camera) showing
+    /// one slab at 0.30 m over `xs` x `ys` (view pixels) on the table at 0.40 m, and the plan's
+    /// grasp in view pixels with OGR's margin e_c in pixels at the slab. The oracle segmenter;
+    /// the fixed detector's grasp is centred at view pixel (310.5, 256.5), 150 px open, so its
+    /// fingers land at x = 235.5 and 385.5, the second beyond the block's right edge (x = 368).
+    fn plan_slab(xs: std::ops::Range<u32>, ys: std::ops::Range<u32>) -> (Option<ImageGrasp>, f32) {
+        let spec = crate::scene::CameraSpec::default();
+        let camera = crate::camera::Camera::home(&spec);
+        let k = camera.intrinsics;
+        let (region, block) = (Region::centred(&k, 512), Region::centred(&k, 224));
+        let n = region.width;
+        let on = |p: u32| xs.contains(&(p % n)) && ys.contains(&(p / n));
+        let ids: Vec<u32> = (0..n * n).map(|p| if on(p) { 7 } else { 0 }).collect();
+        let depth: Vec<f32> = (0..n * n).map(|p| if on(p) { 0.30 } else { 0.40 }).collect();
+        let rgb: Vec<[u8; 3]> = (0..n * n)
+            .map(|p| if on(p) { [200, 60, 60] } else { [90, 80, 70] })
+            .collect();
+        let view = View::new(camera, region, rgb, depth);
+        let mut policy = PmsgpPolicy::new(
+            "pmsgp",
+            Stages::ALL,
+            Box::new(crate::segment::OracleSegmenter),
+            Box::new(Fixed {
+                at: (166, 112),
+                width: 150.0,
+            }),
+        );
+        let gripper = GripperSpec::default();
+        let g = policy
+            .plan_block(&view, block, Some(&ids), (256, 256), &gripper)
+            .unwrap();
+        (g, policy.msp.calibration_margin * k.fx / 0.30)
+    }
+
+    #[test]
+    fn mga_sees_a_finger_that_lands_beyond_the_block() {
+        // A slab 170 x 180 px: no 150 px opening clears it either way. The grasp's right
+        // finger lands on it beyond the block, where a block-sized view saw nothing and let
+        // it pass; every other candidate (the rotated views) has a finger on it too.
+        let (g, _) = plan_slab(250..420, 150..330);
+        assert_eq!(g, None, "a grasp whose finger lands on the target");
+    }
+
+    #[test]
+    fn ogr_takes_the_objects_extent_beyond_the_block() {
+        // The slab ends at x = 375, 7 px beyond the block: both fingers land off it, and OGR
+        // opens over all of it (x 249-375 with CPS's one-pixel depth-mask dilation: 127 px,
+        // plus e_c), not over its part inside the block (119 px), which put a finger on it.
+        let (g, margin) = plan_slab(250..375, 150..330);
+        let g = g.expect("a grasp across the slab");
+        assert!((g.w - (127.0 + margin)).abs() < 1.5, "{g:?}, margin {margin}");
+        assert!((g.x - 312.5).abs() < 1.0, "{g:?}");
+        assert!(g.x + (g.w - margin) / 2.0 >= 375.5, "{g:?}");
     }
 }

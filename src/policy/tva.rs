@@ -4,7 +4,11 @@
 //! 1. **Global**: in the full home view, the pixel of minimum valid depth; its point (eq. 1) is
 //!    brought under the image centre by moving the camera in x/y.
 //! 2. **Local**, twice: the same search in the central block only (rendered as a region), and a
-//!    move; the last view rendered, V''', is the aligned one.
+//!    move; the last view rendered, V''', is the aligned one. It is rendered as the `context`
+//!    square around the block: the detector sees the block, but the fingers of a grasp centred
+//!    in it land up to about 150 pixels from its centre, and MGA and OGR must see the mask and
+//!    the depth there (ARCHITECTURE.md, "PMSGP": with the block alone, a finger beyond its edge
+//!    passed both tests unseen and OGR cut the object's extent at the edge).
 //!
 //! Depth outside the working range (nearer than `min_depth`, or within `table_margin` of the
 //! table, whose depth the robot knows from its own camera height) is ignored; when nothing is
@@ -26,6 +30,12 @@ pub struct TvaSpec {
     pub table_margin: f32,
     /// Local alignments after the global one. Default 2.
     pub local_steps: u32,
+    /// Side of the square V''' is rendered as, around the block, pixels (at most the image's
+    /// height). Default 512: a finger lands at most half the opening plus the finger's
+    /// thickness from the grasp's centre (the xArm's 84 mm stroke, the 10 mm opening margin
+    /// and 10 mm fingers: 57 mm, 123 px at 0.30 m with fx 645), and the centre lies in the
+    /// block, up to 112 px from its middle along an axis, so 2 x (112 + 123) plus some slack.
+    pub context: u32,
 }
 
 impl Default for TvaSpec {
@@ -35,6 +45,7 @@ impl Default for TvaSpec {
             min_depth: 0.10,
             table_margin: 0.008,
             local_steps: 2,
+            context: 512,
         }
     }
 }
@@ -57,8 +68,9 @@ fn topmost(view: &View, spec: &TvaSpec) -> Option<(Point2<f32>, f32)> {
         })
 }
 
-/// Aligns the camera; returns the aligned view V''' (the central block), or `None` when nothing
-/// stands above the table.
+/// Aligns the camera; returns V''' as the `context` square centred on the image (the central
+/// block is its middle), or `None` when nothing stands above the table. The local searches look
+/// in the block only; the last view is rendered at the context's size instead of the block's.
 pub fn align(obs: &mut Observation, spec: &TvaSpec) -> Result<Option<View>> {
     let view = obs.render_full()?.clone();
     let Some((uv, d)) = topmost(&view, spec) else {
@@ -66,13 +78,20 @@ pub fn align(obs: &mut Observation, spec: &TvaSpec) -> Result<Option<View>> {
     };
     let p = view.camera.deproject_world(&uv, d);
     obs.move_camera_to(p.x, p.y);
-    let region = Region::centred(&obs.camera().intrinsics, spec.block);
-    let mut view = obs.render(region)?.clone();
-    for _ in 0..spec.local_steps {
-        let Some((uv, d)) = topmost(&view, spec) else { break };
+    let k = obs.camera().intrinsics;
+    let block = Region::centred(&k, spec.block);
+    let context = Region::centred(&k, spec.context.max(spec.block));
+    let mut left = spec.local_steps;
+    let mut view = obs.render(if left == 0 { context } else { block })?.clone();
+    while left > 0 {
+        let Some((uv, d)) = topmost(&view, spec) else {
+            // Nothing in the block's working range (a sensor dropout): V''' is this pose's.
+            return Ok(Some(obs.render(context)?.clone()));
+        };
         let p = view.camera.deproject_world(&uv, d);
         obs.move_camera_to(p.x, p.y);
-        view = obs.render(region)?.clone();
+        left -= 1;
+        view = obs.render(if left == 0 { context } else { block })?.clone();
     }
     Ok(Some(view))
 }
