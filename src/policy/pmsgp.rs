@@ -1,11 +1,13 @@
 //! `pmsgp`: the paper's policy, and its ablations by name.
 //!
 //! One plan is the paper's sequence (DESIGN.md "PSP", "GD", "MSP"):
-//! 1. TVA ([`super::tva`]) to V''' (the central 224 block above the topmost point);
-//! 2. segmentation prompted at the block's centre, M_f;
+//! 1. TVA ([`super::tva`]) to V''' (the topmost point under the image centre), a 512 px square
+//!    around the central 224 block;
+//! 2. segmentation of V''' prompted at its centre, M_f;
 //! 3. CPS: contour prompts, a second segmentation M_s, and M_r = M_s union the depth mask;
 //! 4. grasp detection on the block with the RGB outside M_r painted white;
-//! 5. MSP: GAC on every candidate, MGA's mask and depth tests, g* nearest the camera, OGR.
+//! 5. MSP on V''' (where the fingers land, which may lie beyond the block): GAC on every
+//!    candidate, MGA's mask and depth tests, g* nearest the camera, OGR.
 //!
 //! Ablations (each a [`super::REGISTRY`] entry with its stages): `pmsgp-no-tva` (no camera moves; the prompt is the best-quality pixel of the
 //! detector on the home view's centre crop over the pile, and the block is the home image's
@@ -82,7 +84,7 @@ impl PmsgpPolicy {
     /// `gripper`: segmentation, MGA and OGR on the whole view, where the fingers land; the
     /// detector on `block` (image pixels, inside the view), the input its networks take. The
     /// grasp is in view pixels.
-    fn plan_block(
+    fn plan_view(
         &mut self,
         view: &View,
         block: Region,
@@ -462,7 +464,7 @@ impl Policy for PmsgpPolicy {
         } else {
             None
         };
-        let g = self.plan_block(&view, block, ids.as_deref(), centre, gripper)?;
+        let g = self.plan_view(&view, block, ids.as_deref(), centre, gripper)?;
         Ok(g.map(|g| ImageGrasp {
             x: g.x + view.region.x as f32,
             y: g.y + view.region.y as f32,
@@ -573,7 +575,7 @@ mod tests {
         );
         let gripper = GripperSpec::default();
         let g = policy
-            .plan_block(&view, block, Some(&ids), (256, 256), &gripper)
+            .plan_view(&view, block, Some(&ids), (256, 256), &gripper)
             .unwrap();
         (g, policy.msp.calibration_margin * k.fx / 0.30)
     }
