@@ -124,17 +124,18 @@ impl PmsgpPolicy {
         if refined.count() == 0 {
             return Ok(None);
         }
-        let painted: Vec<[u8; 3]> = view
-            .rgb
-            .iter()
-            .zip(&refined.data)
-            .map(|(&c, &inside)| if inside { c } else { [255, 255, 255] })
+        // Only the detector's block is painted: nothing else of V''' reaches a network.
+        let painted: Vec<[u8; 3]> = inner
+            .crop(&view.rgb, w)
+            .into_iter()
+            .zip(inner.crop(&refined.data, w))
+            .map(|(c, inside)| if inside { c } else { [255, 255, 255] })
             .collect();
         // MGA keeps only grasps centred in M_r, so the detector need not look elsewhere; the
         // margin keeps the quality smoothing at M_r's border as if it had.
         let focus = focus_of(&refined);
         let block_view = BlockInput {
-            rgb: inner.crop(&painted, w),
+            rgb: painted,
             depth: inner.crop(&view.depth, w),
             focus: inner.crop(&focus.data, w),
         };
@@ -337,10 +338,10 @@ struct Turned {
 }
 
 /// Where the detector looks: M_r and `FOCUS_MARGIN` pixels around it.
-const FOCUS_MARGIN: usize = 4;
+const FOCUS_MARGIN: u8 = 4;
 
 fn focus_of(mask: &Mask) -> Mask {
-    (0..FOCUS_MARGIN).fold(mask.clone(), |m, _| m.dilate3())
+    mask.dilate(FOCUS_MARGIN)
 }
 
 /// The `n x n` image turned by `a` radians about its centre (image axes: x right, y down, so a

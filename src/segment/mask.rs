@@ -95,10 +95,16 @@ impl Mask {
 
     /// The mask grown by one pixel in all 8 directions (3x3 dilation).
     pub fn dilate3(&self) -> Mask {
+        self.dilate(1)
+    }
+
+    /// The mask grown by `k` pixels in all 8 directions (a (2k+1)-square dilation: `k` 3x3
+    /// dilations in one pass).
+    pub fn dilate(&self, k: u8) -> Mask {
         Mask::from_gray(&imageproc::morphology::dilate(
             &self.to_gray(),
             imageproc::distance_transform::Norm::LInf,
-            1,
+            k,
         ))
     }
 }
@@ -138,6 +144,16 @@ pub fn grow_depth(depth: &[f32], width: u32, seed: (u32, u32), tolerance: f32) -
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_k_pixel_dilation_is_k_three_by_three_dilations() {
+        let m = Mask::from_fn(40, 30, |x, y| {
+            (x * 7 + y * 3) % 23 == 0 || (12..15).contains(&x) && y == 9
+        });
+        let stepped = (0..4).fold(m.clone(), |d, _| d.dilate3());
+        assert_eq!(m.dilate(4).data, stepped.data);
+        assert_ne!(m.dilate(3).data, stepped.data);
+    }
 
     fn square(w: u32, x0: u32, x1: u32) -> Mask {
         Mask::from_fn(w, w, |x, y| (x0..x1).contains(&x) && (x0..x1).contains(&y))
