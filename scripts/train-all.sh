@@ -14,7 +14,8 @@
 # background process per network, `nice`, THREADS (default 1) torch threads each, its output in
 # RUNS/<arch>/train.log; JOBS of them at once (default: the machine's cores), taken in ARCHS order (default: PMSGP's GR-ConvNet first, then the cheap
 # GG-CNNs, then the expensive FCG-Net and SE-ResUNet), the next started when one converges; the
-# script waits for them all. Interrupted, it loses at most the last two minutes of each network's
+# script waits for them all. A second queue may run beside the first (say ARCHS=ggcnn2 JOBS=1, to
+# give a third network a share of the cores): a network another process is training is skipped. Interrupted, it loses at most the last two minutes of each network's
 # training (train.py's partial.pt within an epoch): run it again.
 # The CPU levers are chosen per network by measurement (python -m pmsgp_train.bench;
 # scripts/train/README.md, "CPU levers"), and each is named on the model card:
@@ -76,6 +77,12 @@ lower=$((here < 10 ? 10 - here : 0))
 for arch in $archs; do
     out="$runs/$arch"
     mkdir -p "$out"
+    # A network another queue is training (train.py holds its run's train.lock) is skipped,
+    # so two queues can share the machine's cores without resuming one run twice.
+    if ! flock -n "$out/train.lock" true; then
+        echo "train-all.sh: $arch is being trained by another process ($out/train.lock); skipped"
+        continue
+    fi
     if [ ! -f "$out/checkpoint.pt" ] && [ ! -f "$out/partial.pt" ] && [ -f "$record/$arch/RECORD.json" ]; then
         PYTHONPATH=scripts/train "$py" -m pmsgp_train.record restore --from "$record/$arch" --run "$out"
     fi

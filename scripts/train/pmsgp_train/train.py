@@ -32,8 +32,10 @@ pass without a better validation: neither a better `selection_key` nor a lower v
 from __future__ import annotations
 
 import argparse
+import contextlib
 import csv
 import dataclasses
+import fcntl
 import json
 import math
 import os
@@ -41,7 +43,7 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, Iterator, Sequence
 
 import numpy as np
 import torch
@@ -430,6 +432,44 @@ def train(
         raise ValueError(f"unknown arch {recipe.arch!r}; one of {', '.join(models.ARCHS)}")
     dataset, out = Path(dataset).resolve(), Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    with run_lock(out):
+        return _train(recipe, dataset, out, device, resume, workers, progress, argv, patience, partial_seconds)
+
+
+class RunBusy(RuntimeError):
+    """Another process is training into the same run folder."""
+
+
+@contextlib.contextmanager
+def run_lock(out: Path) -> Iterator[None]:
+    """Holds `out/train.lock` (flock, released by the kernel when the process ends, even on
+    kill -9) for the whole training: two processes resuming one run would write the same
+    checkpoint from diverging states. `scripts/train-all.sh` tests the same lock to skip a
+    network another queue is training."""
+    path = out / "train.lock"
+    with open(path, "a+") as f:
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise RunBusy(f"{path}: another process is training into {out}") from None
+        try:
+            yield
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)
+
+
+def _train(
+    recipe: Recipe,
+    dataset: Path,
+    out: Path,
+    device: str,
+    resume: bool,
+    workers: int,
+    progress: bool,
+    argv: Sequence[str] | None,
+    patience: int | None,
+    partial_seconds: float,
+) -> TrainResult:
     dev = torch.device(device)
     rows = read_manifest(dataset)
     sha = manifest_sha256(dataset)
@@ -740,6 +780,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         result = _train_from(a, argv)
     except DatasetError as e:
         # A missing or malformed dataset file, named; the last checkpoint stays as it was.
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    except RunBusy as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     print(f"{result.epochs_done} epochs in {result.out}; best epoch {result.best_epoch}", file=sys.stderr)

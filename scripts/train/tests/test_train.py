@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import csv
 import json
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -88,6 +90,30 @@ def test_resume_equals_a_straight_run(tiny_dataset: Path, tmp_path: Path, arch: 
     assert strip_seconds(csv.DictReader((split / "log.csv").open())) == strip_seconds(
         torch.load(straight / "checkpoint.pt", weights_only=False)["history"]
     )
+
+
+def test_a_run_another_process_trains_is_refused_and_left_alone(
+    tiny_dataset: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "run"
+    assert T.main(tiny_args("ggcnn", tiny_dataset, out, 1)) == 0
+    before = (out / "checkpoint.pt").read_bytes()
+    # Another process holding the lock: a child, since flock is per open file description and
+    # this process's own lock would be a different one anyway.
+    holder = subprocess.Popen(
+        [sys.executable, "-c", "import fcntl,sys,time; f=open(sys.argv[1],'a+'); fcntl.flock(f, fcntl.LOCK_EX); print('held', flush=True); time.sleep(60)", str(out / "train.lock")],
+        stdout=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        assert holder.stdout is not None and holder.stdout.readline().strip() == "held"
+        assert T.main(tiny_args("ggcnn", tiny_dataset, out, 2, "--resume")) == 2
+        assert "another process is training" in capsys.readouterr().err
+        assert (out / "checkpoint.pt").read_bytes() == before
+    finally:
+        holder.kill()
+        holder.wait()
+    # Released with its process: the run carries on.
+    assert T.main(tiny_args("ggcnn", tiny_dataset, out, 2, "--resume")) == 0
 
 
 def test_resume_refuses_a_changed_recipe(tiny_dataset: Path, tmp_path: Path) -> None:
