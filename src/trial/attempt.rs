@@ -20,6 +20,12 @@ pub struct AttemptRecord {
     pub command: Option<GripperCommand>,
     /// The object under the planned grasp centre (ground truth, bookkeeping only).
     pub target: Option<u32>,
+    /// When no grasp was planned after the policy had moved the camera from its home pose, the
+    /// object under the centre of the last view it looked at (ground truth, bookkeeping only):
+    /// the object an operator sees the robot stuck on, which the protocol counts the failure
+    /// against.
+    #[serde(default)]
+    pub aimed: Option<u32>,
     pub outcome: Outcome,
     /// Every object that came up, also on a `wrong_object` failure.
     pub lifted: Vec<u32>,
@@ -75,16 +81,27 @@ pub fn attempt(
         gripper,
     );
     let grasp = policy.plan(&mut obs)?;
-    let render = obs.render_time;
+    let mut render = obs.render_time;
     let plan = start.elapsed().saturating_sub(render);
     let view = obs.last_view().cloned();
     drop(obs);
     let debug_image = policy.debug_image();
+    let looked = view.as_ref().map(|v| (v.camera, v.region));
     let (Some(g), Some(view)) = (grasp, view) else {
+        let aimed = match looked {
+            Some((camera, r)) if camera != home => {
+                let t = Instant::now();
+                let aimed = object_at(renderer, pile, &camera, r.x + r.width / 2, r.y + r.height / 2)?;
+                render += t.elapsed();
+                aimed
+            }
+            _ => None,
+        };
         return Ok(AttemptRecord {
             grasp,
             command: None,
             target: None,
+            aimed,
             outcome: Outcome::Failure(crate::execution::FailureCause::NoGrasp),
             lifted: vec![],
             held: vec![],
@@ -195,6 +212,7 @@ pub fn execute_command(
         grasp: None,
         command: Some(*command),
         target,
+        aimed: None,
         outcome: done.outcome,
         lifted: done.lifted,
         held: done.held,

@@ -8,10 +8,13 @@
 //! 2. **Attempt**: the policy plans, the grasp is executed ([`super::attempt`]).
 //! 3. **Take away** what came up (a success, or the wrong object: it is in the gripper).
 //! 4. **Count** a failure against the target, the object under the grasp centre (ground truth,
-//!    bookkeeping only). After `failures_before_removal` failures on one object it is removed by
-//!    hand, already counted. Failures with no target on the table (no grasp planned, a grasp on
-//!    bare table) count against the trial; after as many of them in a row the operator removes
-//!    the topmost object, so a policy that sees nothing cannot loop until the cap.
+//!    bookkeeping only), or, when no grasp was planned after the policy aimed the camera
+//!    (moved it from home, as TVA does), against the object under the centre of its last view:
+//!    the one an operator sees the robot stuck on. After `failures_before_removal` failures on
+//!    one object it is removed by hand, already counted. Failures with no target on the table
+//!    (no grasp planned from the home view, a grasp on bare table) count against the trial;
+//!    after as many of them in a row the operator removes the topmost object, so a policy that
+//!    sees nothing cannot loop until the cap.
 //! 5. **Settle**, then **put back** objects pushed off the table or out of the camera's home
 //!    view into the pile area, and settle again. With `physics.grasp_neighbourhood` the
 //!    grasp and the first settle simulate only the objects near the gripper; the rest are
@@ -303,7 +306,8 @@ fn judge(
         counts.targetless_in_a_row = 0;
         return None;
     }
-    match record.target.filter(|t| on_table.contains(t)) {
+    // A plan that found no grasp after aiming the camera counts against what it aimed at.
+    match record.target.or(record.aimed).filter(|t| on_table.contains(t)) {
         Some(target) => {
             counts.targetless_in_a_row = 0;
             let n = counts.per_object.entry(target).or_default();

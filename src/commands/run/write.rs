@@ -244,6 +244,9 @@ struct AttemptCsv<'a> {
     attempt: u32,
     seed: u64,
     target_id: Option<u32>,
+    /// A `no_grasp` after the policy moved the camera: the object under its last view's centre,
+    /// which the failure is counted against.
+    aimed_id: Option<u32>,
     /// `success`, `multi_success` (several objects came up) or the failure cause.
     outcome: &'static str,
     success: bool,
@@ -307,6 +310,7 @@ fn attempt_csv<'a>(names: &Names<'a>, row: &AttemptRow) -> AttemptCsv<'a> {
         attempt: row.attempt,
         seed: row.seed,
         target_id: r.target,
+        aimed_id: r.aimed,
         outcome,
         success: r.outcome.is_success(),
         failure_cause: cause,

@@ -149,6 +149,41 @@ fn failures_without_a_target_end_in_the_topmost_object_removed_by_hand() {
     assert_eq!(m.failures_by_cause["no_grasp"], 6);
 }
 
+/// Aims the camera over (-0.1, 0), as TVA aims at a local top, and never finds a grasp there.
+struct Fixated;
+impl Policy for Fixated {
+    fn name(&self) -> &'static str {
+        "fixated"
+    }
+    fn plan(&mut self, obs: &mut Observation) -> Result<Option<ImageGrasp>> {
+        obs.move_camera_to(-0.1, 0.0);
+        obs.render_full()?;
+        Ok(None)
+    }
+}
+
+#[test]
+fn no_grasp_after_aiming_counts_against_the_object_aimed_at() {
+    let scene = default_scene();
+    let tall = BoxAt {
+        half: [0.03, 0.03, 0.04],
+        x: 0.1,
+        y: 0.0,
+        yaw: 0.0,
+    };
+    // The tall box (2) is the pile's top; the policy is stuck on the small one (1) beside it.
+    let pile = pile_of_boxes(&scene, &[BoxAt::small(-0.1, 0.0, 0.0), tall]);
+    let t = clear(pile, &mut Fixated, &ProtocolSpec::default());
+    assert_eq!(t.end, TrialEnd::Cleared);
+    let aimed: Vec<Option<u32>> = t.rows.iter().map(|r| r.record.aimed).collect();
+    assert_eq!(aimed, vec![Some(1), Some(1), Some(1), None, None, None]);
+    // The operator takes the object the robot is stuck on, not the pile's top; once it is gone
+    // the camera looks at bare table and the target-less rule takes the top.
+    let removals: Vec<Option<u32>> = t.rows.iter().map(|r| r.manual_removal).collect();
+    assert_eq!(removals, vec![None, None, Some(1), None, None, Some(2)]);
+    assert!(t.rows.iter().all(|r| r.record.target.is_none()));
+}
+
 #[test]
 fn a_trial_that_reaches_the_cap_ends_capped() {
     let scene = default_scene();
