@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Starts, or carries on, issue 28's long background work on this machine, in the order it needs:
 # the training dataset's pictures (remade from its label record on a machine without them, by the
-# build that labelled it), then the imported-object test split beside the trainings, two at a
-# time in train-all.sh's order (PMSGP's GR-ConvNet first, the next when one converges). Everything
+# build that labelled it), then the imported-object test split beside the trainings, three at a
+# time (TRAIN_JOBS) in train-all.sh's order (PMSGP's GR-ConvNet first, the next when one converges). Everything
 # resumes where the last machine saved (the label records in assets/datasets, the training
 # records in assets/training). Safe to run again: a finished image is not labelled again, a
 # converged network is skipped; but do not start a second copy while one runs.
@@ -31,9 +31,11 @@ nohup nice -n 10 bash -c '
     # A new objects split (no record yet) is made by the binary of the training split, so both
     # hold the labels of one build; beside the trainings, below them.
     OBJECTS=1 RESUME=1 PMSGP_BIN=out/dataset.pmsgp nice -n 5 scripts/dataset.sh &
-    # One queue of two workers in train-all.sh order (GR-ConvNet first): when one network
-    # converges the next starts at once, so no core waits for the other training to end.
-    JOBS=2 scripts/train-all.sh
+    # One queue of three workers in train-all.sh order (GR-ConvNet, GG-CNN, GG-CNN2, then the
+    # expensive two): when one network converges the next starts at once. Three on two cores
+    # share them evenly, so the cheap GG-CNN2 learns beside the long GR-ConvNet-16 instead of
+    # waiting sessions for a free core (scripts/train/README.md, "The cost of convergence").
+    JOBS=${TRAIN_JOBS:-3} scripts/train-all.sh
     wait
 ' >> out/background.log 2>&1 &
 echo "background.sh: started (pid $!); progress in out/background.log, out/runs/*/train.log"
