@@ -164,6 +164,9 @@ class Observation:
 
     def render(self, region: Optional[tuple[int, int, int, int]] = None) -> View: ...
     def move_camera_to(self, x: float, y: float) -> None: ...
+    def aim_at(self, x: int, y: int) -> None:
+        """The pixel of the current image the plan works on: a plan that then finds no grasp
+        counts against the object there."""
     @property
     def camera_position(self) -> tuple[float, float, float]: ...
     @property

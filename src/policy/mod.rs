@@ -63,9 +63,11 @@ pub struct Observation<'a> {
     view_base: u64,
     views: u64,
     camera: Camera,
+    home: Camera,
     oracle: bool,
     gripper: &'a GripperSpec,
     last: Option<View>,
+    aim: Option<(Camera, u32, u32)>,
     /// Time spent rendering, so planning time can exclude it.
     pub render_time: Duration,
 }
@@ -91,8 +93,10 @@ impl<'a> Observation<'a> {
             view_base: attempt * 16,
             views: 0,
             camera: home,
+            home,
             oracle,
             last: None,
+            aim: None,
             render_time: Duration::ZERO,
         }
     }
@@ -165,6 +169,26 @@ impl<'a> Observation<'a> {
     /// The last view rendered, if any.
     pub fn last_view(&self) -> Option<&View> {
         self.last.as_ref()
+    }
+
+    /// Says which pixel (`x`, `y`) of the current camera's image the plan is working on (a
+    /// segmentation prompt, say). When the plan then finds no grasp, the protocol counts the
+    /// failure against the object there, as an operator watching the robot would (ground truth
+    /// looked up by the harness, never shown to the policy).
+    pub fn aim_at(&mut self, x: u32, y: u32) {
+        self.aim = Some((self.camera, x, y));
+    }
+
+    /// What the plan worked on, as a camera and a pixel of its image: the last `aim_at`, else
+    /// the centre of the last view when the camera was moved from home before it (a policy
+    /// that aims the camera, as TVA does), else nothing (a plan from the home view that said
+    /// nothing: the protocol's target-less rule applies).
+    pub fn aim(&self) -> Option<(Camera, u32, u32)> {
+        self.aim.or_else(|| {
+            let v = self.last.as_ref().filter(|v| v.camera != self.home)?;
+            let r = v.region;
+            Some((v.camera, r.x + r.width / 2, r.y + r.height / 2))
+        })
     }
 
     /// The instance ids of the last view. Oracles only: for any other policy this is an error.

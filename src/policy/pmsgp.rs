@@ -460,6 +460,8 @@ impl Policy for PmsgpPolicy {
             );
             (view, block, c)
         };
+        // The prompt is what this plan works on (the operator's view of a plan that finds no grasp).
+        obs.aim_at(view.region.x + centre.0, view.region.y + centre.1);
         let ids = if self.is_oracle() {
             Some(obs.ground_truth_ids()?.to_vec())
         } else {

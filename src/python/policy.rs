@@ -210,6 +210,13 @@ impl Observation {
         self.with(|obs| obs.move_camera_to(x, y))
     }
 
+    /// Says which pixel (`x`, `y`) of the current camera's image the plan works on (its
+    /// prompt, say): when it then returns no grasp, the protocol counts the failure against the
+    /// object there, as an operator watching the robot would.
+    fn aim_at(&self, x: u32, y: u32) -> PyResult<()> {
+        self.with(|obs| obs.aim_at(x, y))
+    }
+
     /// The camera's world position (x, y, z), metres.
     #[getter]
     fn camera_position(&self) -> PyResult<(f32, f32, f32)> {

@@ -20,10 +20,10 @@ pub struct AttemptRecord {
     pub command: Option<GripperCommand>,
     /// The object under the planned grasp centre (ground truth, bookkeeping only).
     pub target: Option<u32>,
-    /// When no grasp was planned after the policy had moved the camera from its home pose, the
-    /// object under the centre of the last view it looked at (ground truth, bookkeeping only):
-    /// the object an operator sees the robot stuck on, which the protocol counts the failure
-    /// against.
+    /// When no grasp was planned, the object the plan worked on (`Observation::aim`: the pixel
+    /// it said, or the centre of its last view after it moved the camera; ground truth,
+    /// bookkeeping only): the object an operator sees the robot stuck on, which the protocol
+    /// counts the failure against.
     #[serde(default)]
     pub aimed: Option<u32>,
     pub outcome: Outcome,
@@ -84,18 +84,19 @@ pub fn attempt(
     let mut render = obs.render_time;
     let plan = start.elapsed().saturating_sub(render);
     let view = obs.last_view().cloned();
+    let aim = obs.aim();
     drop(obs);
     let debug_image = policy.debug_image();
-    let looked = view.as_ref().map(|v| (v.camera, v.region));
     let (Some(g), Some(view)) = (grasp, view) else {
-        let aimed = match looked {
-            Some((camera, r)) if camera != home => {
+        let aimed = match aim {
+            Some((camera, x, y)) => {
                 let t = Instant::now();
-                let aimed = object_at(renderer, pile, &camera, r.x + r.width / 2, r.y + r.height / 2)?;
+                let k = camera.intrinsics;
+                let aimed = object_at(renderer, pile, &camera, x.min(k.width - 1), y.min(k.height - 1))?;
                 render += t.elapsed();
                 aimed
             }
-            _ => None,
+            None => None,
         };
         return Ok(AttemptRecord {
             grasp,

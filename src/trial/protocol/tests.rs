@@ -131,16 +131,20 @@ fn an_object_failed_three_times_is_removed_by_hand() {
     assert_eq!((m.manual_removals, m.declutter_rate.value), (1, 0.0));
 }
 
-#[test]
-fn failures_without_a_target_end_in_the_topmost_object_removed_by_hand() {
-    let scene = default_scene();
+/// A small box (1) at (-0.1, 0) beside a tall one (2), the top, at (0.1, 0).
+fn small_beside_tall() -> Pile {
     let tall = BoxAt {
         half: [0.03, 0.03, 0.04],
         x: 0.1,
         y: 0.0,
         yaw: 0.0,
     };
-    let pile = pile_of_boxes(&scene, &[BoxAt::small(-0.1, 0.0, 0.0), tall]);
+    pile_of_boxes(&default_scene(), &[BoxAt::small(-0.1, 0.0, 0.0), tall])
+}
+
+#[test]
+fn failures_without_a_target_end_in_the_topmost_object_removed_by_hand() {
+    let pile = small_beside_tall();
     let t = clear(pile, &mut Blind, &ProtocolSpec::default());
     assert_eq!(t.end, TrialEnd::Cleared);
     let removals: Vec<Option<u32>> = t.rows.iter().map(|r| r.manual_removal).collect();
@@ -164,15 +168,8 @@ impl Policy for Fixated {
 
 #[test]
 fn no_grasp_after_aiming_counts_against_the_object_aimed_at() {
-    let scene = default_scene();
-    let tall = BoxAt {
-        half: [0.03, 0.03, 0.04],
-        x: 0.1,
-        y: 0.0,
-        yaw: 0.0,
-    };
     // The tall box (2) is the pile's top; the policy is stuck on the small one (1) beside it.
-    let pile = pile_of_boxes(&scene, &[BoxAt::small(-0.1, 0.0, 0.0), tall]);
+    let pile = small_beside_tall();
     let t = clear(pile, &mut Fixated, &ProtocolSpec::default());
     assert_eq!(t.end, TrialEnd::Cleared);
     let aimed: Vec<Option<u32>> = t.rows.iter().map(|r| r.record.aimed).collect();
@@ -182,6 +179,32 @@ fn no_grasp_after_aiming_counts_against_the_object_aimed_at() {
     let removals: Vec<Option<u32>> = t.rows.iter().map(|r| r.manual_removal).collect();
     assert_eq!(removals, vec![None, None, Some(1), None, None, Some(2)]);
     assert!(t.rows.iter().all(|r| r.record.target.is_none()));
+}
+
+/// Plans from the home view, says it works on the pixel over (-0.1, 0) (as PMSGP without TVA
+/// names its prompt), and finds no grasp.
+struct Pointing;
+impl Policy for Pointing {
+    fn name(&self) -> &'static str {
+        "pointing"
+    }
+    fn plan(&mut self, obs: &mut Observation) -> Result<Option<ImageGrasp>> {
+        obs.render_full()?;
+        let (uv, _) = obs
+            .camera()
+            .project_world(&nalgebra::Point3::new(-0.1, 0.0, 0.01))
+            .ok_or_else(|| crate::error::Error::Internal("behind the camera".into()))?;
+        obs.aim_at(uv.x as u32, uv.y as u32);
+        Ok(None)
+    }
+}
+
+#[test]
+fn no_grasp_on_a_named_pixel_counts_against_the_object_there() {
+    let pile = small_beside_tall();
+    let t = clear(pile, &mut Pointing, &ProtocolSpec::default());
+    let removals: Vec<Option<u32>> = t.rows.iter().map(|r| r.manual_removal).collect();
+    assert_eq!(removals, vec![None, None, Some(1), None, None, Some(2)]);
 }
 
 #[test]
