@@ -137,6 +137,23 @@ def test_an_observation_kept_past_its_call_cannot_be_used(scene: pmsgp.Scene, tm
         kept[0].render()
 
 
+def test_a_policy_that_names_its_pixel_and_finds_nothing_is_booked_against_the_object_there(
+    scene: pmsgp.Scene, tmp_path: Path
+) -> None:
+    def stuck(obs: pmsgp.Observation) -> None:
+        view = obs.render()
+        y, x = np.unravel_index(np.argmin(np.where(view.depth > 0, view.depth, np.inf)), view.depth.shape)
+        obs.aim_at(int(x), int(y))
+        return None
+
+    pmsgp.run(scene, stuck, trials=1, out=tmp_path, renderer="cpu")
+    r = rows(tmp_path)
+    # Each no_grasp names the object under the pixel, and the operator removes that object.
+    assert r and all(a["outcome"] == "no_grasp" and a["aimed_id"] for a in r)
+    removed = [a for a in r if a["manual_removal"]]
+    assert removed and all(a["manual_removal"] == a["aimed_id"] for a in removed)
+
+
 def test_ground_truth_is_for_oracles_only(scene: pmsgp.Scene, tmp_path: Path) -> None:
     def peeker(obs: pmsgp.Observation) -> None:
         obs.render()
