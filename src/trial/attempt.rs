@@ -91,8 +91,7 @@ pub fn attempt(
         let aimed = match aim {
             Some((camera, x, y)) => {
                 let t = Instant::now();
-                let k = camera.intrinsics;
-                let aimed = object_at(renderer, pile, &camera, x.min(k.width - 1), y.min(k.height - 1))?;
+                let aimed = object_at(renderer, pile, &camera, x, y)?;
                 render += t.elapsed();
                 aimed
             }
@@ -160,9 +159,7 @@ pub fn execute_in_view(
 ) -> Result<AttemptRecord> {
     // Bookkeeping: the true instance under the grasp centre, from a one-pixel render.
     let t = Instant::now();
-    let k = &view.camera.intrinsics;
-    let (px, py) = (g.x.max(0.0) as u32, g.y.max(0.0) as u32);
-    let target = object_at(renderer, pile, &view.camera, px.min(k.width - 1), py.min(k.height - 1))?;
+    let target = object_at(renderer, pile, &view.camera, g.x.max(0.0) as u32, g.y.max(0.0) as u32)?;
     planned.render += t.elapsed();
     let (ix, iy) = (
         (g.x - view.region.x as f32).max(0.0) as usize,
@@ -175,12 +172,14 @@ pub fn execute_in_view(
     Ok(record)
 }
 
-/// The object under pixel (`x`, `y`) of `camera`'s image (ground truth, bookkeeping only).
+/// The object under pixel (`x`, `y`) of `camera`'s image, clamped into it (ground truth,
+/// bookkeeping only).
 pub fn object_at(renderer: &mut dyn Renderer, pile: &Pile, camera: &Camera, x: u32, y: u32) -> Result<Option<u32>> {
     let poses = SceneGeometry::poses(pile);
+    let k = &camera.intrinsics;
     let pixel = Region {
-        x,
-        y,
+        x: x.min(k.width - 1),
+        y: y.min(k.height - 1),
         width: 1,
         height: 1,
     };

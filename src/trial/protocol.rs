@@ -8,11 +8,12 @@
 //! 2. **Attempt**: the policy plans, the grasp is executed ([`super::attempt`]).
 //! 3. **Take away** what came up (a success, or the wrong object: it is in the gripper).
 //! 4. **Count** a failure against the target, the object under the grasp centre (ground truth,
-//!    bookkeeping only), or, when no grasp was planned after the policy aimed the camera
-//!    (moved it from home, as TVA does), against the object under the centre of its last view:
-//!    the one an operator sees the robot stuck on. After `failures_before_removal` failures on
-//!    one object it is removed by hand, already counted. Failures with no target on the table
-//!    (no grasp planned from the home view, a grasp on bare table) count against the trial;
+//!    bookkeeping only), or, when no grasp was planned, against the object the plan worked on
+//!    (`Observation::aim`: the pixel the policy named, else its last view's centre after a
+//!    camera move, as TVA makes): the one an operator sees the robot stuck on. After
+//!    `failures_before_removal` failures on one object it is removed by hand, already counted.
+//!    Failures with no target on the table (no grasp and no aim, or an aim or grasp on bare
+//!    table) count against the trial;
 //!    after as many of them in a row the operator removes the topmost object, so a policy that
 //!    sees nothing cannot loop until the cap.
 //! 5. **Settle**, then **put back** objects pushed off the table or out of the camera's home

@@ -778,11 +778,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         torch.set_num_threads(a.threads)
     try:
         result = _train_from(a, argv)
-    except DatasetError as e:
-        # A missing or malformed dataset file, named; the last checkpoint stays as it was.
-        print(f"error: {e}", file=sys.stderr)
-        return 2
-    except RunBusy as e:
+    except (DatasetError, RunBusy) as e:
+        # A missing or malformed dataset file, or a run another process trains, named; the last
+        # checkpoint stays as it was.
         print(f"error: {e}", file=sys.stderr)
         return 2
     print(f"{result.epochs_done} epochs in {result.out}; best epoch {result.best_epoch}", file=sys.stderr)

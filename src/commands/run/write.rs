@@ -244,8 +244,8 @@ struct AttemptCsv<'a> {
     attempt: u32,
     seed: u64,
     target_id: Option<u32>,
-    /// A `no_grasp` after the policy moved the camera: the object under its last view's centre,
-    /// which the failure is counted against.
+    /// A `no_grasp`: the object its plan worked on (the pixel it named, else its last view's
+    /// centre after a camera move), which the failure is counted against.
     aimed_id: Option<u32>,
     /// `success`, `multi_success` (several objects came up) or the failure cause.
     outcome: &'static str,
