@@ -10,7 +10,16 @@ are those of real objects of the kind (a 300 g mug, a 150 g banana, 20-120 g pla
 friction 0.5 (plastic and ceramic on rubber-free surfaces), in PyBullet's URDF form (the importer
 reads `<inertial><mass>` and `<contact><lateral_friction>`).
 
-Usage: scripts/make-objects.py [OUT_DIR]   (default assets/objects). Standard library only.
+`--set train` writes the training set instead (default assets/objects-train): 60 objects of ten
+other families, six of each, from another seed, none of the eight above: hammers, spatulas, hex
+nuts, pyramids (square frustums), crescents, eggs, dumbbells, chevrons, cones and pipe tees. They
+are the meshes a detector trains on (`pmsgp dataset --mesh-split train`, issue 28), so that the
+`objects` split measures new shapes, not meshes as such: the procedural catalog's objects are
+exact convex pieces with printed textures, an imported mesh is one colour and decomposed by the
+importer. The families are the kinds of hand tools, hardware and toy shapes of the grasping
+benchmarks' object sets (YCB's tools, EGAD's varied geometry), chosen before any network was scored on them.
+
+Usage: scripts/make-objects.py [--set objects|train] [OUT_DIR]. Standard library only.
 """
 
 import math
@@ -107,6 +116,56 @@ def tube(path, radii, n=16, closed=False):
     return verts, faces
 
 
+def prism_between(outer, inner, height, closed=True):
+    """A prism of the region between two polylines of as many points, from z = 0 to `height`:
+    a loop with a hole (`closed`, e.g. a nut) or a strip with two end walls (e.g. a crescent).
+    `outer` runs counter-clockwise, `inner` beside it point for point."""
+    n = len(outer)
+    assert len(inner) == n
+    verts = [(x, y, 0.0) for x, y in outer] + [(x, y, height) for x, y in outer]
+    verts += [(x, y, 0.0) for x, y in inner] + [(x, y, height) for x, y in inner]
+    ob, ot, ib, it = 0, n, 2 * n, 3 * n
+    faces = []
+    for k in range(n if closed else n - 1):
+        k2 = (k + 1) % n
+        faces += [(ob + k, ob + k2, ot + k2), (ob + k, ot + k2, ot + k)]  # outer wall
+        faces += [(ib + k, it + k2, ib + k2), (ib + k, it + k, it + k2)]  # inner wall
+        faces += [(ot + k, ot + k2, it + k2), (ot + k, it + k2, it + k)]  # top
+        faces += [(ob + k, ib + k2, ob + k2), (ob + k, ib + k, ib + k2)]  # bottom
+    if not closed:
+        for k, flip in [(0, True), (n - 1, False)]:
+            quad = [(ob + k, ib + k, it + k), (ob + k, it + k, ot + k)]
+            faces += [(a, c, b) for a, b, c in quad] if flip else quad
+    return verts, faces
+
+
+def frustum(polygon, height, top_scale):
+    """A prism whose top is its base scaled by `top_scale` about the centroid (a pyramid's
+    frustum), caps fanned from the centroid."""
+    verts, faces = extrude(polygon, height)
+    n = len(polygon)
+    cx, cy = verts[2 * n][0], verts[2 * n][1]
+    for k in range(n, 2 * n):
+        x, y, z = verts[k]
+        verts[k] = (cx + top_scale * (x - cx), cy + top_scale * (y - cy), z)
+    return verts, faces
+
+
+def cuboid(centre, size):
+    """An axis-aligned box."""
+    (cx, cy, cz), (sx, sy, sz) = centre, size
+    verts = [(cx + sx / 2 * i, cy + sy / 2 * j, cz + sz / 2 * k) for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)]
+    faces = [(0, 1, 3), (0, 3, 2), (4, 6, 7), (4, 7, 5), (0, 4, 5), (0, 5, 1),
+             (2, 3, 7), (2, 7, 6), (0, 2, 6), (0, 6, 4), (1, 5, 7), (1, 7, 3)]
+    return verts, faces
+
+
+def along_x(mesh, x0=0.0, lift=0.0):
+    """A mesh made about the z axis turned to lie along x, moved by `x0` and raised by `lift`."""
+    verts, faces = mesh
+    return [(z + x0, y, -x + lift) for x, y, z in verts], faces
+
+
 def merge(*parts):
     verts, faces = [], []
     for v, f in parts:
@@ -184,6 +243,98 @@ FAMILIES = [("ring", ring), ("mug", mug), ("bracket", bracket), ("star", star),
             ("banana", banana), ("bowl", bowl), ("cross", cross), ("wedge", wedge)]
 
 
+def hammer(rng):
+    length, t = rng.uniform(0.18, 0.25), rng.uniform(0.018, 0.026)
+    head_l, head_t = rng.uniform(0.07, 0.10), rng.uniform(0.022, 0.032)
+    handle = cuboid((0, 0, head_t / 2), (length, t, t))
+    head = cuboid((length / 2 - head_t / 2, 0, head_t / 2), (head_t, head_l, head_t))
+    return merge(handle, head), rng.uniform(0.2, 0.45)
+
+
+def spatula(rng):
+    length, t = rng.uniform(0.13, 0.18), rng.uniform(0.012, 0.018)
+    blade_l, blade_w, blade_t = rng.uniform(0.05, 0.08), rng.uniform(0.045, 0.06), rng.uniform(0.003, 0.006)
+    handle = cuboid((0, 0, t / 2), (length, t, t))
+    blade = cuboid((length / 2 + blade_l / 2, 0, blade_t / 2), (blade_l, blade_w, blade_t))
+    return merge(handle, blade), rng.uniform(0.04, 0.09)
+
+
+def hexnut(rng):
+    r, hole, h = rng.uniform(0.02, 0.03), rng.uniform(0.4, 0.6), rng.uniform(0.01, 0.02)
+    outer, inner = [], []
+    for k in range(24):
+        a = 2 * math.pi * k / 24
+        # The hexagon's boundary at angle a: its apothem over the cosine to the nearest face.
+        face = math.pi / 6 - ((a + math.pi / 6) % (math.pi / 3))
+        rh = r * math.cos(math.pi / 6) / math.cos(face)
+        outer.append((rh * math.cos(a), rh * math.sin(a)))
+        inner.append((hole * r * math.cos(a), hole * r * math.sin(a)))
+    return prism_between(outer, inner, h), rng.uniform(0.03, 0.09)
+
+
+def pyramid(rng):
+    a, h = rng.uniform(0.035, 0.06), rng.uniform(0.03, 0.06)
+    poly = [(-a / 2, -a / 2), (a / 2, -a / 2), (a / 2, a / 2), (-a / 2, a / 2)]
+    return frustum(poly, h, rng.uniform(0.15, 0.5)), rng.uniform(0.04, 0.15)
+
+
+def crescent(rng):
+    r, t, h = rng.uniform(0.04, 0.06), rng.uniform(0.014, 0.022), rng.uniform(0.015, 0.03)
+    span = rng.uniform(0.55, 0.8) * math.pi
+    outer = [(r * math.cos(a), r * math.sin(a)) for a in (-span + 2 * span * k / 16 for k in range(17))]
+    inner = [((r - t) * math.cos(a), (r - t) * math.sin(a)) for a in (-span + 2 * span * k / 16 for k in range(17))]
+    return prism_between(outer, inner, h, closed=False), rng.uniform(0.03, 0.10)
+
+
+def egg(rng):
+    length, r = rng.uniform(0.05, 0.075), rng.uniform(0.02, 0.028)
+    profile = [(0, 0)]
+    for k in range(1, 12):
+        u = k / 12
+        # Wider towards the bottom: a prolate profile skewed by (1 + 0.2 cos).
+        profile.append((r * math.sin(math.pi * u) * (1 + 0.15 * math.cos(math.pi * u)), length * (1 - math.cos(math.pi * u)) / 2))
+    profile.append((0, length))
+    return along_x(revolve(profile), -length / 2, r), rng.uniform(0.04, 0.08)
+
+
+def dumbbell(rng):
+    bar, br = rng.uniform(0.08, 0.13), rng.uniform(0.008, 0.012)
+    dr, dt = rng.uniform(0.022, 0.032), rng.uniform(0.015, 0.025)
+    handle = tube([(-bar / 2, 0, dr), (bar / 2, 0, dr)], [br, br])
+    disc = revolve([(0, 0), (dr, 0), (dr, dt), (0, dt)])
+    ends = [along_x(disc, x0, dr) for x0 in (-bar / 2 - dt / 2, bar / 2 - dt / 2)]
+    return merge(handle, *ends), rng.uniform(0.15, 0.5)
+
+
+def chevron(rng):
+    a, b, t, h = rng.uniform(0.035, 0.055), rng.uniform(0.025, 0.045), rng.uniform(0.012, 0.018), rng.uniform(0.012, 0.025)
+    # Counter-clockwise about the region inside the V; the inner edge runs parallel to the outer,
+    # t away (the arms' thickness), meeting at `dip` above the outer vertex.
+    dip = t * math.hypot(a, b) / a
+    reach = a - dip * a / b
+    outer = [(-a, b), (0, 0), (a, b)]
+    inner = [(-reach, b), (0, dip), (reach, b)]
+    return prism_between(outer, inner, h, closed=False), rng.uniform(0.02, 0.08)
+
+
+def cone(rng):
+    r, h = rng.uniform(0.025, 0.035), rng.uniform(0.05, 0.09)
+    return revolve([(0, 0), (r, 0), (0.2 * r, h), (0, h)]), rng.uniform(0.03, 0.12)
+
+
+def tee(rng):
+    length, r = rng.uniform(0.08, 0.12), rng.uniform(0.009, 0.013)
+    stem = rng.uniform(0.04, 0.06)
+    run = tube([(-length / 2, 0, r), (length / 2, 0, r)], [r, r])
+    branch = tube([(0, r * 0.5, r), (0, stem, r)], [r, r])
+    return merge(run, branch), rng.uniform(0.03, 0.10)
+
+
+TRAIN_FAMILIES = [("hammer", hammer), ("spatula", spatula), ("hexnut", hexnut), ("pyramid", pyramid),
+                  ("crescent", crescent), ("egg", egg), ("dumbbell", dumbbell), ("chevron", chevron),
+                  ("cone", cone), ("tee", tee)]
+
+
 def write(out, name, mesh, mass, color):
     verts, faces = mesh
     lines = [f"# {name}: written by scripts/make-objects.py"]
@@ -204,17 +355,31 @@ def write(out, name, mesh, mass, color):
 """)
 
 
-def main(out):
-    out = Path(out)
+SETS = {
+    # name: (families, objects per family, seed, default folder)
+    "objects": (FAMILIES, 4, 20261216, "assets/objects"),
+    "train": (TRAIN_FAMILIES, 6, 20261224, "assets/objects-train"),
+}
+
+
+def main(which, out):
+    families, per, seed, default = SETS[which]
+    out = Path(out or default)
     out.mkdir(parents=True, exist_ok=True)
-    rng = random.Random(20261216)
-    for family, make in FAMILIES:
-        for k in range(4):
+    rng = random.Random(seed)
+    for family, make in families:
+        for k in range(per):
             mesh, mass = make(rng)
             color = (rng.uniform(0.1, 0.9), rng.uniform(0.1, 0.9), rng.uniform(0.1, 0.9))
             write(out, f"{family}-{k}", mesh, mass, color)
-    print(f"{len(FAMILIES) * 4} objects -> {out}")
+    print(f"{len(families) * per} objects -> {out}")
 
 
 if __name__ == "__main__":
-    main(sys.argv[1] if len(sys.argv) > 1 else "assets/objects")
+    args = sys.argv[1:]
+    which = "objects"
+    if args[:1] == ["--set"]:
+        if len(args) < 2 or args[1] not in SETS:
+            sys.exit(f"make-objects.py: --set: one of {', '.join(SETS)}")
+        which, args = args[1], args[2:]
+    main(which, args[0] if args else None)

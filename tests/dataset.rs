@@ -260,6 +260,68 @@ fn bad_dataset_requests_exit_2_naming_what_is_wrong() {
 }
 
 #[test]
+fn a_mesh_folder_to_train_on_goes_to_train_and_test_and_a_resume_keeps_its_split() {
+    let tmp = tempfile::tempdir().unwrap();
+    let meshes = mesh_dir(
+        tmp.path(),
+        &[
+            ("a.obj", &box_obj([0.0; 3], [0.05, 0.03, 0.03], 0)),
+            ("b.obj", &box_obj([0.0; 3], [0.04, 0.04, 0.02], 0)),
+        ],
+    );
+    let out = tmp.path().join("d");
+    let scene = repo().join("tests/calibration/lone-toys.toml");
+    let run = |extra: &[&str]| {
+        let mut a = vec![
+            "dataset",
+            "--scenes",
+            scene.to_str().unwrap(),
+            "--images",
+            "0",
+            "--mesh-dir",
+            meshes.to_str().unwrap(),
+            "--mesh-images",
+            "12",
+            "--candidates",
+            "1",
+            "--image-size",
+            "64",
+            "--lone-fraction",
+            "1",
+            "--renderer",
+            "cpu",
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        a.extend_from_slice(extra);
+        pmsgp(&a, &[])
+    };
+    let o = run(&["--mesh-split", "sideways"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--mesh-split"), "{}", stderr(&o));
+    assert!(!out.exists());
+
+    let o = run(&["--mesh-split", "train"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let manifest = std::fs::read_to_string(out.join("manifest.csv")).unwrap();
+    let splits: Vec<&str> = manifest.lines().skip(1).map(|l| l.split(',').nth(6).unwrap()).collect();
+    assert_eq!(splits.len(), 12);
+    assert!(splits.iter().all(|s| *s == "train" || *s == "test"), "{splits:?}");
+    assert!(splits.contains(&"train"), "{splits:?}");
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("dataset.json")).unwrap()).unwrap();
+    assert_eq!(json["mesh_split"], "train");
+
+    // The default request (`objects`) is another request: a resume of it is refused, by name.
+    let o = run(&["--resume"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("different `mesh_split`"), "{}", stderr(&o));
+    let o = run(&["--mesh-split", "train", "--resume"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(String::from_utf8_lossy(&o.stdout).starts_with("12 images (0 made now, 12 resumed)"));
+}
+
+#[test]
 fn accuracy_scores_a_model_by_the_papers_rule_in_jacquards_angle_convention() {
     let tmp = tempfile::tempdir().unwrap();
     let model = onnx_model("grconvnet-tiny.onnx");

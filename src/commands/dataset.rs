@@ -11,7 +11,7 @@
 use crate::catalog::store::MeshStore;
 use crate::catalog::{source_for, ObjectSource};
 use crate::dataset::label::Labels;
-use crate::dataset::{make, scene_for, see, write, DatasetSpec, Image, ImagePlan, ManifestRow};
+use crate::dataset::{make, scene_for, see, write, DatasetSpec, Image, ImagePlan, ManifestRow, MeshSplit};
 use crate::error::{Error, Result};
 use crate::output::{ensure_dir, write_atomic};
 use crate::provenance::Build;
@@ -32,8 +32,10 @@ pub struct DatasetRequest {
     pub images: u32,
     pub seed: u64,
     pub mesh_dir: Option<PathBuf>,
-    /// Images of imported objects (the `objects` split), after the procedural ones.
+    /// Images of imported objects, after the procedural ones.
     pub mesh_images: u32,
+    /// Their split: `objects` (never trained on) or `train` and `test` as procedural images.
+    pub mesh_split: MeshSplit,
     pub spec: DatasetSpec,
     pub renderer: RendererChoice,
     pub resume: bool,
@@ -51,6 +53,10 @@ struct DatasetJson {
     images: u32,
     mesh_dir: Option<PathBuf>,
     mesh_images: u32,
+    /// Absent for the default (`objects`), so a request made before the key existed reads the
+    /// same and resumes.
+    #[serde(default, skip_serializing_if = "MeshSplit::is_objects")]
+    mesh_split: MeshSplit,
     seed: u64,
     spec: DatasetSpec,
     renderer: String,
@@ -135,6 +141,7 @@ pub fn run(req: &DatasetRequest, progress: &(dyn Fn(Progress) + Sync)) -> Result
         images: req.images,
         mesh_dir: req.mesh_dir.clone(),
         mesh_images: req.mesh_images,
+        mesh_split: req.mesh_split,
         seed: req.seed,
         spec: req.spec.clone(),
         renderer: probe.name().to_string(),
@@ -143,7 +150,14 @@ pub fn run(req: &DatasetRequest, progress: &(dyn Fn(Progress) + Sync)) -> Result
     };
     let (renderer, device) = (probe.name(), probe.device());
     drop(probe);
-    let plans = ImagePlan::all(req.seed, scenes.len(), req.images, req.mesh_images, &req.spec);
+    let plans = ImagePlan::all_in(
+        req.seed,
+        scenes.len(),
+        req.images,
+        req.mesh_images,
+        req.mesh_split,
+        &req.spec,
+    );
     // Before anything is written: a mesh folder that cannot be read fails here.
     let sources = Sources::load(&scenes, &plans, req.mesh_dir.as_ref(), &req.cache)?;
     let manifest = req.out.join("manifest.csv");
@@ -427,10 +441,19 @@ fn first_difference<T: Serialize>(a: &T, b: &T, whole: &str) -> (String, String,
         serde_json::to_value(a).unwrap_or_default(),
         serde_json::to_value(b).unwrap_or_default(),
     );
-    let key = a
-        .as_object()
-        .and_then(|o| o.keys().find(|k| a.get(k.as_str()) != b.get(k.as_str())))
-        .map_or(whole.to_string(), |k| k.clone());
+    // Keys of either side: a key one side leaves out (a default not written) differs too.
+    let keys = |v: &serde_json::Value| {
+        v.as_object()
+            .map(|o| o.keys().cloned().collect::<Vec<_>>())
+            .unwrap_or_default()
+    };
+    let mut all = keys(&a);
+    all.extend(keys(&b));
+    all.sort();
+    let key = all
+        .into_iter()
+        .find(|k| a.get(k.as_str()) != b.get(k.as_str()))
+        .unwrap_or_else(|| whole.to_string());
     let value = |v: &serde_json::Value| v.get(&key).map(|v| v.to_string()).unwrap_or_default();
     (key.clone(), value(&a), value(&b))
 }

@@ -116,6 +116,31 @@ impl Split {
     }
 }
 
+/// Where the images of imported objects (`--mesh-dir`) go.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MeshSplit {
+    /// All to `objects`: meshes a detector is scored on and never trained on (the default).
+    #[default]
+    Objects,
+    /// To `train` and `test` by scene seed, as procedural images: a mesh folder to train on
+    /// (a detector that has seen imported meshes, so that `objects` measures new shapes).
+    Train,
+}
+
+impl MeshSplit {
+    pub fn name(self) -> &'static str {
+        match self {
+            MeshSplit::Objects => "objects",
+            MeshSplit::Train => "train",
+        }
+    }
+
+    pub fn is_objects(&self) -> bool {
+        *self == MeshSplit::Objects
+    }
+}
+
 /// What image `index` is, decided before anything is simulated.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ImagePlan {
@@ -131,8 +156,22 @@ pub struct ImagePlan {
 }
 
 impl ImagePlan {
-    /// The images of a request: `images` procedural ones, then `mesh_images` imported ones.
+    /// The images of a request: `images` procedural ones, then `mesh_images` imported ones, all
+    /// in the `objects` split.
     pub fn all(seed: u64, scenes: usize, images: u32, mesh_images: u32, spec: &DatasetSpec) -> Vec<ImagePlan> {
+        ImagePlan::all_in(seed, scenes, images, mesh_images, MeshSplit::Objects, spec)
+    }
+
+    /// As [`ImagePlan::all`], the imported images split as `mesh_split` says. Nothing but the
+    /// split depends on it: an image's scene seed, setting and view are the same either way.
+    pub fn all_in(
+        seed: u64,
+        scenes: usize,
+        images: u32,
+        mesh_images: u32,
+        mesh_split: MeshSplit,
+        spec: &DatasetSpec,
+    ) -> Vec<ImagePlan> {
         (0..images + mesh_images)
             .map(|index| {
                 let mut rng = rng_for(seed, Stream::DatasetView, index as u64);
@@ -148,7 +187,7 @@ impl ImagePlan {
                 };
                 let scene_seed = derive_seed(seed, Stream::DatasetScene, index as u64);
                 let imported = index >= images;
-                let split = if imported {
+                let split = if imported && mesh_split == MeshSplit::Objects {
                     Split::Objects
                 } else if scene_seed % 10 == 0 {
                     Split::Test

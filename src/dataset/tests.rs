@@ -199,3 +199,23 @@ fn labels_on_aligned_views_pass_mga() {
     assert!(positives >= 20, "{positives} positives");
     assert!(pass * 10 >= positives * 9, "{pass} of {positives} positives pass MGA");
 }
+
+#[test]
+fn a_mesh_folder_to_train_on_splits_by_scene_seed_and_changes_nothing_else() {
+    let spec = DatasetSpec::default();
+    let objects = ImagePlan::all(3, 2, 200, 300, &spec);
+    let train = ImagePlan::all_in(3, 2, 200, 300, MeshSplit::Train, &spec);
+    assert!(train.iter().all(|p| p.split != Split::Objects));
+    assert!(train.iter().all(|p| (p.split == Split::Test) == (p.seed % 10 == 0)));
+    let test = train.iter().filter(|p| p.imported && p.split == Split::Test).count();
+    assert!((10..=55).contains(&test), "{test} test images of 300 imported");
+    for (a, b) in objects.iter().zip(&train) {
+        assert_eq!(
+            (a.index, a.scene, a.setting, a.view, a.seed, a.imported),
+            (b.index, b.scene, b.setting, b.view, b.seed, b.imported)
+        );
+        if !a.imported {
+            assert_eq!(a.split, b.split);
+        }
+    }
+}

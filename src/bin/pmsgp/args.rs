@@ -396,6 +396,10 @@ pub(crate) struct DatasetArgs {
     /// Images of imported objects; default a tenth of --images when --mesh-dir is given.
     #[arg(long, value_name = "N", requires = "mesh_dir")]
     pub(crate) mesh_images: Option<u32>,
+    /// The imported images' split: `objects` (never trained on), or `train` to split them into
+    /// train and test by scene seed as the procedural ones (a mesh folder to train on).
+    #[arg(long, value_name = "SPLIT", value_parser = ["objects", "train"], requires = "mesh_dir")]
+    pub(crate) mesh_split: Option<String>,
     /// Candidate grasps executed per labelled object (a home view labels the objects that
     /// cover 90 % of its object pixels, an aligned view its target).
     #[arg(long, value_name = "N", default_value_t = DatasetSpec::default().candidates)]

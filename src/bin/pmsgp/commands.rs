@@ -9,7 +9,7 @@ use pmsgp::commands::render::{self, RenderRequest};
 use pmsgp::commands::reproduce::{self, ReproduceRequest};
 use pmsgp::commands::run::{self, Progress, RunRequest};
 use pmsgp::commands::sweep::{self, SweepRequest};
-use pmsgp::dataset::DatasetSpec;
+use pmsgp::dataset::{DatasetSpec, MeshSplit};
 use std::io::IsTerminal as _;
 
 /// Prints notes once each, in order (runs of one mesh folder share its notes).
@@ -514,6 +514,10 @@ pub(crate) fn dataset_command(args: DatasetArgs, store: MeshStore) -> anyhow::Re
         } else {
             0
         }),
+        mesh_split: match args.mesh_split.as_deref() {
+            Some("train") => MeshSplit::Train,
+            _ => MeshSplit::Objects,
+        },
         scenes: args.scenes,
         images: args.images,
         seed: args.seed,
