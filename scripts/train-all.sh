@@ -35,6 +35,13 @@
 # PYTHON (default .venv-train/bin/python) names another interpreter with the training packages,
 # e.g. a GPU machine's own python3 with PyTorch.
 # Validation holds VAL_IMAGES (default 200) training images out.
+# EXTRA_DATA (space-separated dataset folders, e.g. out/dataset-meshes) are trained on beside
+# DATA_DIR, their train splits pooled (pmsgp_train.train --dataset, repeated). INIT_RUNS (a runs
+# folder, e.g. out/runs) starts each network that has no checkpoint yet from INIT_RUNS/<arch>/
+# best.pt (--init: fine-tuning, named on the card); a resumed run keeps the start it had.
+# The fine-tuning of issue 28 on the imported-mesh training set:
+#   EXTRA_DATA=out/dataset-meshes INIT_RUNS=out/runs RUNS_DIR=out/runs-meshes \
+#       TRAIN_RECORD=assets/training-meshes scripts/train-all.sh
 #
 # Across machines (a machine's files may not outlive its session): SAVE=1 copies each run's
 # record (pmsgp_train.record: the log, curve, recipe, best.pt's weights, and checkpoint.pt where
@@ -50,6 +57,8 @@ device=${DEVICE:-cpu}
 archs=${ARCHS:-grconvnet ggcnn ggcnn2 fcgnet se-resunet}
 if [ "$device" = cpu ]; then jobs=${JOBS:-$(nproc)}; else jobs=${JOBS:-5}; fi
 py=${PYTHON:-.venv-train/bin/python}
+data_args=(--dataset "$data")
+for d in ${EXTRA_DATA:-}; do data_args+=(--dataset "$d"); done
 [ -n "${PYTHON:-}" ] || [ -x "$py" ] || bash scripts/train/setup.sh
 val=${VAL_IMAGES:-200}
 levers() {
@@ -88,23 +97,28 @@ for arch in $archs; do
     fi
     resume=()
     { [ -f "$out/checkpoint.pt" ] || [ -f "$out/partial.pt" ]; } && resume=(--resume)
+    init=()
+    if [ -n "${INIT_RUNS:-}" ] && [ ${#resume[@]} = 0 ]; then
+        [ -f "$INIT_RUNS/$arch/best.pt" ] || { echo "train-all.sh: $INIT_RUNS/$arch/best.pt: no run to start $arch from; skipped"; continue; }
+        init=(--init "$INIT_RUNS/$arch/best.pt")
+    fi
     # At most JOBS trainings at once: wait for one to end before starting the next.
     while [ "$(jobs -rp | wc -l)" -ge "$jobs" ]; do wait -n || true; done
     if [ "$device" = cpu ]; then
         # shellcheck disable=SC2046
-        PYTHONPATH=scripts/train nice -n "$lower" "$py" -m pmsgp_train.train --arch "$arch" --dataset "$data" \
+        PYTHONPATH=scripts/train nice -n "$lower" "$py" -m pmsgp_train.train --arch "$arch" "${data_args[@]}" \
             --out "$out" --recipe cpu --epochs "${EPOCHS:-100}" --batches-per-epoch "${BATCHES:-500}" \
             --patience "${PATIENCE:-5}" --lr-cuts "${LR_CUTS:-1}" --regression "${REGRESSION:-grasps}" \
-            --threads "${THREADS:-1}" $(levers "$arch") --val-images "$val" --quiet "${resume[@]}" \
+            --threads "${THREADS:-1}" $(levers "$arch") --val-images "$val" --quiet "${resume[@]}" "${init[@]}" \
             >> "$out/train.log" 2>&1 &
     else
         # shellcheck disable=SC2046
         epochs=()
         [ -n "${EPOCHS:-}" ] && epochs=(--epochs "$EPOCHS" --batches-per-epoch "${BATCHES:-1000}")
-        PYTHONPATH=scripts/train "$py" -m pmsgp_train.train --arch "$arch" --dataset "$data" --out "$out" \
+        PYTHONPATH=scripts/train "$py" -m pmsgp_train.train --arch "$arch" "${data_args[@]}" --out "$out" \
             --recipe paper --device "$device" --workers "${WORKERS:-2}" "${epochs[@]}" $(levers "$arch") \
             --regression "${REGRESSION:-grasps}" \
-            --val-images "$val" --quiet "${resume[@]}" >> "$out/train.log" 2>&1 &
+            --val-images "$val" --quiet "${resume[@]}" "${init[@]}" >> "$out/train.log" 2>&1 &
     fi
 done
 wait

@@ -186,6 +186,10 @@ def deviations(r: dict[str, Any]) -> list[str]:
     if r.get("lr_cuts", 0):
         out.append(f"the learning rate cut x{r.get('lr_cut_factor', 0.1):g} at a plateau, up to {r['lr_cuts']} times "
                    "(the public code keeps Adam's rate fixed)")
+    if r.get("init"):
+        init = Path(r["init"])
+        out.append(f"fine-tuned: the weights started from epoch {r.get('init_epoch')} of an earlier run "
+                   f"(`--init {init.parent.name}/{init.name}`), not from the seed's initialisation")
     if not r["augment"]:
         out.append("no augmentation")
     return out or ["none"]
@@ -227,7 +231,11 @@ def card(
         lines.append(f"- Stopping: {stopping(recipe, runs / arch / 'log.csv')}.")
         if (model_dir / f"{arch}-curve.svg").is_file():
             lines.append(f"- Learning curve: `{arch}-curve.svg`, per epoch in `{arch}-log.csv` (beside this file).")
-        lines.append(f"- Dataset: manifest sha256 `{recipe['manifest_sha256']}`, made by `{dataset_cmd}`.")
+        if isinstance(recipe.get("dataset"), list):
+            names = " + ".join(f"`{Path(d).name}`" for d in recipe["dataset"])
+            lines.append(f"- Datasets: {names}, trained on together; their manifests' sha256 `{recipe['manifest_sha256']}`, made by `{dataset_cmd}`.")
+        else:
+            lines.append(f"- Dataset: manifest sha256 `{recipe['manifest_sha256']}`, made by `{dataset_cmd}`.")
     else:
         lines.append("- Not trained: no run folder.")
     lines += acc_lines(results)

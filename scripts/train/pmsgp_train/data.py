@@ -62,6 +62,13 @@ class ManifestRow:
     split: str
     size: int
     fields: dict[str, str] = field(default_factory=dict, compare=False, hash=False)
+    # The dataset folder the image is in (set by read_manifest), so the rows of several
+    # datasets can be trained on together; None: the folder the reader is given.
+    root: Path | None = field(default=None, compare=False, hash=False)
+
+    def base(self, root: Path | str) -> Path:
+        """The image's files' common prefix: `<folder>/<group>/<id>`."""
+        return (self.root or Path(root)) / self.group / self.id
 
 
 def read_manifest(root: Path) -> list[ManifestRow]:
@@ -90,15 +97,19 @@ def read_manifest(root: Path) -> list[ManifestRow]:
                     split=split,
                     size=size,
                     fields={k: v for k, v in line.items() if k is not None},
+                    root=Path(root),
                 )
             )
     return rows
 
 
-def manifest_sha256(root: Path) -> str:
+def manifest_sha256(root: Path | Sequence[Path]) -> str:
     """Hash of the manifest file, recorded with every run so a checkpoint or an Acc figure can
-    be tied to the exact dataset it came from."""
-    return hashlib.sha256((Path(root) / "manifest.csv").read_bytes()).hexdigest()
+    be tied to the exact dataset it came from. Of several datasets trained on together: the hash
+    of their manifests' hashes in order (one dataset's is its manifest's, as before)."""
+    roots = [Path(root)] if isinstance(root, (str, Path)) else [Path(r) for r in root]
+    shas = [hashlib.sha256((r / "manifest.csv").read_bytes()).hexdigest() for r in roots]
+    return shas[0] if len(shas) == 1 else hashlib.sha256("\n".join(shas).encode()).hexdigest()
 
 
 def rows_of_split(rows: Sequence[ManifestRow], split: str) -> list[ManifestRow]:
@@ -202,7 +213,7 @@ def check_files(root: Path, rows: Sequence[ManifestRow], depth: DepthSource = "s
     """Every file the rows need exists: a missing one fails before any training or scoring,
     naming it, rather than hours into an epoch."""
     for row in rows:
-        base = Path(root) / row.group / row.id
+        base = row.base(root)
         for suffix in (*REQUIRED, f"{depth}_depth.tiff"):
             f = Path(f"{base}_{suffix}")
             if not f.is_file():
@@ -261,7 +272,7 @@ def load_raw(
 ) -> RawImage:
     """Reads one image's files and brings them to `side`, grasps scaled by side / size (a plain
     scale, as the harness's `HomeCrop::to_image` maps crop pixels back)."""
-    base = Path(root) / row.group / row.id
+    base = row.base(root)
     file = lambda suffix: Path(f"{base}_{suffix}")  # noqa: E731
     rgb = _read(file("RGB.png"), "the colour image", _png("RGB"))
     d = _read(file(f"{depth}_depth.tiff"), "the depth image", tifffile.imread).astype(np.float32)
@@ -444,7 +455,7 @@ class GraspDataset:
     def mask(self, i: int) -> np.ndarray:
         """Image i's labelled objects (`_mask.png`) at the network's side, as a bool array."""
         row = self.rows[i]
-        mask = _read(self.root / row.group / f"{row.id}_mask.png", "the labelled objects' mask", _png("L")) > 127
+        mask = _read(Path(f"{row.base(self.root)}_mask.png"), "the labelled objects' mask", _png("L")) > 127
         return resize_mask(mask, SIZE)
 
     def sample(self, i: int, aug: Augment | None = None) -> Sample:

@@ -1,10 +1,14 @@
 """Trains one of the five networks on the dataset's train split, validating on its test split.
 
-    python -m pmsgp_train.train --arch NAME --dataset DIR --out DIR [--recipe paper|cpu]
+    python -m pmsgp_train.train --arch NAME --dataset DIR [--dataset DIR ...] --out DIR [--recipe paper|cpu]
         [--epochs N] [--batches-per-epoch N] [--batch-size N] [--images N] [--val-images N]
         [--channels C] [--precision fp32|bf16] [--channels-last]
         [--depth stereo|perfect] [--background keep|white] [--device cpu|cuda] [--seed S]
-        [--workers N] [--threads N] [--resume] [--partial-seconds S]
+        [--workers N] [--threads N] [--resume] [--partial-seconds S] [--init CHECKPOINT]
+
+Several `--dataset`s are trained on together: their train splits pooled (validation held out of
+the pool), each image read from its own folder. `--init` starts the weights from another run's
+checkpoint of the same network (fine-tuning, e.g. on a dataset grown since; named on the card).
 
 Recipes: `paper` is the public code's defaults (Adam lr 1e-3, batch 8, 50 epochs of 1000
 batches, rotation and zoom augmentation); `cpu` is the same with fewer samples (README table),
@@ -100,6 +104,10 @@ class Recipe:
     # stopped, so more cuts on a run continue it as a straight run with them would have gone.
     lr_cuts: int = 0
     lr_cut_factor: float = 0.1
+    # The checkpoint the weights started from (another run's best.pt or checkpoint.pt of the same
+    # network and channels), with its epoch; None: initialised from `seed`.
+    init: str | None = None
+    init_epoch: int | None = None
 
 
 RECIPES: dict[str, dict[str, Any]] = {
@@ -415,7 +423,7 @@ class TrainResult:
 
 def train(
     recipe: Recipe,
-    dataset: Path,
+    dataset: Path | Sequence[Path],
     out: Path,
     device: str = "cpu",
     resume: bool = False,
@@ -430,10 +438,13 @@ def train(
     chosen in advance); see the module docstring."""
     if recipe.arch not in models.ARCHS:
         raise ValueError(f"unknown arch {recipe.arch!r}; one of {', '.join(models.ARCHS)}")
-    dataset, out = Path(dataset).resolve(), Path(out)
+    datasets = [Path(dataset).resolve()] if isinstance(dataset, (str, Path)) else [Path(d).resolve() for d in dataset]
+    if not datasets:
+        raise ValueError("no dataset given")
+    out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     with run_lock(out):
-        return _train(recipe, dataset, out, device, resume, workers, progress, argv, patience, partial_seconds)
+        return _train(recipe, datasets, out, device, resume, workers, progress, argv, patience, partial_seconds)
 
 
 class RunBusy(RuntimeError):
@@ -460,7 +471,7 @@ def run_lock(out: Path) -> Iterator[None]:
 
 def _train(
     recipe: Recipe,
-    dataset: Path,
+    datasets: list[Path],
     out: Path,
     device: str,
     resume: bool,
@@ -471,11 +482,13 @@ def _train(
     partial_seconds: float,
 ) -> TrainResult:
     dev = torch.device(device)
-    rows = read_manifest(dataset)
-    sha = manifest_sha256(dataset)
+    rows = [r for d in datasets for r in read_manifest(d)]
+    sha = manifest_sha256(datasets)
+    dataset = datasets[0]
+    name = " + ".join(d.name for d in datasets)
     train_rows, val_rows = split_rows(rows, recipe)
     if not train_rows:
-        raise ValueError(f"{dataset}: no image in the train split")
+        raise ValueError(f"{name}: no image in the train split")
     train_data = GraspDataset(dataset, train_rows, recipe.depth, recipe.background)  # type: ignore[arg-type]
     val_data = GraspDataset(dataset, val_rows, recipe.depth, recipe.background)  # type: ignore[arg-type]
 
@@ -497,7 +510,7 @@ def _train(
         raise FileExistsError(f"{partial_path} exists: pass --resume to continue it, or choose another --out")
     if resume and ckpt_path.exists():
         ckpt = torch.load(ckpt_path, map_location=dev, weights_only=False)
-        _check_resumable(ckpt, recipe, sha)
+        recipe = _check_resumable(ckpt, recipe, sha)
         model.load_state_dict(ckpt["model"])
         optimiser.load_state_dict(ckpt["optimizer"])
         start, history, wall = ckpt["epoch"], list(ckpt["history"]), float(ckpt["wall_s"])
@@ -511,13 +524,15 @@ def _train(
     elif ckpt_path.exists():
         raise FileExistsError(f"{ckpt_path} exists: pass --resume to continue it, or choose another --out")
     else:
+        if recipe.init is not None:
+            model.load_state_dict(initial_weights(recipe, dev))
         write_log(log_path, [])
     # An epoch cut short: carried on from its partial.pt when that is of the next epoch (one of
     # an epoch the checkpoint already holds is stale and dropped).
     partial: dict[str, Any] | None = None
     if resume and partial_path.exists():
         p = torch.load(partial_path, map_location=dev, weights_only=False)
-        _check_resumable(p, recipe, sha)
+        recipe = _check_resumable(p, recipe, sha)
         if int(p["epoch"]) == start:
             model.load_state_dict(p["model"])
             optimiser.load_state_dict(p["optimizer"])
@@ -529,7 +544,7 @@ def _train(
         write_json_atomic(
             {
                 "recipe": dataclasses.asdict(recipe),
-                "dataset": str(dataset),
+                "dataset": str(dataset) if len(datasets) == 1 else [str(d) for d in datasets],
                 "manifest_sha256": sha,
                 "train_images": len(train_rows),
                 "val_images": len(val_rows),
@@ -632,7 +647,7 @@ def _train(
         save_atomic(ckpt, ckpt_path)
         partial_path.unlink(missing_ok=True)
         append_log(log_path, row)
-        write_curve(curve, history, f"{recipe.arch} ({dataset.name})", best_epoch, recipe.lr)
+        write_curve(curve, history, f"{recipe.arch} ({name})", best_epoch, recipe.lr)
         record()
         if progress:
             print(
@@ -670,13 +685,34 @@ def _fill_val_plan(
     return best_key, best_epoch
 
 
+def initial_weights(recipe: Recipe, dev: torch.device) -> dict[str, Any]:
+    """The weights of `recipe.init`, checked to be this network's at this channel size and of
+    the epoch the recipe names (so a recipe says which weights it started from)."""
+    path = Path(str(recipe.init))
+    if not path.is_file():
+        raise DatasetError(f"{path}: --init: no such checkpoint")
+    ckpt = torch.load(path, map_location=dev, weights_only=False)
+    theirs = ckpt.get("recipe", {})
+    for key in ("arch", "channels"):
+        if theirs.get(key) != getattr(recipe, key):
+            raise DatasetError(f"{path}: --init: a checkpoint of {key} {theirs.get(key)!r}, this run's is {getattr(recipe, key)!r}")
+    if recipe.init_epoch is not None and int(ckpt.get("epoch", -1)) != recipe.init_epoch:
+        raise DatasetError(f"{path}: --init: epoch {ckpt.get('epoch')}, the recipe names {recipe.init_epoch}")
+    return ckpt["model"]
+
+
 def _network(recipe: Recipe, dev: torch.device) -> torch.nn.Module:
     """The recipe's network, freshly initialised from its seed, on `dev` in its memory layout."""
     model = models.build(recipe.arch, seed=recipe.seed, dropout=recipe.dropout, channels=recipe.channels).to(dev)
     return model.to(memory_format=torch.channels_last) if recipe.channels_last else model
 
 
-def _check_resumable(ckpt: dict[str, Any], recipe: Recipe, sha: str) -> None:
+def _check_resumable(ckpt: dict[str, Any], recipe: Recipe, sha: str) -> Recipe:
+    """The recipe to go on with: `recipe`, checked to be the checkpoint's. The weights a run
+    started from (`init`) matter only at its start, so a resumed run need not name them again:
+    without `--init` it takes the checkpoint's."""
+    if recipe.init is None and ckpt["recipe"].get("init") is not None:
+        recipe = dataclasses.replace(recipe, init=ckpt["recipe"]["init"], init_epoch=ckpt["recipe"].get("init_epoch"))
     if ckpt.get("format") != CHECKPOINT_FORMAT:
         raise ValueError(f"checkpoint format {ckpt.get('format')} is not {CHECKPOINT_FORMAT}")
     if ckpt["manifest_sha256"] != sha:
@@ -687,12 +723,13 @@ def _check_resumable(ckpt: dict[str, Any], recipe: Recipe, sha: str) -> None:
     diff = [k for k in new if k not in _RESUMABLE_CHANGES and old.get(k) != new[k]]
     if diff:
         raise ValueError("the recipe differs from the checkpoint's in: " + ", ".join(f"{k} ({old.get(k)} -> {new[k]})" for k in diff))
+    return recipe
 
 
 def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="python -m pmsgp_train.train", description=__doc__.split("\n\n")[0])
     p.add_argument("--arch", required=True, choices=sorted(models.ARCHS))
-    p.add_argument("--dataset", required=True, type=Path)
+    p.add_argument("--dataset", required=True, type=Path, action="append", help="a `pmsgp dataset` folder; repeat to train on several together")
     p.add_argument("--out", required=True, type=Path)
     p.add_argument("--recipe", choices=sorted(RECIPES), default="paper")
     p.add_argument("--epochs", type=int)
@@ -745,6 +782,7 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     )
     p.add_argument("--lr-cut-factor", type=float, default=0.1, help="what a cut multiplies the learning rate by")
     p.add_argument("--quiet", action="store_true", help="no progress bar or epoch lines")
+    p.add_argument("--init", type=Path, help="start the weights from this checkpoint of the same network (fine-tuning)")
     return p.parse_args(argv)
 
 
@@ -768,8 +806,18 @@ def recipe_from_args(a: argparse.Namespace) -> Recipe:
         regression=a.regression,
         lr_cuts=a.lr_cuts,
         lr_cut_factor=a.lr_cut_factor,
+        init=str(a.init.resolve()) if a.init is not None else None,
+        init_epoch=init_epoch(a.init) if a.init is not None else None,
         **base,
     )
+
+
+def init_epoch(path: Path) -> int:
+    """The epoch of the checkpoint `--init` names (part of the recipe, so a resumed run is
+    checked to have started from the same weights)."""
+    if not path.is_file():
+        raise DatasetError(f"{path}: --init: no such checkpoint")
+    return int(torch.load(path, map_location="cpu", weights_only=False)["epoch"])
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -8,6 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 
@@ -386,3 +387,66 @@ def test_a_run_cut_within_an_epoch_resumes_from_partial_and_equals_a_straight_ru
     T.main(tiny_args(arch, tiny_dataset, cut, 2, "--resume", **size))
     assert not (cut / "partial.pt").exists()
     assert_same_run(straight, cut, epochs=2)
+
+
+def test_several_datasets_pool_their_train_splits_each_image_read_from_its_folder(
+    tiny_dataset: Path, tmp_path: Path
+) -> None:
+    from tinydata import make_dataset
+
+    # The same ids in another folder, another picture: a row must be read from its own folder.
+    other = make_dataset(tmp_path / "meshes", size=64, n_train=4, n_test=2, n_objects=0)
+    from PIL import Image
+
+    first = next(r for r in read_manifest(other) if r.id == "0000")
+    Image.new("RGB", (64, 64), (200, 30, 30)).save(f"{first.base(other)}_RGB.png")
+    out = tmp_path / "run"
+    args = [
+        "--arch", "ggcnn", "--dataset", str(tiny_dataset), "--dataset", str(other), "--out", str(out),
+        "--recipe", "cpu", "--epochs", "1", "--batches-per-epoch", "2", "--batch-size", "2",
+        "--val-images", "3", "--seed", "3", "--quiet",
+    ]  # fmt: skip
+    assert T.main(args) == 0
+    recipe = json.loads((out / "recipe.json").read_text())
+    pooled = len(rows_of_split(read_manifest(tiny_dataset), "train")) + len(rows_of_split(read_manifest(other), "train"))
+    assert recipe["train_images"] + recipe["val_images"] == pooled == 10
+    assert recipe["dataset"] == [str(tiny_dataset.resolve()), str(other.resolve())]
+    assert recipe["manifest_sha256"] == manifest_sha256([tiny_dataset, other]) != manifest_sha256(tiny_dataset)
+    rows = [r for d in (tiny_dataset, other) for r in read_manifest(d)]
+    train, val = T.split_rows(rows, T.recipe_from_args(T.parse_args(args)))
+    assert {r.root for r in train + val} == {tiny_dataset, other}
+    # Two rows of one id from the two folders are two images.
+    from pmsgp_train.data import GraspDataset
+
+    a, b = (next(r for r in read_manifest(d) if r.id == "0000") for d in (tiny_dataset, other))
+    data = GraspDataset(tiny_dataset, [a, b])
+    assert not np.array_equal(data.raw(0).rgb, data.raw(1).rgb)
+    # The pool is the run's dataset: resumed on one of the folders, it is refused.
+    with pytest.raises(ValueError, match="manifest changed"):
+        T.main([*args[:2], "--dataset", str(tiny_dataset), *args[6:], "--resume"])
+
+
+def test_init_starts_from_another_runs_weights_and_a_resumed_run_keeps_naming_them(
+    tiny_dataset: Path, tmp_path: Path
+) -> None:
+    first, tuned = tmp_path / "first", tmp_path / "tuned"
+    assert T.main(tiny_args("ggcnn", tiny_dataset, first, 1)) == 0
+    # At a learning rate of 0 Adam moves nothing, so the weights after an epoch are the start's.
+    frozen = ("--lr", "0", "--init", str(first / "checkpoint.pt"))
+    assert T.main(tiny_args("ggcnn", tiny_dataset, tuned, 1, *frozen)) == 0
+    a = torch.load(first / "checkpoint.pt", weights_only=False)["model"]
+    b = torch.load(tuned / "checkpoint.pt", weights_only=False)["model"]
+    assert all(torch.equal(a[k], b[k]) for k in a)
+    recipe = json.loads((tuned / "recipe.json").read_text())["recipe"]
+    assert recipe["init"] == str((first / "checkpoint.pt").resolve()) and recipe["init_epoch"] == 1
+    # Resumed without --init: the checkpoint's start is kept, on the record and the card.
+    assert T.main(tiny_args("ggcnn", tiny_dataset, tuned, 2, "--lr", "0", "--resume")) == 0
+    recipe = json.loads((tuned / "recipe.json").read_text())["recipe"]
+    assert recipe["init_epoch"] == 1
+    from pmsgp_train.card import deviations
+
+    assert any("epoch 1 of an earlier run" in d for d in deviations(recipe))
+    # Another network's weights, or no file, is exit 2 naming the file.
+    other = tmp_path / "other"
+    assert T.main(tiny_args("ggcnn2", tiny_dataset, other, 1, "--init", str(first / "checkpoint.pt"))) == 2
+    assert T.main(tiny_args("ggcnn", tiny_dataset, other, 1, "--init", str(tmp_path / "none.pt"))) == 2
