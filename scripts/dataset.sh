@@ -10,7 +10,7 @@
 # (default 500) images of assets/objects' 32 URDF objects, none of them in the catalog the
 # networks are trained on, all in the `objects` split.
 # MESHES=1 makes the imported-mesh training set (default out/dataset-meshes): IMAGES (default
-# 1500) images of assets/objects-train's 60 URDF objects (scripts/make-objects.py --set train:
+# 600) images of assets/objects-train's 60 URDF objects (scripts/make-objects.py --set train:
 # ten families none of which is in assets/objects), in the train and test splits by scene seed
 # (--mesh-split train), which the trainer takes beside out/dataset (issue 28: the networks had
 # seen only the procedural catalog's objects, so the objects split measured meshes as such).
@@ -35,7 +35,7 @@ cd "$(dirname "$0")/.."
 if [ "${MESHES:-0}" = 1 ]; then
     dir=${DATA_DIR:-out/dataset-meshes}
     record=${RECORD:-assets/datasets/meshes-labels}
-    count=(--images 0 --mesh-dir assets/objects-train --mesh-images "${IMAGES:-1500}" --mesh-split train)
+    count=(--images 0 --mesh-dir assets/objects-train --mesh-images "${IMAGES:-600}" --mesh-split train)
 elif [ "${OBJECTS:-0}" = 1 ]; then
     dir=${DATA_DIR:-out/dataset-objects}
     record=${RECORD:-assets/datasets/objects-labels}
