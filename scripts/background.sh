@@ -1,10 +1,13 @@
 #!/usr/bin/env bash
 # Starts, or carries on, issue 28's long background work on this machine, in the order it needs:
 # the training dataset's pictures (remade from its label record on a machine without them, by the
-# build that labelled it), then the imported-object test split beside the trainings, three at a
-# time (TRAIN_JOBS) in train-all.sh's order (PMSGP's GR-ConvNet first, the next when one converges). Everything
-# resumes where the last machine saved (the label records in assets/datasets, the training
-# records in assets/training). Safe to run again: a finished image is not labelled again, a
+# build that labelled it), then the imported-object test split beside what follows; the
+# imported-mesh training set (out/dataset-meshes, its own build); then the trainings, three at a
+# time (TRAIN_JOBS) in train-all.sh's order (PMSGP's GR-ConvNet first, the next when one
+# converges), on both training sets together, each network fine-tuned from its run on the
+# procedural set (assets/training's best.pt; scripts/train/README.md, "Imported meshes to train
+# on") into out/runs-meshes. Everything resumes where the last machine saved (the label records
+# in assets/datasets, the training records in assets/training-meshes). Safe to run again: a finished image is not labelled again, a
 # converged network is skipped; but do not start a second copy while one runs.
 #   scripts/background.sh           start it; the log is out/background.log
 #   SAVE=1 scripts/background.sh    before a session ends: save every record for git (commit them)
@@ -13,12 +16,14 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 if [ "${SAVE:-0}" = 1 ]; then
-    scripts/train-all.sh
+    [ ! -d out/runs ] || scripts/train-all.sh
+    [ ! -d out/runs-meshes ] || RUNS_DIR=out/runs-meshes TRAIN_RECORD=assets/training-meshes scripts/train-all.sh
     [ ! -f out/dataset-objects/dataset.json ] || OBJECTS=1 scripts/dataset.sh
+    [ ! -f out/dataset-meshes/dataset.json ] || MESHES=1 scripts/dataset.sh
     exit 0
 fi
 export SAVE=0
-if pgrep -f 'pmsgp_train.train|dataset.pmsgp dataset|dataset-objects.pmsgp dataset' >/dev/null; then
+if pgrep -f 'pmsgp_train.train|dataset.pmsgp dataset|dataset-objects.pmsgp dataset|dataset-meshes.pmsgp dataset' >/dev/null; then
     echo "background.sh: a training or dataset is already running (pgrep -af pmsgp)" >&2
     exit 2
 fi
@@ -31,14 +36,17 @@ nohup nice -n 10 bash -c '
     # A new objects split (no record yet) is made by the binary of the training split, so both
     # hold the labels of one build; beside the trainings, below them.
     OBJECTS=1 RESUME=1 PMSGP_BIN=out/dataset.pmsgp nice -n 5 scripts/dataset.sh &
+    # The imported-mesh training set, by the build that has --mesh-split (its own record).
+    MESHES=1 RESUME=1 scripts/dataset.sh
     # One queue of three workers in train-all.sh order (GR-ConvNet, GG-CNN, GG-CNN2, then the
     # expensive two): when one network converges the next starts at once. Three on two cores
     # share them evenly, so the cheap GG-CNN2 learns beside the long GR-ConvNet-16 instead of
     # waiting sessions for a free core (scripts/train/README.md, "The cost of convergence").
-    JOBS=${TRAIN_JOBS:-3} scripts/train-all.sh
+    EXTRA_DATA=out/dataset-meshes INIT_RUNS=assets/training RUNS_DIR=out/runs-meshes \
+        TRAIN_RECORD=assets/training-meshes JOBS=${TRAIN_JOBS:-3} scripts/train-all.sh
     wait
 ' >> out/background.log 2>&1 &
-echo "background.sh: started (pid $!); progress in out/background.log, out/runs/*/train.log"
+echo "background.sh: started (pid $!); progress in out/background.log, out/runs-meshes/*/log.csv"
 # A reference rebuild (scripts/reference.sh) cut short by the end of a session carries on too,
 # with the binary it started with; REFERENCE=0 leaves it. It is done once its tables.md is there.
 if [ "${REFERENCE:-1}" = 1 ] && [ -x out/reference-run/pmsgp ] && [ ! -f out/reference-run/tables.md ] \

@@ -37,10 +37,11 @@
 # Validation holds VAL_IMAGES (default 200) training images out.
 # EXTRA_DATA (space-separated dataset folders, e.g. out/dataset-meshes) are trained on beside
 # DATA_DIR, their train splits pooled (pmsgp_train.train --dataset, repeated). INIT_RUNS (a runs
-# folder, e.g. out/runs) starts each network that has no checkpoint yet from INIT_RUNS/<arch>/
-# best.pt (--init: fine-tuning, named on the card); a resumed run keeps the start it had.
-# The fine-tuning of issue 28 on the imported-mesh training set:
-#   EXTRA_DATA=out/dataset-meshes INIT_RUNS=out/runs RUNS_DIR=out/runs-meshes \
+# folder or a training record, e.g. assets/training) starts each network that has no checkpoint
+# yet from INIT_RUNS/<arch>/best.pt (--init: fine-tuning, named on the card; a network with no
+# best.pt there starts from its seed); a resumed run keeps the start it had.
+# The fine-tuning of issue 28 on the imported-mesh training set (scripts/background.sh):
+#   EXTRA_DATA=out/dataset-meshes INIT_RUNS=assets/training RUNS_DIR=out/runs-meshes \
 #       TRAIN_RECORD=assets/training-meshes scripts/train-all.sh
 #
 # Across machines (a machine's files may not outlive its session): SAVE=1 copies each run's
@@ -99,8 +100,11 @@ for arch in $archs; do
     { [ -f "$out/checkpoint.pt" ] || [ -f "$out/partial.pt" ]; } && resume=(--resume)
     init=()
     if [ -n "${INIT_RUNS:-}" ] && [ ${#resume[@]} = 0 ]; then
-        [ -f "$INIT_RUNS/$arch/best.pt" ] || { echo "train-all.sh: $INIT_RUNS/$arch/best.pt: no run to start $arch from; skipped"; continue; }
-        init=(--init "$INIT_RUNS/$arch/best.pt")
+        if [ -f "$INIT_RUNS/$arch/best.pt" ]; then
+            init=(--init "$INIT_RUNS/$arch/best.pt")
+        else
+            echo "train-all.sh: no $INIT_RUNS/$arch/best.pt: $arch starts from its seed"
+        fi
     fi
     # At most JOBS trainings at once: wait for one to end before starting the next.
     while [ "$(jobs -rp | wc -l)" -ge "$jobs" ]; do wait -n || true; done
