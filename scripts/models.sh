@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # After scripts/train-all.sh: exports each trained network's best.pt to assets/models/<arch>.onnx
 # (SE-ResUNet with float16 weights, to stay near 33 MB), scores it with `pmsgp accuracy` on the
-# training dataset's whole test split, on the imported-object dataset's `objects` split and on the
-# committed assets/datasets/table-1-test, scores the model-free `antipodal` detector on the same
+# training dataset's whole test split, on the imported-object dataset's `objects` split, on the
+# imported-mesh training set's test split (when made) and on the committed
+# assets/datasets/table-1-test, scores the model-free `antipodal` detector on the same
 # three as the reference, and writes the model cards (assets/models/README.md) and models.json
 # from those files. A network with a committed file but no training run here
 # is scored again, its card kept otherwise. ARCHS limits it to some networks.
@@ -10,6 +11,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 data=${DATA_DIR:-out/dataset}
 objects=${OBJECTS_DIR:-out/dataset-objects}
+meshes=${MESHES_DIR:-out/dataset-meshes}
 runs=${RUNS_DIR:-out/runs}
 small=assets/datasets/table-1-test
 archs=${ARCHS:-ggcnn ggcnn2 grconvnet se-resunet fcgnet}
@@ -44,6 +46,7 @@ for arch in $archs; do
     score() { target/release/pmsgp accuracy --model "assets/models/$arch.onnx" --dataset "$1" --split "$2" --json "$acc/$arch-$3.json"; }
     score "$data" test test
     [ -d "$objects" ] && score "$objects" objects objects
+    [ -d "$meshes" ] && score "$meshes" test meshes
     score "$small" test small
 done
 # The model-free detector on the same splits: the reference each network's Acc is read against
@@ -51,6 +54,7 @@ done
 reference() { target/release/pmsgp accuracy --detector antipodal --dataset "$1" --split "$2" --json "$acc/antipodal-$3.json"; }
 reference "$data" test test
 [ -d "$objects" ] && reference "$objects" objects objects
+[ -d "$meshes" ] && reference "$meshes" test meshes
 reference "$small" test small
 images=$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["images"])' "$data/dataset.json")
 header=()

@@ -249,6 +249,7 @@ def card(
 ACC_LABELS = {
     "test": "Acc, the dataset's whole test split",
     "objects": "Acc, imported objects never trained on (`objects` split)",
+    "meshes": "Acc, the imported-mesh training set's test split (families trained on, piles not)",
     "small": "Acc, the committed split (assets/datasets/table-1-test; tests/models.rs checks it)",
 }
 
