@@ -450,6 +450,7 @@ fn first_difference<T: Serialize>(a: &T, b: &T, whole: &str) -> (String, String,
     let mut all = keys(&a);
     all.extend(keys(&b));
     all.sort();
+    all.dedup();
     let key = all
         .into_iter()
         .find(|k| a.get(k.as_str()) != b.get(k.as_str()))

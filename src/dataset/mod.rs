@@ -129,13 +129,6 @@ pub enum MeshSplit {
 }
 
 impl MeshSplit {
-    pub fn name(self) -> &'static str {
-        match self {
-            MeshSplit::Objects => "objects",
-            MeshSplit::Train => "train",
-        }
-    }
-
     pub fn is_objects(&self) -> bool {
         *self == MeshSplit::Objects
     }

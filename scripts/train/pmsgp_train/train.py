@@ -525,7 +525,9 @@ def _train(
         raise FileExistsError(f"{ckpt_path} exists: pass --resume to continue it, or choose another --out")
     else:
         if recipe.init is not None:
-            model.load_state_dict(initial_weights(recipe, dev))
+            weights, epoch = initial_weights(recipe, dev)
+            model.load_state_dict(weights)
+            recipe = dataclasses.replace(recipe, init_epoch=epoch)
         write_log(log_path, [])
     # An epoch cut short: carried on from its partial.pt when that is of the next epoch (one of
     # an epoch the checkpoint already holds is stale and dropped).
@@ -685,9 +687,9 @@ def _fill_val_plan(
     return best_key, best_epoch
 
 
-def initial_weights(recipe: Recipe, dev: torch.device) -> dict[str, Any]:
-    """The weights of `recipe.init`, checked to be this network's at this channel size and of
-    the epoch the recipe names (so a recipe says which weights it started from)."""
+def initial_weights(recipe: Recipe, dev: torch.device) -> tuple[dict[str, Any], int]:
+    """The weights of `recipe.init` and their epoch (which the recipe then records), checked to
+    be this network's at this channel size and, where the recipe names an epoch, of that one."""
     path = Path(str(recipe.init))
     if not path.is_file():
         raise DatasetError(f"{path}: --init: no such checkpoint")
@@ -698,7 +700,7 @@ def initial_weights(recipe: Recipe, dev: torch.device) -> dict[str, Any]:
             raise DatasetError(f"{path}: --init: a checkpoint of {key} {theirs.get(key)!r}, this run's is {getattr(recipe, key)!r}")
     if recipe.init_epoch is not None and int(ckpt.get("epoch", -1)) != recipe.init_epoch:
         raise DatasetError(f"{path}: --init: epoch {ckpt.get('epoch')}, the recipe names {recipe.init_epoch}")
-    return ckpt["model"]
+    return ckpt["model"], int(ckpt["epoch"])
 
 
 def _network(recipe: Recipe, dev: torch.device) -> torch.nn.Module:
@@ -711,8 +713,9 @@ def _check_resumable(ckpt: dict[str, Any], recipe: Recipe, sha: str) -> Recipe:
     """The recipe to go on with: `recipe`, checked to be the checkpoint's. The weights a run
     started from (`init`) matter only at its start, so a resumed run need not name them again:
     without `--init` it takes the checkpoint's."""
-    if recipe.init is None and ckpt["recipe"].get("init") is not None:
-        recipe = dataclasses.replace(recipe, init=ckpt["recipe"]["init"], init_epoch=ckpt["recipe"].get("init_epoch"))
+    saved = ckpt["recipe"]
+    if recipe.init in (None, saved.get("init")) and saved.get("init") is not None:
+        recipe = dataclasses.replace(recipe, init=saved["init"], init_epoch=saved.get("init_epoch"))
     if ckpt.get("format") != CHECKPOINT_FORMAT:
         raise ValueError(f"checkpoint format {ckpt.get('format')} is not {CHECKPOINT_FORMAT}")
     if ckpt["manifest_sha256"] != sha:
@@ -806,18 +809,10 @@ def recipe_from_args(a: argparse.Namespace) -> Recipe:
         regression=a.regression,
         lr_cuts=a.lr_cuts,
         lr_cut_factor=a.lr_cut_factor,
+        # Its epoch is read with its weights, when the run starts (train.initial_weights).
         init=str(a.init.resolve()) if a.init is not None else None,
-        init_epoch=init_epoch(a.init) if a.init is not None else None,
         **base,
     )
-
-
-def init_epoch(path: Path) -> int:
-    """The epoch of the checkpoint `--init` names (part of the recipe, so a resumed run is
-    checked to have started from the same weights)."""
-    if not path.is_file():
-        raise DatasetError(f"{path}: --init: no such checkpoint")
-    return int(torch.load(path, map_location="cpu", weights_only=False)["epoch"])
 
 
 def main(argv: Sequence[str] | None = None) -> int:
