@@ -93,7 +93,7 @@ struct PolicySpec {
     sam_decoder: Option<PathBuf>,
     #[serde(default)]
     detector_model: Option<PathBuf>,
-    /// The baselines' home-view crop, pixels.
+    /// The side of the baselines' home-view crops, pixels ([`crate::policy::baselines::CropSpec`]).
     #[serde(default)]
     crop: Option<u32>,
     #[serde(default)]

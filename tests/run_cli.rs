@@ -170,6 +170,47 @@ fn sampling_baselines_repeat_exactly_whatever_the_thread_count() {
     }
 }
 
+#[test]
+fn every_home_view_baseline_grasps_an_object_at_the_side_of_the_view() {
+    // One snack dropped 30 cm off the table's centre: inside the 1280 x 720 home view (it sees
+    // +-39 cm) but outside its centred 720 px square (columns 280-1000), which was all the
+    // baselines saw until they covered the view with squares: each planned nothing three
+    // times and the operator removed the object.
+    let d = tempfile::tempdir().unwrap();
+    let scene = d.path().join("edge.toml");
+    write(
+        &scene,
+        "name = \"edge\"\nseed = 3\n[objects]\ncount = 1\nmix = { snacks = 1 }\n[drop]\ncenter = [0.30, 0.0]\nsize = [0.04, 0.04]\n",
+    );
+    for policy in [
+        "quality-argmax",
+        "graspnet-planar-style",
+        "dexnet4-style",
+        "random-antipodal",
+        "mask-guided",
+    ] {
+        let out = d.path().join(policy);
+        let o = pmsgp_on(
+            "run",
+            &scene,
+            &["--policy", policy, "--trials", "1", "--renderer", "cpu"],
+            &out,
+            &[],
+        );
+        assert!(o.status.success(), "{policy}: {}", stderr(&o));
+        let (header, rows) = read_csv(&out.join("attempts.csv"));
+        let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+        let first = &rows[0];
+        assert_ne!(
+            first[col("failure_cause")],
+            "no_grasp",
+            "{policy} did not see the object"
+        );
+        let x: f32 = first[col("grasp_x")].parse().unwrap();
+        assert!(x > 1000.0, "{policy} planned at column {x}, not on the object");
+    }
+}
+
 fn expect_run_rejected(extra: &[&str], names: &[&str]) {
     let d = tempfile::tempdir().unwrap();
     let out = d.path().join("out");

@@ -1,9 +1,10 @@
 //! Where a dataset image is seen from, and the image itself: exactly what a detector is handed
 //! at that pose in a trial, plus the ground truth a trial hides (exact depth, instance ids).
 //!
-//! - [`ViewKind::Home`]: the baselines' input, the home view's centred crop
-//!   ([`CropSpec`], 720 px) resized to the detector's 224; for a lone object the camera is
-//!   first brought over it, as Cornell's images centre their object.
+//! - [`ViewKind::Home`]: the baselines' input, a 720 px square of the home view ([`CropSpec`];
+//!   the centred one, the baselines' other squares being the same scale) resized to the
+//!   detector's 224; for a lone object the camera is first brought over it, as Cornell's
+//!   images centre their object.
 //! - [`ViewKind::Aligned`]: PMSGP's input, the central 224-px block of a view aligned over one
 //!   object (TVA brings the camera over the pile's topmost point; here over the chosen object,
 //!   with TVA's residual error), every pixel off that object painted white as PMSGP paints what

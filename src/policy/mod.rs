@@ -255,8 +255,8 @@ pub struct PolicyConfig {
     pub detector: String,
     #[serde(flatten)]
     pub models: crate::onnx::ModelFiles,
-    /// The home-view crop of the baselines, image pixels (resized to the detector's input);
-    /// None: [`baselines::CropSpec`]'s default.
+    /// The side of the baselines' home-view crops, image pixels (squares covering the home
+    /// image, each resized to the detector's input); None: [`baselines::CropSpec`]'s default.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub crop: Option<u32>,
 }

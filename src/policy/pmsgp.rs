@@ -10,11 +10,11 @@
 //!    candidate, MGA's mask and depth tests, g* nearest the camera, OGR.
 //!
 //! Ablations (each a [`super::REGISTRY`] entry with its stages): `pmsgp-no-tva` (no camera moves; the prompt is the best-quality pixel of the
-//! detector on the home view's centre crop over the pile, and the block is the home image's
+//! detector on the home view's crops (the baselines'), and the block is the home image's
 //! 224 around it), `pmsgp-no-cps` (M_r = M_f), `pmsgp-no-msp` (the best-quality
 //! candidate, no GAC, MGA or OGR), `pmsgp-no-gac`, `pmsgp-no-ogr`.
 
-use super::baselines::{CropSpec, HomeCrop};
+use super::baselines::{best_of, CropSpec, HomeCrop};
 use super::debug::{render as render_trace, PlanTrace};
 use super::tva::{align, TvaSpec};
 use super::{Observation, Policy, View};
@@ -416,30 +416,37 @@ impl Policy for PmsgpPolicy {
             (view, block, c)
         } else {
             // No camera moves: the prompt is the best-quality pixel of the detector run on the
-            // home view's centre crop over the pile (the baselines' crop), and the block is
-            // the home image's 224 around it, rendered from where the camera is, inside the
-            // context square around the same pixel.
-            let crop = HomeCrop::take(obs, &CropSpec::default())?;
-            let maps = self.detector.detect(&crop.input(gripper))?;
-            let Some(k) = maps
-                .quality
-                .iter()
-                .enumerate()
-                .filter(|(_, &q)| q > 0.0)
-                .max_by(|a, b| a.1.total_cmp(b.1).then(b.0.cmp(&a.0)))
-                .map(|(k, _)| k)
-            else {
-                return Ok(None);
-            };
-            let n = crop.size as usize;
-            let at = crop.to_image(&ImageGrasp {
-                x: (k % n) as f32 + 0.5,
-                y: (k / n) as f32 + 0.5,
+            // home view's crops (the baselines'), and the block is the home image's 224 around
+            // it, rendered from where the camera is, inside the context square around the same
+            // pixel.
+            let crops = HomeCrop::cover(obs, &CropSpec::default())?;
+            let inputs: Vec<_> = crops.iter().map(|c| c.input(gripper)).collect();
+            let maps = self.detector.detect_batch(&inputs)?;
+            let pixel = |n: u32, k: usize| ImageGrasp {
+                x: (k % n as usize) as f32 + 0.5,
+                y: (k / n as usize) as f32 + 0.5,
                 w: 0.0,
                 h: 0.0,
                 theta: 0.0,
                 quality: 0.0,
+            };
+            // Each crop's best owned pixel (the first of equals), then the best of the crops.
+            let found = crops.iter().zip(&maps).map(|(crop, m)| {
+                m.quality
+                    .iter()
+                    .enumerate()
+                    .filter(|(k, &q)| {
+                        q > 0.0 && {
+                            let p = pixel(m.size, *k);
+                            crop.owns(p.x, p.y)
+                        }
+                    })
+                    .max_by(|a, b| a.1.total_cmp(b.1).then(b.0.cmp(&a.0)))
+                    .map(|(k, &q)| (pixel(m.size, k), q))
             });
+            let Some(at) = best_of(&crops, found) else {
+                return Ok(None);
+            };
             let intrinsics = obs.camera().intrinsics;
             let around = |side: u32| {
                 let b = side.min(intrinsics.width).min(intrinsics.height);

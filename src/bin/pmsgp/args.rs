@@ -112,8 +112,8 @@ pub(crate) struct PolicyArgs {
     /// A GR-ConvNet-format ONNX model (1x4x224x224 -> quality, cos, sin, width).
     #[arg(long, value_name = "FILE")]
     pub(crate) detector_model: Option<PathBuf>,
-    /// The baselines' centre crop of the home image, pixels, resized to the detector's 224
-    /// (default 720; GG-CNN's real-time path used 400).
+    /// The side of the squares, pixels, that the baselines cover the home image with, each
+    /// resized to the detector's 224 (default 720: two squares; GG-CNN's real-time path used 400).
     #[arg(long, value_name = "PX")]
     pub(crate) crop: Option<u32>,
 }

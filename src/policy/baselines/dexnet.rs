@@ -11,7 +11,7 @@
 //! sets the depth (the parameter is recorded as such).
 
 use super::cem::{cem, CemSpec};
-use super::{CropSpec, HomeCrop};
+use super::{best_of, CropSpec, HomeCrop};
 use crate::detect::antipodal::{Antipodal, Scorer};
 use crate::error::Result;
 use crate::grasp::ImageGrasp;
@@ -172,26 +172,43 @@ impl Policy for Dexnet4Style {
     fn plan(&mut self, obs: &mut Observation) -> Result<Option<ImageGrasp>> {
         let mut rng = obs.policy_rng();
         let gripper = obs.gripper();
-        let crop = HomeCrop::take(obs, &self.crop)?;
+        let crops = HomeCrop::cover(obs, &self.crop)?;
+        // Each crop's own CEM, in order from one generator, so runs repeat exactly.
+        let found: Vec<_> = crops
+            .iter()
+            .map(|crop| self.plan_crop(crop, gripper, &mut rng))
+            .collect();
+        Ok(best_of(&crops, found))
+    }
+}
+
+impl Dexnet4Style {
+    /// The sampler and CEM on one crop (seeds in its own part): the best grasp in crop pixels
+    /// and its robust score, or none.
+    fn plan_crop(
+        &self,
+        crop: &HomeCrop,
+        gripper: &crate::execution::GripperSpec,
+        rng: &mut Rng,
+    ) -> Option<(ImageGrasp, f64)> {
         let spec = Antipodal {
             friction: self.sampler.friction,
             ..Antipodal::default()
         };
-        let Some(scorer) = Scorer::new(spec, &crop.input(gripper)) else {
-            return Ok(None);
-        };
+        let scorer = Scorer::new(spec, &crop.input(gripper))?;
         let n = crop.size as usize;
-        let seeds = antipodal_pairs(
+        let mut seeds = antipodal_pairs(
             &crop.depth,
             n,
             crop.fx,
             gripper.stroke,
             &self.sampler,
             self.cem.seeds,
-            &mut rng,
+            rng,
         );
+        seeds.retain(|g| crop.owns(g.x, g.y));
         if seeds.is_empty() {
-            return Ok(None);
+            return None;
         }
         // Common random numbers: the same pose noise for every grasp of this plan, so that the
         // score is a fixed function CEM can climb.
@@ -202,7 +219,7 @@ impl Policy for Dexnet4Style {
             Normal::new(0.0, self.robust.sigma_rotation_deg.to_radians().max(1e-6)).expect("finite sigma"),
         );
         let noise: Vec<(f32, f32, f32)> = (0..self.robust.samples.max(1))
-            .map(|_| (pos.sample(&mut rng), pos.sample(&mut rng), rot.sample(&mut rng)))
+            .map(|_| (pos.sample(rng), pos.sample(rng), rot.sample(rng)))
             .collect();
         let robust = |g: &PairGrasp| -> f64 {
             noise
@@ -213,25 +230,26 @@ impl Policy for Dexnet4Style {
         };
         let mut score = |f: &[f64]| robust(&grasp_of(f));
         let seeds: Vec<Vec<f64>> = seeds.iter().map(features).collect();
-        let Some((best, q)) = cem(seeds, &mut score, &self.cem, &mut rng) else {
-            return Ok(None);
-        };
+        let (best, q) = cem(seeds, &mut score, &self.cem, rng)?;
         if q <= 0.0 {
-            return Ok(None);
+            return None;
         }
         let g = grasp_of(&best);
         let (_, width) = scorer.score(g.x, g.y, g.theta);
         if width <= 0.0 {
-            return Ok(None);
+            return None;
         }
-        Ok(Some(crop.to_image(&ImageGrasp {
-            x: g.x.floor() + 0.5,
-            y: g.y.floor() + 0.5,
-            w: width,
-            h: width / 2.0,
-            theta: crate::grasp::wrap_half_turn(g.theta),
-            quality: q as f32,
-        })))
+        Some((
+            ImageGrasp {
+                x: g.x.floor() + 0.5,
+                y: g.y.floor() + 0.5,
+                w: width,
+                h: width / 2.0,
+                theta: crate::grasp::wrap_half_turn(g.theta),
+                quality: q as f32,
+            },
+            q,
+        ))
     }
 }
 

@@ -5,9 +5,10 @@
 //! nearer the camera by more than `occlusion_step` lies on top); the detector's candidates are
 //! kept only inside instances nothing lies on, and the best quality is executed.
 
-use super::{CropSpec, HomeCrop};
+use super::{best_of, CropSpec, HomeCrop};
 use crate::detect::{candidates, GraspDetector};
 use crate::error::Result;
+use crate::execution::GripperSpec;
 use crate::grasp::ImageGrasp;
 use crate::policy::{Observation, Policy};
 use crate::segment::{SegmentInput, Segmenter};
@@ -141,29 +142,45 @@ impl Policy for MaskGuided {
 
     fn plan(&mut self, obs: &mut Observation) -> Result<Option<ImageGrasp>> {
         let gripper = obs.gripper();
-        let crop = HomeCrop::take(obs, &self.crop)?;
-        // Instance ids only for an oracle segmenter, resized to the crop (nearest).
-        let ids: Option<Vec<u32>> = if self.is_oracle() {
-            let full = obs.ground_truth_ids()?;
-            let w = crop.view.region.width;
-            Some(
-                (0..crop.size * crop.size)
-                    .map(|k| {
-                        let (x, y) = (k % crop.size, k / crop.size);
-                        let (sx, sy) = ((x as f32 + 0.5) * crop.scale, (y as f32 + 0.5) * crop.scale);
-                        full[(sy as u32 * w + sx as u32) as usize]
-                    })
-                    .collect(),
-            )
-        } else {
-            None
-        };
+        let crops = HomeCrop::cover(obs, &self.crop)?;
+        let width = obs.camera().intrinsics.width;
+        let mut found = Vec::with_capacity(crops.len());
+        for crop in &crops {
+            // Instance ids only for an oracle segmenter, resized to the crop (nearest).
+            let ids: Option<Vec<u32>> = if self.is_oracle() {
+                let full = obs.ground_truth_ids()?;
+                Some(
+                    (0..crop.size * crop.size)
+                        .map(|k| {
+                            let (x, y) = crop.image_pixel(k % crop.size, k / crop.size);
+                            full[(y * width + x) as usize]
+                        })
+                        .collect(),
+                )
+            } else {
+                None
+            };
+            found.push(self.plan_crop(crop, ids.as_deref(), gripper)?);
+        }
+        Ok(best_of(&crops, found))
+    }
+}
+
+impl MaskGuided {
+    /// Segment everything in one crop and take the best candidate on an unoccluded instance
+    /// that the crop owns (crop pixels, with its quality).
+    fn plan_crop(
+        &mut self,
+        crop: &HomeCrop,
+        ids: Option<&[u32]>,
+        gripper: &GripperSpec,
+    ) -> Result<Option<(ImageGrasp, f32)>> {
         let input = SegmentInput {
             width: crop.size,
             height: crop.size,
             rgb: &crop.rgb,
             depth: &crop.depth,
-            ids: ids.as_deref(),
+            ids,
         };
         let table = crop.view.camera.world_from_camera.translation.z;
         let (labels, count) = segment_all(self.segmenter.as_mut(), &input, table, &self.spec)?;
@@ -172,9 +189,9 @@ impl Policy for MaskGuided {
         let n = crop.size as usize;
         let best = candidates(&maps, &self.detector.peak_spec()).into_iter().find(|g| {
             let k = (g.y as usize).min(n - 1) * n + (g.x as usize).min(n - 1);
-            labels[k] != 0 && !below[labels[k] as usize]
+            crop.owns(g.x, g.y) && labels[k] != 0 && !below[labels[k] as usize]
         });
-        Ok(best.map(|g| crop.to_image(&g)))
+        Ok(best.map(|g| (g, g.quality)))
     }
 }
 

@@ -9,8 +9,9 @@
 //! - [`mask_guided`]: `mask-guided`, segment everything, keep unoccluded instances;
 //! - [`dexnet`]: `dexnet4-style`, Dex-Net 4.0's antipodal sampler and cross-entropy method.
 //!
-//! All plan on the home view without moving the camera, through [`HomeCrop`]: a square centre
-//! crop covering the pile, resized to the detector's input.
+//! All plan on the home view without moving the camera, through [`HomeCrop::cover`]: the
+//! fewest squares that cover the home image, each resized to the detector's input, each
+//! owning the pixels nearest its centre; a plan takes the best of its squares' grasps.
 
 pub mod cem;
 pub mod dexnet;
@@ -28,10 +29,12 @@ use crate::grasp::ImageGrasp;
 use image::{ImageBuffer, Luma, Rgb};
 use serde::Serialize;
 
-/// The home-view crop: `crop` pixels square at the image centre (clamped to the image),
-/// resized to `input` pixels, as GG-CNN's real-time path crops 400 and resizes to 300. The
-/// default 720, the largest centred square of the home image, covers 45 cm of the table (the
-/// drop area is 56 x 36 cm); 224 is the detectors' input.
+/// The home-view crops: squares of `crop` pixels (clamped to the image) that cover the home
+/// image, each resized to `input` pixels, as GG-CNN's real-time path crops 400 and resizes to
+/// 300. The default 720 is the image's height: two squares, 45 cm of table each at 0.4 m,
+/// cover the 1280 x 720 view (79 x 45 cm; the drop area is 56 x 36 cm). One centred square
+/// left the view's outer 17 cm on each side unseen by every baseline, where a pile's edge lies
+/// (ARCHITECTURE.md, "Baselines"). 224 is the detectors' input.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct CropSpec {
     pub crop: u32,
@@ -55,17 +58,27 @@ pub struct HomeCrop {
     pub depth: Vec<f32>,
     /// Focal length in crop pixels.
     pub fx: f32,
+    /// The image pixels this crop plans for (image coordinates): where crops overlap, each
+    /// pixel belongs to the crop whose centre is nearest, so no pixel is sampled twice.
+    pub own: Region,
 }
 
 impl HomeCrop {
-    /// Renders the crop region at the home pose and resizes it (bilinear, colour and depth).
-    pub fn take(obs: &mut Observation, spec: &CropSpec) -> Result<HomeCrop> {
-        let region = Region::centred(&obs.camera().intrinsics, spec.crop);
-        let view = obs.render(region)?.clone();
-        Ok(Self::of(view, spec.input))
+    /// Renders the home image once and cuts it into the squares of [`cover`], each resized
+    /// (bilinear, colour and depth), in row-major order.
+    pub fn cover(obs: &mut Observation, spec: &CropSpec) -> Result<Vec<HomeCrop>> {
+        let k = obs.camera().intrinsics;
+        let full = obs.render(Region::full(&k))?;
+        Ok(cover(k.width, k.height, spec.crop)
+            .into_iter()
+            .map(|(square, own)| HomeCrop {
+                own,
+                ..Self::of(cut(full, square), spec.input)
+            })
+            .collect())
     }
 
-    /// The crop of a rendered (square) view.
+    /// The crop of a rendered (square) view; it owns the whole view.
     pub fn of(view: View, size: u32) -> HomeCrop {
         let side = view.region.width.min(view.region.height);
         let scale = side as f32 / size as f32;
@@ -76,6 +89,7 @@ impl HomeCrop {
             resize(&view, side, size)
         };
         HomeCrop {
+            own: view.region,
             view,
             size,
             scale,
@@ -83,6 +97,24 @@ impl HomeCrop {
             depth,
             fx,
         }
+    }
+
+    /// Whether a crop point (a grasp's centre) is this crop's to plan: it falls in [`Self::own`].
+    pub fn owns(&self, x: f32, y: f32) -> bool {
+        let (x, y) = (
+            self.view.region.x as f32 + x * self.scale,
+            self.view.region.y as f32 + y * self.scale,
+        );
+        let o = self.own;
+        (o.x as f32..(o.x + o.width) as f32).contains(&x) && (o.y as f32..(o.y + o.height) as f32).contains(&y)
+    }
+
+    /// The image pixel under a crop pixel's centre.
+    pub fn image_pixel(&self, x: u32, y: u32) -> (u32, u32) {
+        let r = self.view.region;
+        let at =
+            |v: u32, offset: u32, len: u32| (offset + ((v as f32 + 0.5) * self.scale) as u32).min(offset + len - 1);
+        (at(x, r.x, r.width), at(y, r.y, r.height))
     }
 
     /// The crop as a detector's input, for `gripper`.
@@ -112,6 +144,84 @@ impl HomeCrop {
     pub fn depth_at(&self, x: f32, y: f32) -> f32 {
         crate::msp::depth_at(&self.depth, self.size, (x, y))
     }
+}
+
+/// The squares of `side` pixels (clamped to the image) that cover a `width x height` image,
+/// row-major, each with the part of the image it owns: along each axis the fewest squares that
+/// reach both edges, spread evenly (one centred where a square spans the axis), and each pixel
+/// owned by the square whose centre is nearest.
+pub fn cover(width: u32, height: u32, side: u32) -> Vec<(Region, Region)> {
+    let side = side.min(width).min(height).max(1);
+    let (xs, ys) = (spans(width, side), spans(height, side));
+    ys.iter()
+        .flat_map(|&(y, oy, oh)| {
+            xs.iter().map(move |&(x, ox, ow)| {
+                (
+                    Region {
+                        x,
+                        y,
+                        width: side,
+                        height: side,
+                    },
+                    Region {
+                        x: ox,
+                        y: oy,
+                        width: ow,
+                        height: oh,
+                    },
+                )
+            })
+        })
+        .collect()
+}
+
+/// Along one axis of `len` pixels: each square's offset, and the start and length it owns.
+fn spans(len: u32, side: u32) -> Vec<(u32, u32, u32)> {
+    let n = len.div_ceil(side);
+    if n <= 1 {
+        return vec![((len - side) / 2, 0, len)];
+    }
+    let offsets: Vec<u32> = (0..n).map(|i| (i * (len - side) + (n - 1) / 2) / (n - 1)).collect();
+    // Owned parts meet halfway between neighbouring centres.
+    let mut bounds = vec![0];
+    bounds.extend(offsets.windows(2).map(|w| (w[0] + w[1] + side) / 2));
+    bounds.push(len);
+    offsets
+        .iter()
+        .zip(bounds.windows(2))
+        .map(|(&o, b)| (o, b[0], b[1] - b[0]))
+        .collect()
+}
+
+/// The part `r` (image coordinates, inside `v`) of a rendered view.
+fn cut(v: &View, r: Region) -> View {
+    let (w, x0, y0) = (v.region.width, r.x - v.region.x, r.y - v.region.y);
+    let pick = |k: u32| ((y0 + k / r.width) * w + x0 + k % r.width) as usize;
+    let n = r.width * r.height;
+    View {
+        camera: v.camera,
+        region: r,
+        rgb: (0..n).map(|k| v.rgb[pick(k)]).collect(),
+        depth: (0..n).map(|k| v.depth[pick(k)]).collect(),
+        ids: v.ids.as_ref().map(|ids| (0..n).map(|k| ids[pick(k)]).collect()),
+    }
+}
+
+/// The best of each crop's grasp (crop pixels, with a score): the highest score, the first
+/// crop on a tie. Mapped to image pixels.
+pub fn best_of<T: PartialOrd + Copy>(
+    crops: &[HomeCrop],
+    grasps: impl IntoIterator<Item = Option<(ImageGrasp, T)>>,
+) -> Option<ImageGrasp> {
+    let mut best: Option<(usize, ImageGrasp, T)> = None;
+    for (i, found) in grasps.into_iter().enumerate() {
+        if let Some((g, score)) = found {
+            if best.as_ref().is_none_or(|b| score > b.2) {
+                best = Some((i, g, score));
+            }
+        }
+    }
+    best.map(|(i, g, _)| crops[i].to_image(&g))
 }
 
 fn resize(view: &View, side: u32, size: u32) -> (Vec<[u8; 3]>, Vec<f32>) {
@@ -211,21 +321,26 @@ pub(crate) mod tests {
 
     /// A square view `n` px with the given depth (table 0.4 m) and grey colour.
     pub fn view_of(n: u32, depth: impl Fn(u32, u32) -> f32) -> View {
+        view_sized(n, n, depth)
+    }
+
+    /// A whole `w x h` image of a camera at home (fx 645, 0.4 m), grey, with the given depth.
+    fn view_sized(w: u32, h: u32, depth: impl Fn(u32, u32) -> f32) -> View {
         let spec = crate::scene::CameraSpec {
-            width: n,
-            height: n,
+            width: w,
+            height: h,
             fx: 645.0,
             fy: 645.0,
-            cx: n as f32 / 2.0,
-            cy: n as f32 / 2.0,
+            cx: w as f32 / 2.0,
+            cy: h as f32 / 2.0,
             home: [0.0, 0.0, 0.4],
         };
         let (k, camera) = (Intrinsics::from_spec(&spec), Camera::home(&spec));
         View {
             camera,
             region: Region::full(&k),
-            rgb: vec![[128; 3]; (n * n) as usize],
-            depth: (0..n * n).map(|k| depth(k % n, k / n)).collect(),
+            rgb: vec![[128; 3]; (w * h) as usize],
+            depth: (0..w * h).map(|k| depth(k % w, k / w)).collect(),
             ids: None,
         }
     }
@@ -247,6 +362,123 @@ pub(crate) mod tests {
             quality: 0.9,
         });
         assert_eq!((g.x, g.y, g.w, g.h, g.theta), (20.0, 40.0, 60.0, 30.0, 0.3));
+    }
+
+    #[test]
+    fn two_squares_cover_the_home_image_and_split_it_at_its_middle() {
+        let sq = |x, y, width, height| Region { x, y, width, height };
+        assert_eq!(
+            cover(1280, 720, 720),
+            vec![
+                (sq(0, 0, 720, 720), sq(0, 0, 640, 720)),
+                (sq(560, 0, 720, 720), sq(640, 0, 640, 720))
+            ]
+        );
+        // A square that spans the image: one, centred, owning everything (the old centre crop).
+        assert_eq!(cover(720, 720, 900), vec![(sq(0, 0, 720, 720), sq(0, 0, 720, 720))]);
+        // A square larger than the image's short side is clamped to it.
+        assert_eq!(cover(1280, 720, 1280), cover(1280, 720, 720));
+    }
+
+    #[test]
+    fn the_squares_reach_every_pixel_and_each_pixel_has_one_owner_inside_its_square() {
+        for (w, h, side) in [
+            (1280, 720, 720),
+            (1280, 720, 400),
+            (640, 480, 224),
+            (300, 200, 97),
+            (224, 224, 224),
+        ] {
+            let tiles = cover(w, h, side);
+            let mut owners = vec![0u8; (w * h) as usize];
+            let mut seen = vec![false; (w * h) as usize];
+            for (sq, own) in &tiles {
+                assert!(sq.x + sq.width <= w && sq.y + sq.height <= h, "{sq:?} leaves {w} x {h}");
+                assert!(
+                    own.x >= sq.x && own.x + own.width <= sq.x + sq.width,
+                    "{own:?} outside {sq:?}"
+                );
+                assert!(
+                    own.y >= sq.y && own.y + own.height <= sq.y + sq.height,
+                    "{own:?} outside {sq:?}"
+                );
+                for y in sq.y..sq.y + sq.height {
+                    for x in sq.x..sq.x + sq.width {
+                        seen[(y * w + x) as usize] = true;
+                    }
+                }
+                for y in own.y..own.y + own.height {
+                    for x in own.x..own.x + own.width {
+                        owners[(y * w + x) as usize] += 1;
+                    }
+                }
+            }
+            assert!(seen.iter().all(|&s| s), "{w} x {h} by {side}: a pixel no square sees");
+            assert!(
+                owners.iter().all(|&n| n == 1),
+                "{w} x {h} by {side}: a pixel owned {:?} times",
+                owners.iter().find(|&&n| n != 1)
+            );
+        }
+    }
+
+    #[test]
+    fn a_cut_square_keeps_its_pixels_and_owns_only_its_half() {
+        // A 1280 x 720 view whose depth and ids encode the column; the right square starts at 560.
+        let full = View {
+            ids: Some((0..1280 * 720).map(|i| i % 1280).collect()),
+            ..view_sized(1280, 720, |x, _| 0.3 + x as f32 * 1e-4)
+        };
+        let (square, own) = cover(1280, 720, 720)[1];
+        let crop = HomeCrop {
+            own,
+            ..HomeCrop::of(cut(&full, square), 720)
+        };
+        assert_eq!(crop.view.region, square);
+        assert!((crop.depth_at(0.5, 10.5) - (0.3 + 560.0 * 1e-4)).abs() < 1e-6);
+        assert_eq!(crop.view.ids.as_ref().map(|ids| ids[5]), Some(565));
+        assert_eq!(crop.image_pixel(5, 3), (565, 3));
+        // Image column 639 is the left square's, 640 this one's.
+        assert!(!crop.owns(79.5, 10.0) && crop.owns(80.5, 10.0));
+        assert_eq!(
+            crop.to_image(&ImageGrasp {
+                x: 80.5,
+                y: 1.0,
+                w: 0.0,
+                h: 0.0,
+                theta: 0.0,
+                quality: 0.0
+            })
+            .x,
+            640.5
+        );
+    }
+
+    #[test]
+    fn the_best_of_the_crops_is_the_highest_score_mapped_from_its_own_crop() {
+        let full = view_of(448, |_, _| 0.4);
+        let tiles: Vec<HomeCrop> = cover(448, 448, 224)
+            .into_iter()
+            .map(|(sq, own)| HomeCrop {
+                own,
+                ..HomeCrop::of(cut(&full, sq), 224)
+            })
+            .collect();
+        let g = |q: f32| ImageGrasp {
+            x: 10.0,
+            y: 20.0,
+            w: 30.0,
+            h: 15.0,
+            theta: 0.1,
+            quality: q,
+        };
+        let best = best_of(
+            &tiles,
+            [Some((g(0.5), 0.5)), None, Some((g(0.9), 0.9)), Some((g(0.9), 0.9))],
+        );
+        // The third square (row-major: bottom left) wins the tie with the fourth.
+        assert_eq!(best.map(|b| (b.x, b.y, b.quality)), Some((10.0, 244.0, 0.9)));
+        assert_eq!(best_of::<f32>(&tiles, [None, None, None, None]), None);
     }
 
     /// A 720 px crop resized to 224 (the baselines' 3.2x), depth only.

@@ -5,7 +5,7 @@
 //! translation and rotation thresholds in the image plane), a collision check of both finger
 //! footprints against the depth image, and the best-quality survivor.
 
-use super::{fingers_clear, CropSpec, HomeCrop};
+use super::{best_of, fingers_clear, CropSpec, HomeCrop};
 use crate::detect::{GraspDetector, GraspMaps};
 use crate::error::Result;
 use crate::grasp::ImageGrasp;
@@ -131,13 +131,20 @@ impl Policy for GraspnetPlanar {
 
     fn plan(&mut self, obs: &mut Observation) -> Result<Option<ImageGrasp>> {
         let gripper = obs.gripper();
-        let crop = HomeCrop::take(obs, &self.crop)?;
-        let maps = self.detector.detect(&crop.input(gripper))?;
-        let kept = nms(&dense(&maps, &self.spec), &self.spec);
-        Ok(kept
-            .iter()
-            .find(|g| fingers_clear(&crop, g, gripper, self.spec.clearance))
-            .map(|g| crop.to_image(g)))
+        let crops = HomeCrop::cover(obs, &self.crop)?;
+        let inputs: Vec<_> = crops.iter().map(|c| c.input(gripper)).collect();
+        let maps = self.detector.detect_batch(&inputs)?;
+        let found = crops.iter().zip(&maps).map(|(crop, maps)| {
+            let own: Vec<ImageGrasp> = dense(maps, &self.spec)
+                .into_iter()
+                .filter(|g| crop.owns(g.x, g.y))
+                .collect();
+            nms(&own, &self.spec)
+                .into_iter()
+                .find(|g| fingers_clear(crop, g, gripper, self.spec.clearance))
+                .map(|g| (g, g.quality))
+        });
+        Ok(best_of(&crops, found))
     }
 }
 

@@ -1,9 +1,10 @@
 //! `quality-argmax`: quality-score sampling, the grasp selection of GG-CNN, GG-CNN2,
 //! GR-ConvNet, SE-ResUNet and FCGnet (the paper's first group) and of PMSGP without MSP. The
-//! camera stays at home; the detector runs once on the centre crop; the best-quality candidate
-//! (after the detector's own peak picking) is executed. No segmentation, no alignment.
+//! camera stays at home; the detector runs once on each crop of the home view (one batch); the
+//! best-quality candidate (after the detector's own peak picking) is executed. No segmentation,
+//! no alignment.
 
-use super::{CropSpec, HomeCrop};
+use super::{best_of, CropSpec, HomeCrop};
 use crate::detect::{candidates, GraspDetector};
 use crate::error::Result;
 use crate::execution::GripperSpec;
@@ -24,14 +25,22 @@ impl QualityArgmax {
     }
 }
 
-/// The best candidate of `detector` on `crop`, in crop pixels.
+/// The best candidate of `detector` over `crops` (each crop's own part), in image pixels.
 pub fn best_candidate(
     detector: &mut dyn GraspDetector,
-    crop: &HomeCrop,
+    crops: &[HomeCrop],
     gripper: &GripperSpec,
 ) -> Result<Option<ImageGrasp>> {
-    let maps = detector.detect(&crop.input(gripper))?;
-    Ok(candidates(&maps, &detector.peak_spec()).first().copied())
+    let inputs: Vec<_> = crops.iter().map(|c| c.input(gripper)).collect();
+    let maps = detector.detect_batch(&inputs)?;
+    let peaks = detector.peak_spec();
+    let found = crops.iter().zip(&maps).map(|(crop, maps)| {
+        candidates(maps, &peaks)
+            .into_iter()
+            .find(|g| crop.owns(g.x, g.y))
+            .map(|g| (g, g.quality))
+    });
+    Ok(best_of(crops, found))
 }
 
 impl Policy for QualityArgmax {
@@ -49,7 +58,7 @@ impl Policy for QualityArgmax {
 
     fn plan(&mut self, obs: &mut Observation) -> Result<Option<ImageGrasp>> {
         let gripper = obs.gripper();
-        let crop = HomeCrop::take(obs, &self.crop)?;
-        Ok(best_candidate(self.detector.as_mut(), &crop, gripper)?.map(|g| crop.to_image(&g)))
+        let crops = HomeCrop::cover(obs, &self.crop)?;
+        best_candidate(self.detector.as_mut(), &crops, gripper)
     }
 }

@@ -29,22 +29,38 @@ impl Policy for RandomAntipodal {
     fn plan(&mut self, obs: &mut Observation) -> Result<Option<ImageGrasp>> {
         let mut rng = obs.policy_rng();
         let gripper = obs.gripper();
-        let crop = HomeCrop::take(obs, &self.crop)?;
-        let maps = self.detector.detect(&crop.input(gripper))?;
-        let valid: Vec<usize> = (0..maps.quality.len()).filter(|&k| maps.quality[k] > 0.0).collect();
+        let crops = HomeCrop::cover(obs, &self.crop)?;
+        let inputs: Vec<_> = crops.iter().map(|c| c.input(gripper)).collect();
+        let maps = self.detector.detect_batch(&inputs)?;
+        let at = |maps: &crate::detect::GraspMaps, k: usize| {
+            let n = maps.size as usize;
+            ImageGrasp {
+                x: (k % n) as f32 + 0.5,
+                y: (k / n) as f32 + 0.5,
+                w: maps.width[k],
+                h: maps.width[k] / 2.0,
+                theta: maps.angle[k],
+                quality: maps.quality[k],
+            }
+        };
+        // Uniform over every pixel with a grasp, each counted once (in the crop that owns it).
+        let valid: Vec<(usize, usize)> = maps
+            .iter()
+            .enumerate()
+            .flat_map(|(i, m)| {
+                (0..m.quality.len())
+                    .filter(move |&k| m.quality[k] > 0.0)
+                    .map(move |k| (i, k))
+            })
+            .filter(|&(i, k)| {
+                let g = at(&maps[i], k);
+                crops[i].owns(g.x, g.y)
+            })
+            .collect();
         if valid.is_empty() {
             return Ok(None);
         }
-        let k = valid[rng.random_range(0..valid.len())];
-        let n = maps.size as usize;
-        let g = ImageGrasp {
-            x: (k % n) as f32 + 0.5,
-            y: (k / n) as f32 + 0.5,
-            w: maps.width[k],
-            h: maps.width[k] / 2.0,
-            theta: maps.angle[k],
-            quality: maps.quality[k],
-        };
-        Ok(Some(crop.to_image(&g)))
+        let (i, k) = valid[rng.random_range(0..valid.len())];
+        Ok(Some(crops[i].to_image(&at(&maps[i], k))))
     }
 }
