@@ -14,7 +14,7 @@
 //! 224 around it), `pmsgp-no-cps` (M_r = M_f), `pmsgp-no-msp` (the best-quality
 //! candidate, no GAC, MGA or OGR), `pmsgp-no-gac`, `pmsgp-no-ogr`.
 
-use super::baselines::{best_of, CropSpec, HomeCrop};
+use super::baselines::{best_of, detect_all, CropSpec, HomeCrop};
 use super::debug::{render as render_trace, PlanTrace};
 use super::tva::{align, TvaSpec};
 use super::{Observation, Policy, View};
@@ -420,8 +420,7 @@ impl Policy for PmsgpPolicy {
             // it, rendered from where the camera is, inside the context square around the same
             // pixel.
             let crops = HomeCrop::cover(obs, &CropSpec::default())?;
-            let inputs: Vec<_> = crops.iter().map(|c| c.input(gripper)).collect();
-            let maps = self.detector.detect_batch(&inputs)?;
+            let maps = detect_all(self.detector.as_mut(), &crops, gripper)?;
             let pixel = |n: u32, k: usize| ImageGrasp {
                 x: (k % n as usize) as f32 + 0.5,
                 y: (k / n as usize) as f32 + 0.5,
@@ -435,12 +434,7 @@ impl Policy for PmsgpPolicy {
                 m.quality
                     .iter()
                     .enumerate()
-                    .filter(|(k, &q)| {
-                        q > 0.0 && {
-                            let p = pixel(m.size, *k);
-                            crop.owns(p.x, p.y)
-                        }
-                    })
+                    .filter(|(k, &q)| q > 0.0 && crop.owns_index(*k))
                     .max_by(|a, b| a.1.total_cmp(b.1).then(b.0.cmp(&a.0)))
                     .map(|(k, &q)| (pixel(m.size, k), q))
             });

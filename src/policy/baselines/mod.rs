@@ -99,14 +99,25 @@ impl HomeCrop {
         }
     }
 
-    /// Whether a crop point (a grasp's centre) is this crop's to plan: it falls in [`Self::own`].
-    pub fn owns(&self, x: f32, y: f32) -> bool {
-        let (x, y) = (
+    /// A crop point in image coordinates.
+    fn image_point(&self, x: f32, y: f32) -> (f32, f32) {
+        (
             self.view.region.x as f32 + x * self.scale,
             self.view.region.y as f32 + y * self.scale,
-        );
+        )
+    }
+
+    /// Whether a crop point (a grasp's centre) is this crop's to plan: it falls in [`Self::own`].
+    pub fn owns(&self, x: f32, y: f32) -> bool {
+        let (x, y) = self.image_point(x, y);
         let o = self.own;
         (o.x as f32..(o.x + o.width) as f32).contains(&x) && (o.y as f32..(o.y + o.height) as f32).contains(&y)
+    }
+
+    /// Whether the centre of crop pixel `k` (row-major, as a detector's maps) is this crop's.
+    pub fn owns_index(&self, k: usize) -> bool {
+        let n = self.size as usize;
+        self.owns((k % n) as f32 + 0.5, (k / n) as f32 + 0.5)
     }
 
     /// The image pixel under a crop pixel's centre.
@@ -131,9 +142,10 @@ impl HomeCrop {
 
     /// A grasp in crop pixels as a grasp in full-image pixels.
     pub fn to_image(&self, g: &ImageGrasp) -> ImageGrasp {
+        let (x, y) = self.image_point(g.x, g.y);
         ImageGrasp {
-            x: self.view.region.x as f32 + g.x * self.scale,
-            y: self.view.region.y as f32 + g.y * self.scale,
+            x,
+            y,
             w: g.w * self.scale,
             h: g.h * self.scale,
             ..*g
@@ -205,6 +217,16 @@ fn cut(v: &View, r: Region) -> View {
         depth: (0..n).map(|k| v.depth[pick(k)]).collect(),
         ids: v.ids.as_ref().map(|ids| (0..n).map(|k| ids[pick(k)]).collect()),
     }
+}
+
+/// The detector's maps of every crop, as one batch (a network runs them in one session run).
+pub fn detect_all(
+    detector: &mut dyn crate::detect::GraspDetector,
+    crops: &[HomeCrop],
+    gripper: &GripperSpec,
+) -> Result<Vec<crate::detect::GraspMaps>> {
+    let inputs: Vec<_> = crops.iter().map(|c| c.input(gripper)).collect();
+    detector.detect_batch(&inputs)
 }
 
 /// The best of each crop's grasp (crop pixels, with a score): the highest score, the first

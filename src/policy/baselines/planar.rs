@@ -5,7 +5,7 @@
 //! translation and rotation thresholds in the image plane), a collision check of both finger
 //! footprints against the depth image, and the best-quality survivor.
 
-use super::{best_of, fingers_clear, CropSpec, HomeCrop};
+use super::{best_of, detect_all, fingers_clear, CropSpec, HomeCrop};
 use crate::detect::{GraspDetector, GraspMaps};
 use crate::error::Result;
 use crate::grasp::ImageGrasp;
@@ -132,8 +132,7 @@ impl Policy for GraspnetPlanar {
     fn plan(&mut self, obs: &mut Observation) -> Result<Option<ImageGrasp>> {
         let gripper = obs.gripper();
         let crops = HomeCrop::cover(obs, &self.crop)?;
-        let inputs: Vec<_> = crops.iter().map(|c| c.input(gripper)).collect();
-        let maps = self.detector.detect_batch(&inputs)?;
+        let maps = detect_all(self.detector.as_mut(), &crops, gripper)?;
         let found = crops.iter().zip(&maps).map(|(crop, maps)| {
             let own: Vec<ImageGrasp> = dense(maps, &self.spec)
                 .into_iter()

@@ -4,7 +4,7 @@
 //! best-quality candidate (after the detector's own peak picking) is executed. No segmentation,
 //! no alignment.
 
-use super::{best_of, CropSpec, HomeCrop};
+use super::{best_of, detect_all, CropSpec, HomeCrop};
 use crate::detect::{candidates, GraspDetector};
 use crate::error::Result;
 use crate::execution::GripperSpec;
@@ -31,8 +31,7 @@ pub fn best_candidate(
     crops: &[HomeCrop],
     gripper: &GripperSpec,
 ) -> Result<Option<ImageGrasp>> {
-    let inputs: Vec<_> = crops.iter().map(|c| c.input(gripper)).collect();
-    let maps = detector.detect_batch(&inputs)?;
+    let maps = detect_all(detector, crops, gripper)?;
     let peaks = detector.peak_spec();
     let found = crops.iter().zip(&maps).map(|(crop, maps)| {
         candidates(maps, &peaks)

@@ -3,9 +3,8 @@
 //! detector's maps say where such a grasp exists (quality > 0) and at which angle and width;
 //! the pixel is drawn with the attempt's own generator, so runs repeat exactly.
 
-use super::{CropSpec, HomeCrop};
+use super::{detect_all, CropSpec, HomeCrop};
 use crate::detect::antipodal::Antipodal;
-use crate::detect::GraspDetector;
 use crate::error::Result;
 use crate::grasp::ImageGrasp;
 use crate::policy::{Observation, Policy};
@@ -30,8 +29,7 @@ impl Policy for RandomAntipodal {
         let mut rng = obs.policy_rng();
         let gripper = obs.gripper();
         let crops = HomeCrop::cover(obs, &self.crop)?;
-        let inputs: Vec<_> = crops.iter().map(|c| c.input(gripper)).collect();
-        let maps = self.detector.detect_batch(&inputs)?;
+        let maps = detect_all(&mut self.detector, &crops, gripper)?;
         let at = |maps: &crate::detect::GraspMaps, k: usize| {
             let n = maps.size as usize;
             ImageGrasp {
@@ -52,10 +50,7 @@ impl Policy for RandomAntipodal {
                     .filter(move |&k| m.quality[k] > 0.0)
                     .map(move |k| (i, k))
             })
-            .filter(|&(i, k)| {
-                let g = at(&maps[i], k);
-                crops[i].owns(g.x, g.y)
-            })
+            .filter(|&(i, k)| crops[i].owns_index(k))
             .collect();
         if valid.is_empty() {
             return Ok(None);
