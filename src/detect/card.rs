@@ -32,6 +32,22 @@ pub struct Training {
     pub patience: Option<u32>,
     /// Epochs since the last one with a gain (`train.stalled_for`).
     pub stalled: u32,
+    /// A fine-tune's start: what the weights it began from had been trained on. Absent for a
+    /// run from its seed (and in records written before fine-tunes were recorded).
+    #[serde(default)]
+    pub start: Option<Start>,
+}
+
+/// The earlier training a fine-tune's weights came from, up to the epoch it took them at.
+#[derive(Debug, Clone, PartialEq, Eq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Start {
+    /// The earlier run's epoch whose weights the fine-tune started from.
+    pub epoch: u32,
+    /// Samples that run had seen by then.
+    pub samples: u64,
+    /// Its training images, when its record says.
+    pub images: Option<u64>,
 }
 
 impl Training {
@@ -40,7 +56,10 @@ impl Training {
         self.patience.is_some_and(|p| self.stalled >= p)
     }
 
-    /// One table cell: "epoch 3 of 4, 16,000 samples, 4,297 images; not converged (1 of 5)".
+    /// One table cell: "epoch 3 of 4, 16,000 samples, 4,297 images; not converged (1 of 5)";
+    /// a fine-tune's opens with its start, "epoch 10 of an earlier run (40,000 samples, 4,297
+    /// images), fine-tuned: ...", so the row does not read as a network trained on the
+    /// fine-tune's samples alone. The convergence is the fine-tune's.
     pub fn summary(&self) -> String {
         let kept = match self.kept_epoch {
             Some(k) => format!("epoch {k} of {}", self.epochs),
@@ -52,8 +71,19 @@ impl Training {
             Some(p) => format!("not converged ({} of {p})", self.stalled),
             None => "a fixed epoch count, not converged".to_string(),
         };
+        let start = match &self.start {
+            Some(s) => {
+                let images = s.images.map_or(String::new(), |n| format!(", {} images", thousands(n)));
+                format!(
+                    "epoch {} of an earlier run ({} samples{images}), fine-tuned: ",
+                    s.epoch,
+                    thousands(s.samples)
+                )
+            }
+            None => String::new(),
+        };
         format!(
-            "{kept}, {} samples, {} images; {state}",
+            "{start}{kept}, {} samples, {} images; {state}",
             thousands(self.samples),
             thousands(self.images)
         )
@@ -122,6 +152,7 @@ mod tests {
             images: 4297,
             patience,
             stalled,
+            start: None,
         }
     }
 
@@ -139,6 +170,30 @@ mod tests {
             .summary()
             .ends_with("a fixed epoch count, not converged"));
         assert!(!training(None, 9).converged());
+        let tuned = Training {
+            start: Some(Start {
+                epoch: 10,
+                samples: 40_000,
+                images: Some(4297),
+            }),
+            ..training(Some(5), 0)
+        };
+        assert_eq!(
+            tuned.summary(),
+            "epoch 10 of an earlier run (40,000 samples, 4,297 images), fine-tuned: epoch 3 of 4, \
+             16,000 samples, 4,297 images; not converged (0 of 5)"
+        );
+        let unknown = Training {
+            start: Some(Start {
+                epoch: 2,
+                samples: 8000,
+                images: None,
+            }),
+            ..training(Some(5), 0)
+        };
+        assert!(unknown
+            .summary()
+            .starts_with("epoch 2 of an earlier run (8,000 samples), fine-tuned: epoch 3"));
         assert_eq!(thousands(400_000), "400,000");
         assert_eq!(thousands(317), "317");
         assert_eq!(thousands(1_000_000), "1,000,000");
@@ -170,6 +225,18 @@ mod tests {
         assert_eq!(
             training_note(&dir.path().join("other.onnx"), &mut FileHashes::default()).unwrap(),
             None
+        );
+        let sha = sha256(b"weights");
+        let tuned = format!(
+            r#"{{"net": {{"file": "net.onnx", "sha256": "{sha}", "training": {{"epochs": 1, "kept_epoch": 1,
+            "samples": 4000, "images": 4829, "patience": 5, "stalled": 0,
+            "start": {{"epoch": 10, "samples": 40000, "images": 4297}}}}}}}}"#
+        );
+        std::fs::write(dir.path().join(RECORDS), tuned).unwrap();
+        let note = training_note(&model, &mut FileHashes::default()).unwrap().unwrap();
+        assert!(
+            note.starts_with("epoch 10 of an earlier run (40,000 samples, 4,297 images), fine-tuned: epoch 1 of 1"),
+            "{note}"
         );
         write(&sha256(b"older weights"));
         let stale = training_note(&model, &mut FileHashes::default()).unwrap().unwrap();

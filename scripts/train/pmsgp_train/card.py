@@ -126,18 +126,42 @@ def patience_of(recipe: dict[str, Any]) -> int | None:
 
 def training_record(recipe: dict[str, Any], log: Path) -> dict[str, Any]:
     """models.json's `training` of a run: what the report says in the network's row. `patience`
-    is None for a fixed epoch count; the run converged when `stalled` >= `patience`."""
+    is None for a fixed epoch count; the run converged when `stalled` >= `patience`. A fine-tune
+    (`--init`) has a `start`: what the weights it began from had seen, so a row does not read
+    as a network trained on the fine-tune's samples alone."""
     r = recipe["recipe"]
     rows = list(csv.DictReader(log.open())) if log.is_file() else []
     best = best_epoch(log)
     epochs = int(recipe["epochs_done"])
-    return {
+    out = {
         "epochs": epochs,
         "kept_epoch": best[0] if best is not None else None,
         "samples": epochs * int(r["batches_per_epoch"]) * int(r["batch_size"]),
         "images": int(recipe["train_images"]),
         "patience": patience_of(recipe),
         "stalled": stalled_of(r, rows, patience_of(recipe)),
+    }
+    start = start_record(r)
+    if start is not None:
+        out["start"] = start
+    return out
+
+
+def start_record(r: dict[str, Any]) -> dict[str, Any] | None:
+    """The training a fine-tune's weights had before it: the epoch `--init` took them from and
+    the samples and images of that run up to it, read from the recipe.json beside the init
+    checkpoint (a run folder or its record). Without that file the epochs are taken to be the
+    fine-tune's own size and the images unknown (None). None for a run from its seed."""
+    if not r.get("init") or r.get("init_epoch") is None:
+        return None
+    epoch = int(r["init_epoch"])
+    source = Path(r["init"]).parent / "recipe.json"
+    earlier = json.loads(source.read_text()) if source.is_file() else None
+    er = earlier["recipe"] if earlier is not None else r
+    return {
+        "epoch": epoch,
+        "samples": epoch * int(er["batches_per_epoch"]) * int(er["batch_size"]),
+        "images": int(earlier["train_images"]) if earlier is not None else None,
     }
 
 

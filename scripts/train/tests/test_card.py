@@ -214,3 +214,25 @@ def test_the_model_free_reference_is_written_from_its_scores_and_kept_without_th
     again = (models / "README.md").read_text()
     assert again.count(C.REFERENCE) == 1 and "(241 of 466)" in again
     assert again.index(C.REFERENCE) < again.index("## GG-CNN (")
+
+
+def test_a_fine_tune_records_the_training_its_weights_started_from(tmp_path: Path) -> None:
+    earlier = tmp_path / "procedural" / "grconvnet"
+    earlier.mkdir(parents=True)
+    (earlier / "recipe.json").write_text(json.dumps(
+        {"recipe": {"batches_per_epoch": 250, "batch_size": 8}, "train_images": 4297, "epochs_done": 16}))
+    r = {"epochs": 100, "batches_per_epoch": 500, "batch_size": 8, "lr": 0.001, "augment": True,
+         "init": str(earlier / "best.pt"), "init_epoch": 10}
+    recipe = {"recipe": r, "epochs_done": 1, "train_images": 4829, "argv": ["--patience", "5"]}
+    log = tmp_path / "log.csv"
+    log.write_text("epoch,train_loss,val_loss,val_acc,val_mga,seconds,val_plan,lr\n1,1,0.5,0.4,0.1,1,0.2,0.001\n")
+    record = C.training_record(recipe, log)
+    # The earlier run's own batches (250 of 8), not the fine-tune's 500, and its images.
+    assert record["start"] == {"epoch": 10, "samples": 20_000, "images": 4297}
+    assert record["samples"] == 4000 and record["images"] == 4829
+    # The earlier run's recipe gone: its epochs sized as the fine-tune's, its images unknown.
+    (earlier / "recipe.json").unlink()
+    assert C.training_record(recipe, log)["start"] == {"epoch": 10, "samples": 40_000, "images": None}
+    # A run from its seed has no start at all (the report's cell stays as it was).
+    seeded = {**recipe, "recipe": {k: v for k, v in r.items() if k not in ("init", "init_epoch")}}
+    assert "start" not in C.training_record(seeded, log)
