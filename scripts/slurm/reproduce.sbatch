@@ -13,12 +13,14 @@
 #   PMSGP_ARGS  more `pmsgp reproduce` arguments, split on spaces (e.g. "--quick --only I,III")
 # A task that is requeued (preempted, or run again by hand) carries on with --resume: its
 # finished trials are kept. scripts/slurm/local.sh runs the same tasks in a loop, without Slurm.
-# How long (derived from measured work, not timed on a cluster): the full reproduction is about
-# 36,000 s of trial work on one core (results/reference, 2026-12-17, with the 32-channel
-# GR-ConvNet: tables.md's "Where the time goes"), so 8 tasks of 8 cores would take about
-# 36,000 / 64 s = 10 minutes if it spread evenly; but a task is never shorter than its longest
-# trial, a 100-object PMSGP trial of about 18 minutes (Table V: 5,544 s for 5 trials), so expect
-# 20-30 minutes a task. --time=04:00:00 leaves room for slower nodes; the merge takes seconds.
+# How long (derived from measured work, not timed on a cluster): the full reproduction is
+# 10,726 s of attempt work on one core (results/reference of 2026-12-25, e4133f7's build: the
+# attempts' wall_ms summed over its 180 trials; 35,956 s on 2026-12-17 with the 32-channel
+# GR-ConvNet), so 8 tasks of 8 cores would take about 10,726 / 64 = 168 s if it spread evenly;
+# but a task is never shorter than its longest trial, 305 s there (a 100-object PMSGP trial;
+# the 40 such trials are dealt five to a task and run side by side on its cores), so expect 5-10
+# minutes a task.
+# --time=04:00:00 leaves room for slower nodes; the merge takes seconds.
 #SBATCH --job-name=pmsgp-reproduce
 #SBATCH --array=0-7
 #SBATCH --cpus-per-task=8
