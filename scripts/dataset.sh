@@ -85,14 +85,27 @@ build_revision() {
         return
     fi
     case "$rev" in *-dirty | unknown) echo "dataset.sh: $dir/dataset.json: made by build $rev, which cannot be built again; start afresh without RESUME" >&2; exit 2 ;; esac
-    # Outside the checkout: a package under it would be taken for a member of its workspace.
-    local src=${TMPDIR:-/tmp}/pmsgp-dataset-build
-    git worktree remove --force "$src" 2>/dev/null || rm -rf "$src"
-    git worktree prune
-    git worktree add --detach --quiet "$src" "${rev##*-g}"
-    (CARGO_TARGET_DIR="$PWD/.cache/dataset-build/target" && export CARGO_TARGET_DIR && cd "$src" && cargo build --release --locked --quiet)
-    cp .cache/dataset-build/target/release/pmsgp "$bin"
-    git worktree remove --force "$src"
+    local short=${rev##*-g} cache=.cache/dataset-build
+    mkdir -p "$cache"
+    # One build per revision, kept as $cache/pmsgp-REV and shared by every dataset of that build
+    # (background.sh remakes the training and objects splits at once, both 9d527bb's). The lock
+    # serialises the builds: they share one worktree path's parent and one target folder, and
+    # two at once collided there (2026-12-25: `'/tmp/pmsgp-dataset-build' already exists`).
+    (
+        flock 9
+        if [ ! -x "$cache/pmsgp-$short" ]; then
+            # Outside the checkout: a package under it would be taken for a member of its workspace.
+            src=${TMPDIR:-/tmp}/pmsgp-dataset-build-$short
+            git worktree remove --force "$src" 2>/dev/null || rm -rf "$src"
+            git worktree prune
+            git worktree add --detach --quiet "$src" "$short"
+            (CARGO_TARGET_DIR="$PWD/$cache/target" && export CARGO_TARGET_DIR && cd "$src" && cargo build --release --locked --quiet)
+            cp "$cache/target/release/pmsgp" "$cache/pmsgp-$short.part"
+            mv "$cache/pmsgp-$short.part" "$cache/pmsgp-$short"
+            git worktree remove --force "$src"
+        fi
+    ) 9> "$cache/build.lock"
+    cp "$cache/pmsgp-$short" "$bin"
 }
 
 scenes=scenes/mid-clutter.toml,scenes/mid-clutter-household.toml,scenes/high-clutter-household.toml,scenes/high-clutter-snacks.toml,scenes/high-clutter-toys.toml,scenes/high-clutter-ragdolls.toml
