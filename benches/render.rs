@@ -2,7 +2,8 @@
 //! full 1280x720 frame (TVA's global search), the 224x224 centre region that local view
 //! alignment re-renders, and the one pixel under a grasp centre that an attempt's bookkeeping
 //! renders for the true instance; and a trial's renderer start (a new renderer, its pile's
-//! meshes prepared, one 224 region drawn), which every trial pays once.
+//! meshes prepared, one 224 region drawn), which every trial pays once; and the sensor model
+//! with hole filling on the full frame's depth, which every rendered view pays.
 //! The GPU half is skipped, saying why, where no adapter exists.
 
 use criterion::{criterion_group, criterion_main, Criterion};
@@ -39,6 +40,23 @@ fn render(c: &mut Criterion) {
             });
         }
     }
+    group.finish();
+
+    // What a policy reads of the full frame: the sensor model and the hole filling on its
+    // exact depth (camera::sensor::read), per view, beside the render itself.
+    let mut group = c.benchmark_group("sensor_100_objects");
+    let exact = renderers[0]
+        .render(&cam, &poses, Region::full(&cam.intrinsics))
+        .expect("render")
+        .depth;
+    let width = cam.intrinsics.width as usize;
+    group.bench_function("read_full_1280x720", |b| {
+        b.iter_batched_ref(
+            || exact.clone(),
+            |depth| pmsgp::camera::sensor::read(&scene.spec.sensor, depth, width, 7, 0),
+            criterion::BatchSize::LargeInput,
+        )
+    });
     group.finish();
 
     let mut group = c.benchmark_group("renderer_start_100_objects");
