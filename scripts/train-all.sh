@@ -85,6 +85,10 @@ fi
 here=$(nice)
 lower=$((here < 10 ? 10 - here : 0))
 for arch in $archs; do
+    # At most JOBS trainings at once: wait for one to end before starting the next. Before the
+    # checks below, so they see the run folder as it is when this training starts (a second
+    # queue may have started this network, or saved epochs into it, while this one waited).
+    while [ "$(jobs -rp | wc -l)" -ge "$jobs" ]; do wait -n || true; done
     out="$runs/$arch"
     mkdir -p "$out"
     # A network another queue is training (train.py holds its run's train.lock) is skipped,
@@ -106,8 +110,6 @@ for arch in $archs; do
             echo "train-all.sh: no $INIT_RUNS/$arch/best.pt: $arch starts from its seed"
         fi
     fi
-    # At most JOBS trainings at once: wait for one to end before starting the next.
-    while [ "$(jobs -rp | wc -l)" -ge "$jobs" ]; do wait -n || true; done
     if [ "$device" = cpu ]; then
         # shellcheck disable=SC2046
         PYTHONPATH=scripts/train nice -n "$lower" "$py" -m pmsgp_train.train --arch "$arch" "${data_args[@]}" \
