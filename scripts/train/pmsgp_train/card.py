@@ -136,7 +136,7 @@ def training_record(recipe: dict[str, Any], log: Path) -> dict[str, Any]:
     out = {
         "epochs": epochs,
         "kept_epoch": best[0] if best is not None else None,
-        "samples": epochs * int(r["batches_per_epoch"]) * int(r["batch_size"]),
+        "samples": samples_of(epochs, r),
         "images": int(recipe["train_images"]),
         "patience": patience_of(recipe),
         "stalled": stalled_of(r, rows, patience_of(recipe)),
@@ -145,6 +145,11 @@ def training_record(recipe: dict[str, Any], log: Path) -> dict[str, Any]:
     if start is not None:
         out["start"] = start
     return out
+
+
+def samples_of(epochs: int, r: dict[str, Any]) -> int:
+    """Training samples in `epochs` epochs of recipe `r`."""
+    return epochs * int(r["batches_per_epoch"]) * int(r["batch_size"])
 
 
 def start_record(r: dict[str, Any]) -> dict[str, Any] | None:
@@ -160,7 +165,7 @@ def start_record(r: dict[str, Any]) -> dict[str, Any] | None:
     er = earlier["recipe"] if earlier is not None else r
     return {
         "epoch": epoch,
-        "samples": epoch * int(er["batches_per_epoch"]) * int(er["batch_size"]),
+        "samples": samples_of(epoch, er),
         "images": int(earlier["train_images"]) if earlier is not None else None,
     }
 

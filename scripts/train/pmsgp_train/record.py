@@ -2,14 +2,15 @@
 files do not outlive a session (the dataset comes back from its label record; the run from
 this one).
 
-    python -m pmsgp_train.record save --run RUNS/ARCH --to RECORD/ARCH [--max-mb 32]
+    python -m pmsgp_train.record save --run RUNS/ARCH --to RECORD/ARCH [--max-mb 20]
     python -m pmsgp_train.record restore --from RECORD/ARCH --run RUNS/ARCH
 
 `save` keeps log.csv, recipe.json and curve.svg; best.pt without its optimiser state (what
 export and accuracy read: the weights, arch, recipe and epoch); and checkpoint.pt whole, so
 that a resumed run continues exactly, when it is at most `max_mb` (GG-CNN's 0.8 MB, the
-16-channel GR-ConvNet's 6 MB, FCG-Net's 24 MB; not SE-ResUNet's 196 MB, whose record then says
-that a new machine starts it again), and likewise partial.pt, the epoch in progress (train.py),
+16-channel GR-ConvNet's 6 MB; not FCG-Net's 24 MB nor SE-ResUNet's 196 MB, whose records then
+say that a new machine starts them again: the repository keeps no file over 20 MB, and a
+resumable state is the weights and Adam's two moments, which no smaller form keeps exact), and likewise partial.pt, the epoch in progress (train.py),
 so a new machine carries on within the epoch the last one was cut in. Every file is written whole under a temporary name and
 renamed, and the record's RECORD.json lists what it holds. `restore` copies a record into a run
 folder that has no checkpoint (it never overwrites a run in progress).
@@ -40,7 +41,7 @@ def _write_atomic(src: Path | None, dest: Path, obj: Any = None) -> None:
     os.replace(tmp, dest)
 
 
-def save(run: Path, to: Path, max_mb: float = 32.0) -> dict[str, Any]:
+def save(run: Path, to: Path, max_mb: float = 20.0) -> dict[str, Any]:
     """Copies the record of the run in `run` into `to`; returns what RECORD.json says."""
     run, to = Path(run), Path(to)
     if not (run / "checkpoint.pt").is_file() and not (run / "partial.pt").is_file():
@@ -108,7 +109,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     s = sub.add_parser("save")
     s.add_argument("--run", required=True, type=Path)
     s.add_argument("--to", required=True, type=Path)
-    s.add_argument("--max-mb", type=float, default=32.0)
+    s.add_argument("--max-mb", type=float, default=20.0)
     r = sub.add_parser("restore")
     r.add_argument("--from", dest="record", required=True, type=Path)
     r.add_argument("--run", required=True, type=Path)
