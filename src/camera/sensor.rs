@@ -9,7 +9,7 @@
 use crate::rng::{rng_for, Stream};
 use crate::scene::SensorSpec;
 use nalgebra::Vector3;
-use rand::Rng as _;
+use pmsgp_kernels::depth_noise::{self, DepthNoise};
 use rand_distr::{Distribution, StandardNormal};
 use std::collections::VecDeque;
 
@@ -24,62 +24,19 @@ pub fn read(spec: &SensorSpec, depth: &mut [f32], width: usize, seed: u64, view:
 }
 
 /// Applies noise, dropouts and quantisation to `depth` (row-major, `width` wide; 0 = no
-/// reading) in place. `view` numbers the rendered view so every view has its own noise.
+/// reading) in place. `view` numbers the rendered view so every view has its own noise. The
+/// per-pixel work is `pmsgp_kernels::depth_noise` (an optimised crate in every profile).
 pub fn apply(spec: &SensorSpec, depth: &mut [f32], width: usize, seed: u64, view: u64) {
     if !spec.enabled {
         return;
     }
-    let mut rng = rng_for(seed, Stream::Sensor, view);
-    let height = depth.len() / width.max(1);
-    // Dropouts are decided on the exact depth, then applied, so noise cannot create edges.
-    let exact = depth.to_vec();
-    for j in 0..height {
-        for i in 0..width {
-            let k = j * width + i;
-            let d = exact[k];
-            if d <= 0.0 {
-                continue;
-            }
-            let nearer = |n: f32| n > 0.0 && d - n > spec.edge_step;
-            let far_side_of_edge = (j + 1 < height && nearer(exact[k + width]))
-                || (j > 0 && nearer(exact[k - width]))
-                || (i + 1 < width && nearer(exact[k + 1]))
-                || (i > 0 && nearer(exact[k - 1]));
-            // Draw for every valid pixel, edge or not, so one pixel's draws do not depend on
-            // its neighbours' geometry.
-            let drop_draw: f32 = rng.random();
-            let noise: f32 = StandardNormal.sample(&mut rng);
-            if far_side_of_edge && drop_draw < spec.edge_dropout {
-                depth[k] = 0.0;
-                continue;
-            }
-            let sigma = spec.noise_at_400mm * (d / 0.4).powi(2);
-            let mut z = d + sigma * noise;
-            if spec.quantisation > 0.0 {
-                z = round_half_away(z / spec.quantisation) * spec.quantisation;
-            }
-            depth[k] = z.max(0.0);
-        }
-    }
-}
-
-/// `x.round()` (half away from zero), bit for bit, without the libm call: baseline x86-64 has
-/// no rounding instruction (SSE4.1's), so `f32::round` is a call to `roundf` per pixel, 2 % of a
-/// quick reproduction's CPU (perf, 2026-12-25). Below 2^23 a float's truncation through `i32`
-/// is exact and so is its fractional part; from 2^23 on every float is an integer.
-#[inline]
-fn round_half_away(x: f32) -> f32 {
-    if x.abs() < 8_388_608.0 {
-        let t = x as i32 as f32;
-        let f = x - t;
-        // Selects, not branches: a depth's fractional part is noise, so a branch on it is
-        // mispredicted half the time (measured: slower than the libm call).
-        let r = t + (f >= 0.5) as i32 as f32 - (f <= -0.5) as i32 as f32;
-        // round keeps the sign of a zero result (round(-0.3) is -0.0); the cast gives +0.0.
-        r.copysign(x)
-    } else {
-        x // an integer already, an infinity or NaN: round returns it
-    }
+    let noise = DepthNoise {
+        edge_step: spec.edge_step,
+        edge_dropout: spec.edge_dropout,
+        noise_at_400mm: spec.noise_at_400mm,
+        quantisation: spec.quantisation,
+    };
+    depth_noise::apply(&noise, depth, width, &mut rng_for(seed, Stream::Sensor, view));
 }
 
 /// Fills holes (depth 0) from their farthest valid 4-neighbour, growing inwards from each
@@ -173,44 +130,6 @@ mod tests {
         let s8 = std(0.8);
         assert!((s4 - 0.001).abs() < 5e-5, "sigma at 0.4 m: {s4}");
         assert!((s8 / s4 - 4.0).abs() < 0.2, "sigma ratio 0.8 m / 0.4 m: {}", s8 / s4);
-    }
-
-    #[test]
-    fn round_half_away_is_f32_round_bit_for_bit() {
-        let mut xs = vec![
-            0.0f32,
-            -0.0,
-            0.5,
-            -0.5,
-            1.5,
-            -1.5,
-            2.5,
-            0.49999997,
-            -0.49999997,
-            8_388_607.5,
-            -8_388_607.5,
-            8_388_608.0,
-            16_777_216.0,
-            f32::MAX,
-            f32::MIN,
-            f32::MIN_POSITIVE,
-            f32::INFINITY,
-            f32::NEG_INFINITY,
-            f32::NAN,
-            400.5,
-            399.49997,
-        ];
-        // Every bit pattern's neighbourhood is too many; a spread of them (all exponents, both
-        // signs, both halves of the mantissa) with a fixed step.
-        xs.extend((0..u32::MAX / 7919).map(|k| f32::from_bits(k.wrapping_mul(7919))));
-        for x in xs {
-            let (want, got) = (x.round(), round_half_away(x));
-            assert!(
-                want.to_bits() == got.to_bits() || (want.is_nan() && got.is_nan()),
-                "{x:e} ({:#x}): round {want:e}, round_half_away {got:e}",
-                x.to_bits()
-            );
-        }
     }
 
     #[test]

@@ -23,50 +23,8 @@ pub const THRESHOLD: f32 = 0.2;
 pub const IOU: f32 = 0.25;
 pub const ANGLE: f32 = std::f32::consts::PI / 6.0;
 
-/// scipy.ndimage.gaussian_filter with mode `nearest` and truncate 4, on a `n x n` map.
-pub fn gaussian(values: &[f32], n: usize, sigma: f32) -> Vec<f32> {
-    let radius = (4.0 * sigma + 0.5) as i64;
-    let kernel: Vec<f64> = (-radius..=radius)
-        .map(|x| (-0.5 * (x as f64 / sigma as f64).powi(2)).exp())
-        .collect();
-    let total: f64 = kernel.iter().sum();
-    let pass = |src: &[f64], along_rows: bool| -> Vec<f64> {
-        let mut out = vec![0.0; n * n];
-        for a in 0..n {
-            for b in 0..n {
-                let mut acc = 0.0;
-                for (i, w) in kernel.iter().enumerate() {
-                    let c = (b as i64 + i as i64 - radius).clamp(0, n as i64 - 1) as usize;
-                    let k = if along_rows { a * n + c } else { c * n + a };
-                    acc += w * src[k];
-                }
-                let k = if along_rows { a * n + b } else { b * n + a };
-                out[k] = acc / total;
-            }
-        }
-        out
-    };
-    let src: Vec<f64> = values.iter().map(|&v| v as f64).collect();
-    pass(&pass(&src, true), false).into_iter().map(|v| v as f32).collect()
-}
-
-/// The square maximum filter of half-side `r` with `nearest` edges.
-fn max_filter(values: &[f32], n: usize, r: usize) -> Vec<f32> {
-    let pass = |src: &[f32], along_rows: bool| -> Vec<f32> {
-        let mut out = vec![f32::MIN; n * n];
-        for a in 0..n {
-            for b in 0..n {
-                let (lo, hi) = (b.saturating_sub(r), (b + r).min(n - 1));
-                let m = (lo..=hi)
-                    .map(|c| if along_rows { src[a * n + c] } else { src[c * n + a] })
-                    .fold(f32::MIN, f32::max);
-                out[if along_rows { a * n + b } else { b * n + a }] = m;
-            }
-        }
-        out
-    };
-    pass(&pass(values, true), false)
-}
+// The reference's filters, on the optimised kernels crate (hot in `pmsgp accuracy`).
+use pmsgp_kernels::filter::{gaussian, max_filter};
 
 /// The reference's top grasp of `maps` (angle in our convention), or none without a peak.
 pub fn top_grasp(maps: &GraspMaps) -> Option<ImageGrasp> {

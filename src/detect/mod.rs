@@ -17,7 +17,6 @@ pub mod grconvnet;
 use crate::error::{Error, Result};
 use crate::grasp::ImageGrasp;
 use crate::scene::GripperSpec;
-use image::{ImageBuffer, Luma};
 use serde::Serialize;
 
 /// What a detector sees: a square crop, row-major.
@@ -101,16 +100,7 @@ impl Default for PeakSpec {
     }
 }
 
-fn blur(values: &[f32], size: u32, sigma: f32) -> Vec<f32> {
-    if sigma <= 0.0 {
-        return values.to_vec();
-    }
-    // A map that is not size x size (a detector's bug) is passed on unsmoothed, not a panic.
-    match ImageBuffer::<Luma<f32>, Vec<f32>>::from_raw(size, size, values.to_vec()) {
-        Some(img) => imageproc::filter::gaussian_blur_f32(&img, sigma).into_raw(),
-        None => values.to_vec(),
-    }
-}
+use pmsgp_kernels::filter::gaussian_blur as blur;
 
 /// Candidates from the maps, best quality first, in crop pixels; `h` is half the width, the
 /// usual rectangle aspect (the finger pads are drawn by MGA from the gripper, not from h).

@@ -1,7 +1,6 @@
 //! Binary masks over an image (or a region of one) and the operations CPS needs: Sobel edges,
 //! depth region growing, 3x3 dilation, union.
 
-use image::{GrayImage, Luma};
 use std::collections::VecDeque;
 
 /// A binary mask, row-major, `width x height`.
@@ -67,30 +66,14 @@ impl Mask {
         }
     }
 
-    fn to_gray(&self) -> GrayImage {
-        GrayImage::from_fn(self.width, self.height, |x, y| {
-            Luma([if self.data[(y * self.width + x) as usize] {
-                255
-            } else {
-                0
-            }])
-        })
-    }
-
-    fn from_gray(img: &GrayImage) -> Mask {
-        Mask {
-            width: img.width(),
-            height: img.height(),
-            data: img.pixels().map(|p| p.0[0] > 0).collect(),
-        }
-    }
-
     /// The mask's Sobel edges: pixels of the mask where the Sobel gradient of the 0/1 image is
     /// not zero. Taking only pixels inside the mask (the gradient is non-zero on both sides of
     /// the boundary) keeps CPS's prompt points on the object.
     pub fn edges(&self) -> Vec<(u32, u32)> {
-        let grad = imageproc::gradients::sobel_gradients(&self.to_gray());
-        self.pixels().filter(|&(x, y)| grad.get_pixel(x, y).0[0] > 0).collect()
+        let edge = pmsgp_kernels::mask::sobel_nonzero(&self.data, self.width, self.height);
+        self.pixels()
+            .filter(|&(x, y)| edge[(y * self.width + x) as usize])
+            .collect()
     }
 
     /// The mask grown by one pixel in all 8 directions (3x3 dilation).
@@ -101,11 +84,11 @@ impl Mask {
     /// The mask grown by `k` pixels in all 8 directions (a (2k+1)-square dilation: `k` 3x3
     /// dilations in one pass).
     pub fn dilate(&self, k: u8) -> Mask {
-        Mask::from_gray(&imageproc::morphology::dilate(
-            &self.to_gray(),
-            imageproc::distance_transform::Norm::LInf,
-            k,
-        ))
+        Mask {
+            width: self.width,
+            height: self.height,
+            data: pmsgp_kernels::mask::dilate(&self.data, self.width, self.height, k),
+        }
     }
 }
 
