@@ -1,7 +1,9 @@
 //! One view of a settled 100-object pile (extreme-clutter-household) on each renderer: the
 //! full 1280x720 frame (TVA's global search), the 224x224 centre region that local view
 //! alignment re-renders, and the one pixel under a grasp centre that an attempt's bookkeeping
-//! renders for the true instance; and a trial's renderer start (a new renderer, its pile's
+//! renders for the true instance; the full frame of the table alone on the GPU (the per-pixel
+//! floor of a frame: clears, shading the table, copies and read-back, with no part drawn); and
+//! a trial's renderer start (a new renderer, its pile's
 //! meshes prepared, one 224 region drawn), which every trial pays once; and the sensor model
 //! with hole filling on the full frame's depth, which every rendered view pays.
 //! The GPU half is skipped, saying why, where no adapter exists.
@@ -39,6 +41,17 @@ fn render(c: &mut Criterion) {
                 b.iter(|| r.render(&cam, &poses, region).expect("render"))
             });
         }
+    }
+    // The floor under every full frame: the same view with no part in it.
+    if let Ok(mut g) = GpuRenderer::new() {
+        let empty = SceneGeometry {
+            table: geometry.table,
+            parts: vec![],
+        };
+        g.prepare(&empty).expect("prepare");
+        group.bench_function("gpu_table_only_full", |b| {
+            b.iter(|| g.render(&cam, &[], Region::full(&cam.intrinsics)).expect("render"))
+        });
     }
     group.finish();
 

@@ -542,23 +542,30 @@ impl Renderer for GpuRenderer {
         self.device
             .poll(wgpu::PollType::wait_indefinitely())
             .map_err(|e| Error::Internal(format!("GPU poll: {e}")))?;
-        let mut frame = Frame::empty(region);
+        // Unpacked row by row into vectors built by extension: no zeroing first. A full frame's
+        // unpacking is mostly the first touch of its 10 MB (the binary keeps freed memory for
+        // it: bin/pmsgp `tune_allocator`).
+        let (w, h) = (t.width as usize, t.height as usize);
+        let mut frame = Frame {
+            region,
+            rgb: Vec::with_capacity(w * h),
+            depth: Vec::with_capacity(w * h),
+            ids: Vec::with_capacity(w * h),
+        };
         {
             let data = slice
                 .get_mapped_range()
                 .map_err(|e| Error::Internal(format!("GPU read-back: {e}")))?;
-            let w = t.width as usize;
-            for row in 0..t.height as usize {
+            for row in 0..h {
                 let c0 = row * t.padded_row as usize;
                 let d0 = plane as usize + row * t.padded_row2 as usize;
                 let colour = &data[c0..c0 + 4 * w];
                 let depth_id: &[u32] = bytemuck::cast_slice(&data[d0..d0 + 8 * w]);
-                for i in 0..w {
-                    let k = row * w + i;
-                    frame.rgb[k] = [colour[4 * i], colour[4 * i + 1], colour[4 * i + 2]];
-                    frame.depth[k] = f32::from_bits(depth_id[2 * i]);
-                    frame.ids[k] = depth_id[2 * i + 1];
-                }
+                frame.rgb.extend(colour.chunks_exact(4).map(|c| [c[0], c[1], c[2]]));
+                frame
+                    .depth
+                    .extend(depth_id.chunks_exact(2).map(|p| f32::from_bits(p[0])));
+                frame.ids.extend(depth_id.chunks_exact(2).map(|p| p[1]));
             }
         }
         t.readback.unmap();

@@ -12,6 +12,7 @@ use commands::*;
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
+    tune_allocator();
     pmsgp::render::prepare_environment();
     // The last line of defence: a panic anywhere (a bug) is one line and exit 1, not a
     // backtrace; RUST_BACKTRACE=1 shows it as usual.
@@ -32,6 +33,24 @@ fn main() -> ExitCode {
             eprintln!("error: internal error (a bug in pmsgp; please report it): panicked: {p}");
             ExitCode::from(1)
         }
+    }
+}
+
+/// Keeps freed memory in the process for the next view. A view's buffers (a 1280x720 frame's
+/// colour, depth and ids, the sensor's draws, the policies' resampled maps) are megabytes each,
+/// allocated and freed per view; glibc serves blocks that large with `mmap` and gives them back
+/// on `free` (or trims the heap under them), so every view paid the kernel for fresh zeroed
+/// pages: half of a full frame's 5.6 ms read-back was page faults (`benches/render.rs`
+/// `gpu_table_only_full`, 2026-12-25: 2.2 ms with these settings). Allocations up to 32 MiB
+/// (glibc's largest allowed threshold) come from the heap, and the heap is not trimmed below
+/// 1 GiB of free space; the process's footprint stays at its peak instead of shrinking. No
+/// result depends on where memory comes from.
+fn tune_allocator() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: mallopt only sets allocator parameters; it is called before any thread starts.
+    unsafe {
+        libc::mallopt(libc::M_MMAP_THRESHOLD, 32 << 20);
+        libc::mallopt(libc::M_TRIM_THRESHOLD, 1 << 30);
     }
 }
 
