@@ -127,3 +127,24 @@ def test_grconvnet_takes_its_public_channel_size_and_the_others_refuse_one() -> 
     assert models.count_parameters(models.build("grconvnet", channels=32)) == models.ARCHS["grconvnet"].params
     with pytest.raises(ValueError, match="no channel size"):
         models.build("ggcnn", channels=16)
+
+
+def test_mish_exports_without_softplus_and_agrees_with_torch() -> None:
+    import io
+
+    import numpy as np
+    import onnx
+    import onnxruntime as ort
+
+    x = torch.cat([torch.linspace(-100.0, 100.0, 4001), torch.randn(4000) * 3]).reshape(1, 1, 1, -1)
+    buf = io.BytesIO()
+    torch.onnx.export(models.Mish(), (x,), buf, opset_version=17, dynamo=False)
+    ops = {n.op_type for n in onnx.load_from_string(buf.getvalue()).graph.node}
+    assert "Softplus" not in ops and "Exp" in ops
+    session = ort.InferenceSession(buf.getvalue(), providers=["CPUExecutionProvider"])
+    got = session.run(None, {session.get_inputs()[0].name: x.numpy()})[0]
+    want = (x * torch.tanh(torch.nn.functional.softplus(x))).numpy()
+    assert np.isfinite(got).all()
+    np.testing.assert_allclose(got, want, rtol=1e-5, atol=1e-6)
+    # Training is torch's own form, untouched.
+    assert torch.equal(models.Mish()(x), x * torch.tanh(torch.nn.functional.softplus(x)))
