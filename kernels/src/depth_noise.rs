@@ -85,24 +85,21 @@ fn sensor_row(spec: &DepthNoise, row: &[f32], up: &[f32], down: &[f32], drop_dra
         }
     };
     let nearer = |d: f32, n: f32| (n > 0.0) & (d - n > step);
-    if w < 3 {
-        for i in 0..w {
-            let d = row[i];
-            let left = if i > 0 { row[i - 1] } else { 0.0 };
-            let right = if i + 1 < w { row[i + 1] } else { 0.0 };
-            let far = nearer(d, down[i]) | nearer(d, up[i]) | nearer(d, right) | nearer(d, left);
-            noise[i] = reading(d, far, drop_draw[i], noise[i]);
-        }
-        return;
-    }
-    let edge = |i: usize, left: f32, right: f32| {
+    // The first and last pixels (every pixel of a row under 3 wide), whose missing side
+    // neighbour reads 0; then the interior.
+    let edge = |i: usize| {
         let d = row[i];
+        let left = if i > 0 { row[i - 1] } else { 0.0 };
+        let right = if i + 1 < w { row[i + 1] } else { 0.0 };
         nearer(d, down[i]) | nearer(d, up[i]) | nearer(d, right) | nearer(d, left)
     };
-    let (first, last) = (edge(0, 0.0, row[1]), edge(w - 1, row[w - 2], 0.0));
-    let (n0, nl) = (noise[0], noise[w - 1]);
-    noise[0] = reading(row[0], first, drop_draw[0], n0);
-    noise[w - 1] = reading(row[w - 1], last, drop_draw[w - 1], nl);
+    let ends: &[usize] = if w < 3 { &[0, 1][..w] } else { &[0, w - 1] };
+    for &i in ends {
+        noise[i] = reading(row[i], edge(i), drop_draw[i], noise[i]);
+    }
+    if w < 3 {
+        return;
+    }
     // The interior, as zipped slices so the loop carries no bounds checks.
     let inner = noise[1..w - 1].iter_mut().zip(&drop_draw[1..w - 1]);
     let around = row.windows(3).zip(&up[1..w - 1]).zip(&down[1..w - 1]);

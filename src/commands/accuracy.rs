@@ -205,7 +205,7 @@ fn predict(detector: &mut dyn GraspDetector, s: &Sample) -> Result<(Option<Image
         (s.rgb.clone(), s.depth.clone(), 1.0)
     } else {
         // Resampled as the policies resample a crop (bilinear).
-        let (rgb, depth) = crate::policy::baselines::resize_square(&s.rgb, &s.depth, s.size, s.size, SIZE);
+        let (rgb, depth) = pmsgp_kernels::resample::resize_square(&s.rgb, &s.depth, s.size, s.size, SIZE);
         (rgb, depth, SIZE as f32 / s.size as f32)
     };
     // A network's maps do not depend on the gripper; the model-free detector sizes its grasps

@@ -17,6 +17,7 @@ pub mod grconvnet;
 use crate::error::{Error, Result};
 use crate::grasp::ImageGrasp;
 use crate::scene::GripperSpec;
+use pmsgp_kernels::filter::gaussian_blur as blur;
 use serde::Serialize;
 
 /// What a detector sees: a square crop, row-major.
@@ -99,8 +100,6 @@ impl Default for PeakSpec {
         }
     }
 }
-
-use pmsgp_kernels::filter::gaussian_blur as blur;
 
 /// Candidates from the maps, best quality first, in crop pixels; `h` is half the width, the
 /// usual rectangle aspect (the finger pads are drawn by MGA from the gripper, not from h).

@@ -246,7 +246,7 @@ pub fn best_of<T: PartialOrd + Copy>(
 }
 
 /// How every crop reaches a detector (pmsgp-kernels: an optimised crate in every profile).
-pub(crate) use pmsgp_kernels::resample::resize_square;
+use pmsgp_kernels::resample::resize_square;
 
 fn resize(view: &View, side: u32, size: u32) -> (Vec<[u8; 3]>, Vec<f32>) {
     resize_square(&view.rgb, &view.depth, view.region.width, side, size)
