@@ -21,11 +21,13 @@ if [ "${RESUME:-0}" = 1 ] && [ -x "$bin" ]; then
     commit=$(cat "$run_dir/commit")
 else
     rm -rf "$run_dir"
+    # The tree is checked before the build, which is what the binary is made from: an edit after
+    # it does not reach the binary and must not label it.
+    commit=$(git rev-parse --short HEAD)
+    git diff --quiet HEAD -- src kernels Cargo.toml Cargo.lock experiments scenes assets/models || commit="$commit (with uncommitted changes)"
     cargo build --release --locked --quiet
     mkdir -p "$run_dir"
     cp target/release/pmsgp "$bin"
-    commit=$(git rev-parse --short HEAD)
-    git diff --quiet HEAD -- src Cargo.toml Cargo.lock experiments scenes || commit="$commit (with uncommitted changes)"
     echo "$commit" > "$run_dir/commit"
 fi
 start=$(date +%s)
