@@ -1,6 +1,7 @@
 //! One view of a settled 100-object pile (extreme-clutter-household) on each renderer: the
-//! full 1280x720 frame (TVA's global search), the 224x224 centre region that local view
-//! alignment re-renders, and the one pixel under a grasp centre that an attempt's bookkeeping
+//! full 1280x720 frame (TVA's global search; drawn with the depth pre-pass), the 512x512 context
+//! PMSGP segments on (where the pre-pass breaks even, so drawn in one pass), the 224x224 centre
+//! region that local view alignment re-renders, and the one pixel under a grasp centre that an attempt's bookkeeping
 //! renders for the true instance; the full frame of the table alone on the GPU (the per-pixel
 //! floor of a frame: clears, shading the table, copies and read-back, with no part drawn); and
 //! a trial's renderer start (a new renderer, its pile's
@@ -34,6 +35,7 @@ fn render(c: &mut Criterion) {
         eprintln!("{}: {}", r.name(), r.device());
         for (label, region) in [
             ("full_1280x720", Region::full(&cam.intrinsics)),
+            ("region_512", Region::centred(&cam.intrinsics, 512)),
             ("region_224", Region::centred(&cam.intrinsics, 224)),
             ("pixel", Region::centred(&cam.intrinsics, 1)),
         ] {

@@ -75,6 +75,71 @@ fn a_box_on_the_table_renders_where_and_how_far_it_is() {
     }
 }
 
+/// Two parts of one square drawn at one pose tie at every pixel: the GPU renderer's depth
+/// pre-pass and reversed colour pass (a full frame) must keep the one pass's rule (a small
+/// region), the first part drawn wins (its id, its colour), and a part above both wins where it
+/// lies.
+#[test]
+fn where_two_parts_tie_the_first_drawn_wins_and_a_higher_one_wins_over_both() {
+    let Some(mut gpu) = gpu() else { return };
+    let square = Arc::new(VisualMesh {
+        vertices: vec![
+            Point3::new(-0.04, -0.04, 0.0),
+            Point3::new(0.04, -0.04, 0.0),
+            Point3::new(0.04, 0.04, 0.0),
+            Point3::new(-0.04, 0.04, 0.0),
+        ],
+        indices: vec![[0, 1, 2], [0, 2, 3]],
+    });
+    let part = |object, color| RenderPart {
+        object,
+        mesh: square.clone(),
+        appearance: Appearance {
+            color,
+            texture: Texture::Plain,
+        },
+    };
+    let geometry = SceneGeometry {
+        table: [1.2, 0.8],
+        parts: vec![part(3, [200, 30, 30]), part(5, [30, 30, 200]), part(9, [30, 200, 30])],
+    };
+    let at = Isometry3::translation(0.0, 0.0, 0.03);
+    // The third square 1 cm above the others and 6 cm to the side: it covers their right quarter.
+    let poses = vec![Some(at), Some(at), Some(Isometry3::translation(0.06, 0.0, 0.04))];
+    let cam = Camera::home(&CameraSpec::default());
+    gpu.prepare(&geometry).unwrap();
+    let f = gpu.render(&cam, &poses, Region::full(&cam.intrinsics)).unwrap();
+    let pixel = |x: f32, y: f32, z: f32| {
+        let (uv, _) = cam.project_world(&Point3::new(x, y, z)).unwrap();
+        (uv.y as usize) * f.region.width as usize + uv.x as usize
+    };
+    let tied = pixel(-0.02, 0.01, 0.03);
+    assert_eq!(f.ids[tied], 3, "the first of two tied parts");
+    assert!(
+        f.rgb[tied][0] > 150 && f.rgb[tied][2] < 60,
+        "its colour {:?}",
+        f.rgb[tied]
+    );
+    let above = pixel(0.03, 0.0, 0.04);
+    assert_eq!(f.ids[above], 9, "the part above");
+    assert!((f.depth[above] - (f.depth[tied] - 0.01)).abs() < 1e-4);
+    // A small region is drawn in one pass, without the pre-pass: the same rule.
+    let (uv, _) = cam.project_world(&Point3::new(-0.02, 0.01, 0.03)).unwrap();
+    let small = Region {
+        x: uv.x as u32 - 32,
+        y: uv.y as u32 - 32,
+        width: 64,
+        height: 64,
+    };
+    let g = gpu.render(&cam, &poses, small).unwrap();
+    assert_eq!((g.ids[32 * 64 + 32], g.rgb[32 * 64 + 32]), (f.ids[tied], f.rgb[tied]));
+    // With the first part gone, the second wins the same pixels.
+    let f = gpu
+        .render(&cam, &[None, Some(at), poses[2]], Region::full(&cam.intrinsics))
+        .unwrap();
+    assert_eq!(f.ids[tied], 5);
+}
+
 fn agreement(a: &Frame, b: &Frame) -> (f64, f64) {
     let same = a.ids.iter().zip(&b.ids).filter(|(x, y)| x == y).count() as f64 / a.ids.len() as f64;
     let (sum, n) = a

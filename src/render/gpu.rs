@@ -5,9 +5,18 @@
 //! buffer; per frame it writes only the parts' poses and the view, draws each part as one
 //! instance, and reads back two targets: colour (Rgba8Unorm), and eye-space depth as f32 bits
 //! with the instance id (Rg32Uint: R32Float is not renderable and Depth32Float cannot be copied
-//! on GL; one two-channel target instead of two is cheaper on a software driver). Targets, buffers and the pipeline are reused across frames; they are
-//! rebuilt only when the region size changes. A region render rasterises only the region,
-//! through a projection that maps the region to the whole viewport.
+//! on GL; one two-channel target instead of two is cheaper on a software driver). Targets,
+//! buffers and the pipelines are reused across frames; they are rebuilt only when the region
+//! size changes. A region render rasterises only the region, through a projection that maps the
+//! region to the whole viewport.
+//!
+//! A large frame is two passes (a small region one, `PRE_PASS_MIN_PIXELS`). A depth pre-pass (`vs_depth`, no fragment stage) leaves each pixel's
+//! nearest depth; the colour pass then shades only fragments at exactly that depth, so a software
+//! rasteriser's early depth test skips the shading of every hidden surface (in a 100-object pile
+//! most of them). The result is the one pass's of a less-than test in part order, bit for bit,
+//! ties included: there the first fragment drawn wins, so the colour pass draws every triangle
+//! in reverse order (parts last to first, from a triangle-reversed copy of the vertex buffer)
+//! and the last fragment passing the equal test is that same first one.
 //!
 //! Backends: Vulkan (a real GPU, or Mesa's llvmpipe software driver where there is none), GL as
 //! a fallback.
@@ -24,6 +33,12 @@ use std::sync::Arc;
 use wgpu::util::DeviceExt;
 
 const WORDS_PER_PART: usize = 12;
+/// The smallest region drawn with the depth pre-pass. On llvmpipe with a 100-object pile
+/// (`render_100_objects`) the pre-pass takes the full frame from 62.7 to 49.0 ms, breaks even
+/// at 512 x 512 (19.6 against 20.1 ms) and costs a 224 block 4.3 -> 7.2 ms (its second pass of
+/// every vertex outweighs the shading it saves), so only frames larger than 512 x 512 take it.
+/// Either way gives the same pixels.
+const PRE_PASS_MIN_PIXELS: u64 = 512 * 512 + 1;
 const NEAR: f32 = 0.01;
 const FAR: f32 = 10.0;
 
@@ -57,6 +72,10 @@ struct Targets {
 
 struct Prepared {
     vertices: wgpu::Buffer,
+    /// The same triangles in reverse order, for the colour pass: a part's range
+    /// `first..first + count` is `total - first - count..total - first` here.
+    reversed: wgpu::Buffer,
+    total: u32,
     /// Per part: first vertex and vertex count; the last entry is the table.
     draws: Vec<(u32, u32)>,
     poses: wgpu::Buffer,
@@ -68,7 +87,9 @@ pub struct GpuRenderer {
     device: wgpu::Device,
     queue: wgpu::Queue,
     adapter_name: String,
-    pipeline: wgpu::RenderPipeline,
+    depth_pipeline: wgpu::RenderPipeline,
+    colour_pipeline: wgpu::RenderPipeline,
+    one_pass_pipeline: wgpu::RenderPipeline,
     layout: wgpu::BindGroupLayout,
     view_buffer: wgpu::Buffer,
     prepared: Option<Prepared>,
@@ -167,43 +188,74 @@ impl GpuRenderer {
                 write_mask: wgpu::ColorWrites::ALL,
             })
         };
-        let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-            label: Some("pmsgp"),
+        let depth = |write, compare| {
+            Some(wgpu::DepthStencilState {
+                format: wgpu::TextureFormat::Depth32Float,
+                depth_write_enabled: Some(write),
+                depth_compare: Some(compare),
+                stencil: Default::default(),
+                bias: Default::default(),
+            })
+        };
+        let primitive = wgpu::PrimitiveState {
+            cull_mode: None,
+            ..Default::default()
+        };
+        let stride = std::mem::size_of::<Vertex>() as u64;
+        let depth_pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some("pmsgp depth"),
             layout: Some(&pipeline_layout),
             vertex: wgpu::VertexState {
                 module: &shader,
-                entry_point: Some("vs_main"),
+                entry_point: Some("vs_depth"),
                 compilation_options: Default::default(),
                 buffers: &[Some(wgpu::VertexBufferLayout {
-                    array_stride: std::mem::size_of::<Vertex>() as u64,
+                    array_stride: stride,
                     step_mode: wgpu::VertexStepMode::Vertex,
-                    attributes: &wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3],
+                    attributes: &wgpu::vertex_attr_array![0 => Float32x3],
                 })],
             },
-            primitive: wgpu::PrimitiveState {
-                cull_mode: None,
-                ..Default::default()
-            },
-            depth_stencil: Some(wgpu::DepthStencilState {
-                format: wgpu::TextureFormat::Depth32Float,
-                depth_write_enabled: Some(true),
-                depth_compare: Some(wgpu::CompareFunction::Less),
-                stencil: Default::default(),
-                bias: Default::default(),
-            }),
+            primitive,
+            depth_stencil: depth(true, wgpu::CompareFunction::Less),
             multisample: Default::default(),
-            fragment: Some(wgpu::FragmentState {
-                module: &shader,
-                entry_point: Some("fs_main"),
-                compilation_options: Default::default(),
-                targets: &[
-                    target(wgpu::TextureFormat::Rgba8Unorm),
-                    target(wgpu::TextureFormat::Rg32Uint),
-                ],
-            }),
+            fragment: None,
             multiview_mask: None,
             cache: None,
         });
+        // The colour pass: after the pre-pass, shading only the fragments at its depth; in one
+        // pass (a small region), the less-than test writing depth.
+        let colour = |label, write, compare| {
+            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                label: Some(label),
+                layout: Some(&pipeline_layout),
+                vertex: wgpu::VertexState {
+                    module: &shader,
+                    entry_point: Some("vs_main"),
+                    compilation_options: Default::default(),
+                    buffers: &[Some(wgpu::VertexBufferLayout {
+                        array_stride: stride,
+                        step_mode: wgpu::VertexStepMode::Vertex,
+                        attributes: &wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3],
+                    })],
+                },
+                primitive,
+                depth_stencil: depth(write, compare),
+                multisample: Default::default(),
+                fragment: Some(wgpu::FragmentState {
+                    module: &shader,
+                    entry_point: Some("fs_main"),
+                    compilation_options: Default::default(),
+                    targets: &[
+                        target(wgpu::TextureFormat::Rgba8Unorm),
+                        target(wgpu::TextureFormat::Rg32Uint),
+                    ],
+                }),
+                multiview_mask: None,
+                cache: None,
+            })
+        };
+        let colour_pipeline = colour("pmsgp colour", false, wgpu::CompareFunction::Equal);
+        let one_pass_pipeline = colour("pmsgp one pass", true, wgpu::CompareFunction::Less);
         let view_buffer = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("pmsgp view"),
             size: std::mem::size_of::<ViewUniform>() as u64,
@@ -214,7 +266,9 @@ impl GpuRenderer {
             device,
             queue,
             adapter_name,
-            pipeline,
+            depth_pipeline,
+            colour_pipeline,
+            one_pass_pipeline,
             layout,
             view_buffer,
             prepared: None,
@@ -392,11 +446,16 @@ impl Renderer for GpuRenderer {
             },
         ));
 
-        let vertices = self.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some("pmsgp vertices"),
-            contents: bytemuck::cast_slice(&vertices),
-            usage: wgpu::BufferUsages::VERTEX,
-        });
+        let total = vertices.len() as u32;
+        let reversed: Vec<Vertex> = vertices.chunks_exact(3).rev().flatten().copied().collect();
+        let [vertices, reversed] =
+            [(&vertices, "pmsgp vertices"), (&reversed, "pmsgp vertices reversed")].map(|(contents, label)| {
+                self.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                    label: Some(label),
+                    contents: bytemuck::cast_slice(contents),
+                    usage: wgpu::BufferUsages::VERTEX,
+                })
+            });
         let parts = self.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("pmsgp parts"),
             contents: bytemuck::cast_slice(&words),
@@ -428,6 +487,8 @@ impl Renderer for GpuRenderer {
         });
         self.prepared = Some(Prepared {
             vertices,
+            reversed,
+            total,
             draws,
             poses,
             bind_group,
@@ -469,6 +530,38 @@ impl Renderer for GpuRenderer {
         let views = [&t.colour, &t.depth_and_id].map(|tex| tex.create_view(&Default::default()));
         let zview = t.zbuffer.create_view(&Default::default());
         let mut encoder = self.device.create_command_encoder(&Default::default());
+        // The parts drawn, in part order: a part whose body is gone is drawn nowhere.
+        let drawn = || {
+            prep.draws
+                .iter()
+                .enumerate()
+                .filter(|&(k, _)| k >= poses.len() || poses[k].is_some())
+                .map(|(k, &(first, count))| (k as u32, first, count))
+        };
+        let pre_pass = region.width as u64 * region.height as u64 >= PRE_PASS_MIN_PIXELS;
+        if pre_pass {
+            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("pmsgp depth"),
+                color_attachments: &[],
+                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                    view: &zview,
+                    depth_ops: Some(wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(1.0),
+                        store: wgpu::StoreOp::Store,
+                    }),
+                    stencil_ops: None,
+                }),
+                timestamp_writes: None,
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            pass.set_pipeline(&self.depth_pipeline);
+            pass.set_bind_group(0, &prep.bind_group, &[]);
+            pass.set_vertex_buffer(0, prep.vertices.slice(..));
+            for (k, first, count) in drawn() {
+                pass.draw(first..first + count, k..k + 1);
+            }
+        }
         {
             let attach = |view, clear| {
                 Some(wgpu::RenderPassColorAttachment {
@@ -488,13 +581,17 @@ impl Renderer for GpuRenderer {
                 a: 1.0,
             };
             let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
-                label: Some("pmsgp"),
+                label: Some("pmsgp colour"),
                 color_attachments: &[attach(&views[0], black), attach(&views[1], wgpu::Color::TRANSPARENT)],
                 depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
                     view: &zview,
                     depth_ops: Some(wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(1.0),
-                        store: wgpu::StoreOp::Store,
+                        load: if pre_pass {
+                            wgpu::LoadOp::Load
+                        } else {
+                            wgpu::LoadOp::Clear(1.0)
+                        },
+                        store: wgpu::StoreOp::Discard,
                     }),
                     stencil_ops: None,
                 }),
@@ -502,14 +599,21 @@ impl Renderer for GpuRenderer {
                 occlusion_query_set: None,
                 multiview_mask: None,
             });
-            pass.set_pipeline(&self.pipeline);
             pass.set_bind_group(0, &prep.bind_group, &[]);
-            pass.set_vertex_buffer(0, prep.vertices.slice(..));
-            for (k, &(first, count)) in prep.draws.iter().enumerate() {
-                if k < poses.len() && poses[k].is_none() {
-                    continue;
+            if pre_pass {
+                pass.set_pipeline(&self.colour_pipeline);
+                pass.set_vertex_buffer(0, prep.reversed.slice(..));
+                let parts: Vec<_> = drawn().collect();
+                for &(k, first, count) in parts.iter().rev() {
+                    let first = prep.total - first - count;
+                    pass.draw(first..first + count, k..k + 1);
                 }
-                pass.draw(first..first + count, k as u32..k as u32 + 1);
+            } else {
+                pass.set_pipeline(&self.one_pass_pipeline);
+                pass.set_vertex_buffer(0, prep.vertices.slice(..));
+                for (k, first, count) in drawn() {
+                    pass.draw(first..first + count, k..k + 1);
+                }
             }
         }
         let plane = t.padded_row as u64 * t.height as u64;

@@ -26,8 +26,10 @@ struct VertexIn {
 // Per-part constants travel as flat varyings, read once per vertex rather than once per
 // fragment: on a software rasteriser, storage reads per fragment cost a third of the frame.
 struct VertexOut {
-    @builtin(position) clip: vec4<f32>,
-        @location(0) local: vec3<f32>,
+    // Invariant: the depth pre-pass (vs_depth) must give these bits, or the colour pass's
+    // depth-equal test would drop the fragment.
+    @invariant @builtin(position) clip: vec4<f32>,
+    @location(0) local: vec3<f32>,
     // Eye-space depth and the headlight factor: affine in the position, so interpolating them
     // from the vertices is exact for depth and close for shading, and spares per-fragment work.
     @location(1) depth: f32,
@@ -45,7 +47,7 @@ fn vs_main(v: VertexIn, @builtin(instance_index) part: u32) -> VertexOut {
     let world = m * vec4<f32>(v.position, 1.0);
     var out: VertexOut;
     out.clip = view.clip_from_world * world;
-        out.local = v.position;
+    out.local = v.position;
     out.depth = dot(world.xyz - view.eye.xyz, view.axis.xyz);
     let normal = normalize((m * vec4<f32>(v.normal, 0.0)).xyz);
     let cos_v = abs(dot(normal, normalize(view.eye.xyz - world.xyz)));
@@ -54,6 +56,20 @@ fn vs_main(v: VertexIn, @builtin(instance_index) part: u32) -> VertexOut {
     let base = part * 12u;
     out.words = vec4<u32>(parts[base], parts[base + 1u], parts[base + 2u], parts[base + 3u]);
     out.look = vec2<u32>(parts[base + 4u], parts[base + 5u]);
+    return out;
+}
+
+struct DepthOut {
+    @invariant @builtin(position) clip: vec4<f32>,
+};
+
+// The depth pre-pass: the position alone, by vs_main's arithmetic, so that the colour pass
+// shades only the fragments that end up seen.
+@vertex
+fn vs_depth(@location(0) position: vec3<f32>, @builtin(instance_index) part: u32) -> DepthOut {
+    let world = poses[part] * vec4<f32>(position, 1.0);
+    var out: DepthOut;
+    out.clip = view.clip_from_world * world;
     return out;
 }
 
@@ -110,13 +126,13 @@ fn unpack(c: u32) -> vec3<f32> {
 
 @fragment
 fn fs_main(in: VertexOut) -> FragmentOut {
-        let pattern = in.words.y;
+    let pattern = in.words.y;
     var colour = unpack(in.look.y);
     if pattern != 0u {
         let k = palette_index(pattern, in.local, bitcast<f32>(in.look.x), in.words.z, in.words.w);
         colour = unpack(parts[in.part * 12u + 6u + k]);
     }
-        var out: FragmentOut;
+    var out: FragmentOut;
     out.colour = vec4<f32>(round(colour * in.light) / 255.0, 1.0);
     out.depth_id = vec2<u32>(bitcast<u32>(in.depth), in.words.x);
     return out;
