@@ -10,13 +10,14 @@
 //! size changes. A region render rasterises only the region, through a projection that maps the
 //! region to the whole viewport.
 //!
-//! A large frame is two passes (a small region one, `PRE_PASS_MIN_PIXELS`). A depth pre-pass (`vs_depth`, no fragment stage) leaves each pixel's
-//! nearest depth; the colour pass then shades only fragments at exactly that depth, so a software
-//! rasteriser's early depth test skips the shading of every hidden surface (in a 100-object pile
-//! most of them). The result is the one pass's of a less-than test in part order, bit for bit,
-//! ties included: there the first fragment drawn wins, so the colour pass draws every triangle
-//! in reverse order (parts last to first, from a triangle-reversed copy of the vertex buffer)
-//! and the last fragment passing the equal test is that same first one.
+//! A large frame is two passes (a small region one: `PRE_PASS_MIN_PIXELS`). A depth pre-pass
+//! (`vs_depth`, no fragment stage) leaves each pixel's nearest depth; the colour pass then shades
+//! only fragments at exactly that depth, so a software rasteriser's early depth test skips the
+//! shading of every hidden surface (in a 100-object pile most of them). The result is the single
+//! less-than pass's in part order, bit for bit, ties included: there the first fragment drawn
+//! wins, so the colour pass draws every triangle in reverse order (parts last to first, from a
+//! triangle-reversed copy of the vertex buffer) and the last fragment to pass the equal test is
+//! that same first one.
 //!
 //! Backends: Vulkan (a real GPU, or Mesa's llvmpipe software driver where there is none), GL as
 //! a fallback.
