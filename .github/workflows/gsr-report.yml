@@ -3,9 +3,10 @@
 # job merges them (`pmsgp merge`) and uploads tables.md, tables.csv and the plots as the
 # `gsr-report` artifact. Every job uses the one binary, so the shards and the merge share a build.
 # How long (derived from measured work, not timed on GitHub): a quick reproduction is about
-# 310 s of attempt work on one core (190 s of wall on 2 quiet cores here, release build,
-# 2026-12-25; 1,800 s on 2026-12-17), and its longest trial is 28 s, so each of 4 shards on a
-# 4-core runner takes under a minute, after a cold release build of about 5 minutes.
+# 180-190 s of attempt work on one core (108-114 s of wall on 2 quiet cores here, the dev and
+# release builds, 2026-12-25, 773b650; 1,800 s of work on 2026-12-17), and its longest trial is
+# 16 s, so each of 4 shards on a 4-core runner takes under a minute, after a cold release build
+# of about 5 minutes.
 name: GSR report
 
 on:

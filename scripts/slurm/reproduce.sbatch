@@ -14,11 +14,12 @@
 # A task that is requeued (preempted, or run again by hand) carries on with --resume: its
 # finished trials are kept. scripts/slurm/local.sh runs the same tasks in a loop, without Slurm.
 # How long (derived from measured work, not timed on a cluster): the full reproduction is
-# 10,726 s of attempt work on one core (results/reference of 2026-12-25, e4133f7's build: the
-# attempts' wall_ms summed over its 180 trials; 35,956 s on 2026-12-17 with the 32-channel
-# GR-ConvNet), so 8 tasks of 8 cores would take about 10,726 / 64 = 168 s if it spread evenly;
-# but a task is never shorter than its longest trial, 305 s there (a 100-object PMSGP trial;
-# the 40 such trials are dealt five to a task and run side by side on its cores), so expect 5-10
+# 6,857 s of attempt work on one core (results/reference of 2026-12-25, a3a22b1's build: the
+# attempts' wall_ms summed over its 180 trials, 3,499 s of wall on 2 cores of an AMD EPYC;
+# 10,726 s on the AVX2 machine the day before, 35,956 s on 2026-12-17 with the 32-channel
+# GR-ConvNet), so 8 tasks of 8 cores would take about 6,857 / 64 = 107 s if it spread evenly;
+# but a task is never shorter than its longest trial, 234 s there (a 100-object PMSGP trial;
+# the 40 such trials are dealt five to a task and run side by side on its cores), so expect 4-8
 # minutes a task.
 # --time=04:00:00 leaves room for slower nodes; the merge takes seconds.
 #SBATCH --job-name=pmsgp-reproduce
