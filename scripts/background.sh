@@ -2,7 +2,7 @@
 # Starts, or carries on, issue 28's long background work on this machine, in the order it needs:
 # the training dataset's pictures (remade from its label record on a machine without them, by the
 # build that labelled it), then the imported-object test split beside what follows; the
-# imported-mesh training set (out/dataset-meshes, its own build); then the trainings, three at a
+# imported-mesh training set (out/dataset-meshes, its own build); then the trainings, four at a
 # time (TRAIN_JOBS) in train-all.sh's order (PMSGP's GR-ConvNet first, the next when one
 # converges), on both training sets together, each network fine-tuned from its run on the
 # procedural set (assets/training's best.pt; scripts/train/README.md, "Imported meshes to train
@@ -38,12 +38,15 @@ nohup nice -n 10 bash -c '
     OBJECTS=1 RESUME=1 PMSGP_BIN=out/dataset.pmsgp nice -n 5 scripts/dataset.sh &
     # The imported-mesh training set, by the build that has --mesh-split (its own record).
     MESHES=1 RESUME=1 scripts/dataset.sh
-    # One queue of three workers in train-all.sh order (GR-ConvNet, GG-CNN, GG-CNN2, then the
-    # expensive two): when one network converges the next starts at once. Three on two cores
+    # One queue of four workers in train-all.sh order (GR-ConvNet, GG-CNN, GG-CNN2, then the
+    # expensive two): when one network converges the next starts at once. Four on two cores
     # share them evenly, so the cheap GG-CNN2 learns beside the long GR-ConvNet-16 instead of
-    # waiting sessions for a free core (scripts/train/README.md, "The cost of convergence").
+    # waiting sessions for a free core (scripts/train/README.md, "The cost of convergence"), and
+    # the hours-long epochs of FCG-Net start without waiting for one of them to converge
+    # (sessions 34-36 ran it in a second queue by hand for that). No apostrophes in this block:
+    # it is one single-quoted string.
     EXTRA_DATA=out/dataset-meshes INIT_RUNS=assets/training RUNS_DIR=out/runs-meshes \
-        TRAIN_RECORD=assets/training-meshes JOBS=${TRAIN_JOBS:-3} scripts/train-all.sh
+        TRAIN_RECORD=assets/training-meshes JOBS=${TRAIN_JOBS:-4} scripts/train-all.sh
     wait
 ' >> out/background.log 2>&1 &
 echo "background.sh: started (pid $!); progress in out/background.log, out/runs-meshes/*/log.csv"
