@@ -40,6 +40,8 @@ const WORDS_PER_PART: usize = 12;
 /// every vertex outweighs the shading it saves), so only frames larger than 512 x 512 take it.
 /// Either way gives the same pixels.
 const PRE_PASS_MIN_PIXELS: u64 = 512 * 512 + 1;
+const POSITION: [wgpu::VertexAttribute; 1] = wgpu::vertex_attr_array![0 => Float32x3];
+const POSITION_NORMAL: [wgpu::VertexAttribute; 2] = wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3];
 const NEAR: f32 = 0.01;
 const FAR: f32 = 10.0;
 
@@ -202,7 +204,16 @@ impl GpuRenderer {
             cull_mode: None,
             ..Default::default()
         };
-        let stride = std::mem::size_of::<Vertex>() as u64;
+        // One vertex buffer for both passes; the pre-pass reads only the positions.
+        let vertex_layout = |attributes| {
+            Some(wgpu::VertexBufferLayout {
+                array_stride: std::mem::size_of::<Vertex>() as u64,
+                step_mode: wgpu::VertexStepMode::Vertex,
+                attributes,
+            })
+        };
+        let positions = [vertex_layout(&POSITION)];
+        let positions_normals = [vertex_layout(&POSITION_NORMAL)];
         let depth_pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
             label: Some("pmsgp depth"),
             layout: Some(&pipeline_layout),
@@ -210,11 +221,7 @@ impl GpuRenderer {
                 module: &shader,
                 entry_point: Some("vs_depth"),
                 compilation_options: Default::default(),
-                buffers: &[Some(wgpu::VertexBufferLayout {
-                    array_stride: stride,
-                    step_mode: wgpu::VertexStepMode::Vertex,
-                    attributes: &wgpu::vertex_attr_array![0 => Float32x3],
-                })],
+                buffers: &positions,
             },
             primitive,
             depth_stencil: depth(true, wgpu::CompareFunction::Less),
@@ -233,11 +240,7 @@ impl GpuRenderer {
                     module: &shader,
                     entry_point: Some("vs_main"),
                     compilation_options: Default::default(),
-                    buffers: &[Some(wgpu::VertexBufferLayout {
-                        array_stride: stride,
-                        step_mode: wgpu::VertexStepMode::Vertex,
-                        attributes: &wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3],
-                    })],
+                    buffers: &positions_normals,
                 },
                 primitive,
                 depth_stencil: depth(write, compare),
@@ -540,18 +543,18 @@ impl Renderer for GpuRenderer {
                 .map(|(k, &(first, count))| (k as u32, first, count))
         };
         let pre_pass = region.width as u64 * region.height as u64 >= PRE_PASS_MIN_PIXELS;
+        let zbuffer = |load, store| {
+            Some(wgpu::RenderPassDepthStencilAttachment {
+                view: &zview,
+                depth_ops: Some(wgpu::Operations { load, store }),
+                stencil_ops: None,
+            })
+        };
         if pre_pass {
             let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some("pmsgp depth"),
                 color_attachments: &[],
-                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-                    view: &zview,
-                    depth_ops: Some(wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(1.0),
-                        store: wgpu::StoreOp::Store,
-                    }),
-                    stencil_ops: None,
-                }),
+                depth_stencil_attachment: zbuffer(wgpu::LoadOp::Clear(1.0), wgpu::StoreOp::Store),
                 timestamp_writes: None,
                 occlusion_query_set: None,
                 multiview_mask: None,
@@ -584,18 +587,15 @@ impl Renderer for GpuRenderer {
             let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some("pmsgp colour"),
                 color_attachments: &[attach(&views[0], black), attach(&views[1], wgpu::Color::TRANSPARENT)],
-                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-                    view: &zview,
-                    depth_ops: Some(wgpu::Operations {
-                        load: if pre_pass {
-                            wgpu::LoadOp::Load
-                        } else {
-                            wgpu::LoadOp::Clear(1.0)
-                        },
-                        store: wgpu::StoreOp::Discard,
-                    }),
-                    stencil_ops: None,
-                }),
+                // After the pre-pass its depths are read, not written; in one pass it starts clear.
+                depth_stencil_attachment: zbuffer(
+                    if pre_pass {
+                        wgpu::LoadOp::Load
+                    } else {
+                        wgpu::LoadOp::Clear(1.0)
+                    },
+                    wgpu::StoreOp::Discard,
+                ),
                 timestamp_writes: None,
                 occlusion_query_set: None,
                 multiview_mask: None,
@@ -604,8 +604,7 @@ impl Renderer for GpuRenderer {
             if pre_pass {
                 pass.set_pipeline(&self.colour_pipeline);
                 pass.set_vertex_buffer(0, prep.reversed.slice(..));
-                let parts: Vec<_> = drawn().collect();
-                for &(k, first, count) in parts.iter().rev() {
+                for (k, first, count) in drawn().rev() {
                     let first = prep.total - first - count;
                     pass.draw(first..first + count, k..k + 1);
                 }
