@@ -21,7 +21,10 @@
 # scripts/train/README.md, "CPU levers"), and each is named on the model card:
 #   grconvnet    the 16-channel published variant, channels-last (fp32)
 #   ggcnn, ggcnn2    channels-last (fp32): 1.6x and 1.35x cheaper than contiguous on one thread
-#   fcgnet, se-resunet   fp32 as published
+#   fcgnet, se-resunet   fp32, at a 112 input inside the 224 contract (--input-size 112: the
+#                        input average-pooled 2x2, the maps upsampled back; a fifth of their 224
+#                        step's cost, which put convergence days away: scripts/train/README.md,
+#                        "Input resolution")
 # The angle and width maps are taught only inside the positive rectangles (REGRESSION, default
 # grasps; `all` is the public code's every pixel, which on these sparse labels taught a constant
 # angle: scripts/train/README.md, "Where the angle and width are taught"); part of the recipe.
@@ -68,6 +71,7 @@ levers() {
     case $1 in
         grconvnet) echo "--channels 16 --channels-last" ;;
         ggcnn | ggcnn2) echo "--channels-last" ;;
+        fcgnet | se-resunet) echo "--input-size 112" ;;
         *) echo "" ;;
     esac
 }

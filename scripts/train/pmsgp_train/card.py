@@ -205,6 +205,11 @@ def deviations(r: dict[str, Any]) -> list[str]:
         out.append(f"at most {samples:,} samples, {100 * samples / PAPER_SAMPLES:.0f} % of the public code's {PAPER_SAMPLES:,}")
     if r.get("channels") is not None:
         out.append(f"channel size {r['channels']} (a published variant of the public code's `--channel-size`)")
+    if r.get("input_size") not in (None, 224):
+        k = 224 // r["input_size"]
+        out.append(f"trained and run at {r['input_size']} x {r['input_size']} inside the 224 contract (the input "
+                   f"average-pooled {k}x{k}, the maps upsampled bilinearly back to 224; scripts/train/README.md, "
+                   "\"Input resolution\")")
     if r.get("precision", "fp32") != "fp32":
         out.append(f"{r['precision']} autocast in training (weights and loss fp32; validated and exported in fp32)")
     if r.get("channels_last"):
@@ -235,6 +240,7 @@ def card(
     lines.append(f"- Architecture: {paper}; layers from {code}, as `scripts/train/pmsgp_train/models.py` writes them "
                  "(deviations: scripts/train/README.md, \"Deviations from the public code\").")
     channels = recipe["recipe"].get("channels") if recipe is not None else None
+    # The input size adds no weights (models.Downscaled), so only the channel size moves the count.
     params = models.ARCHS[arch].params if channels is None else models.count_parameters(models.build(arch, channels=channels))
     lines.append(f"- Parameters: {params:,}" + (f" (channel size {channels}; the paper's {models.ARCHS[arch].channels})." if channels is not None else "."))
     if onnx.is_file():

@@ -51,7 +51,14 @@ def build_from_onnx(arch: str, path: Path) -> nn.Module:
         if first is None or first.input[1] not in inits:
             raise ValueError(f"{path}: no convolution whose weights the file holds")
         channels = int(inits[first.input[1]].shape[0])
-    return _load_weights(models.build(arch, channels=channels), model, path)
+    # A network run below the contract's 224 (models.Downscaled) begins with its average pool.
+    source = model.graph.input[0].name
+    pool = next((n for n in model.graph.node if n.op_type == "AveragePool" and n.input[0] == source), None)
+    input_size = None
+    if pool is not None:
+        kernel = next((list(a.ints) for a in pool.attribute if a.name == "kernel_shape"), [1])
+        input_size = 224 // int(kernel[0])
+    return _load_weights(models.build(arch, channels=channels, input_size=input_size), model, path)
 
 
 def load_onnx_weights(net: nn.Module, path: Path) -> nn.Module:

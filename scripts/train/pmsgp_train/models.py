@@ -458,16 +458,68 @@ ARCHS: dict[str, ArchSpec] = {
 }
 
 
-def build(name: str, seed: int = 0, dropout: float | None = None, channels: int | None = None) -> nn.Module:
+class Downscaled(nn.Module):
+    """A network run at a lower input resolution inside the 224 contract: the 224 x 224 input
+    average-pooled by `factor` (an area downsample, what a camera of 1/factor the resolution would
+    see), the network at 224 / factor, and its four maps upsampled bilinearly back to the input's
+    side, so the loss, the decoders and the harness see 224 x 224 maps as from any other network
+    (the width map stays in 224-pixel units: the loss teaches it there). The CPU lever "input
+    resolution" of issue 28 (scripts/train/README.md, "Input resolution"): a 112 input costs FCG-Net
+    and SE-ResUNet a fifth of a 224 training step. The wrapped network's weights are the same
+    tensors `build` draws for it unwrapped (the wrapper has none), under the prefix `net.`."""
+
+    def __init__(self, net: nn.Module, factor: int) -> None:
+        super().__init__()
+        self.net = net
+        self.factor = factor
+
+    def forward(self, x: torch.Tensor) -> Maps:
+        side = x.shape[-2:]
+        maps = self.net(F.avg_pool2d(x, self.factor))
+        return tuple(F.interpolate(m, size=side, mode="bilinear", align_corners=False) for m in maps)  # type: ignore[return-value]
+
+
+INPUT_SIZES = (224, 112)
+"""The input sides a network may be trained at (`build`'s `input_size`): the contract's 224 and
+its half. Smaller ones leave FCG-Net's and SE-ResUNet's deepest maps under 7 x 7."""
+
+
+def build(
+    name: str,
+    seed: int = 0,
+    dropout: float | None = None,
+    channels: int | None = None,
+    input_size: int | None = None,
+) -> nn.Module:
     """The named network, initialised from `seed` alone. `dropout` None = the public default;
     `channels` None = the public default channel size, else a size for a network whose public
-    code takes one (GR-ConvNet), a ValueError for the others."""
+    code takes one (GR-ConvNet), a ValueError for the others; `input_size` None (or 224) = the
+    published 224 input, 112 = the network at half resolution inside the 224 contract
+    ([`Downscaled`]), a ValueError for any other side."""
     spec = ARCHS[name]
     if channels is not None and (spec.channels is None or channels < 1):
         raise ValueError(f"{name}: no channel size to set" if spec.channels is None else f"channel size {channels}")
+    if input_size is not None and input_size not in INPUT_SIZES:
+        raise ValueError(f"input size {input_size}: one of {', '.join(map(str, INPUT_SIZES))}")
     model = spec.build(spec.dropout if dropout is None else dropout, channels)
+    if input_size not in (None, 224):
+        model = Downscaled(model, 224 // input_size)
     init_weights(model, torch.Generator().manual_seed(seed))
     return model
+
+
+def build_from_recipe(recipe: dict[str, object], seed: int = 0) -> nn.Module:
+    """The network a recipe (a checkpoint's `recipe` dict, or `dataclasses.asdict` of one) names:
+    its arch, head dropout, channel size and input size, freshly initialised from `seed`. The one
+    place a saved recipe becomes a module, so export, prediction and the cards build what the
+    training built."""
+    return build(
+        str(recipe["arch"]),
+        seed=seed,
+        dropout=recipe.get("dropout"),  # type: ignore[arg-type]
+        channels=recipe.get("channels"),  # type: ignore[arg-type]
+        input_size=recipe.get("input_size"),  # type: ignore[arg-type]
+    )
 
 
 def count_parameters(model: nn.Module) -> int:

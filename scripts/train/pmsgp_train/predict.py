@@ -28,7 +28,7 @@ def load_checkpoint(path: Path, device: str = "cpu") -> tuple[torch.nn.Module, d
     ckpt = torch.load(Path(path), map_location=device, weights_only=False)
     if "arch" not in ckpt or "model" not in ckpt:
         raise ValueError(f"{path}: not a pmsgp_train checkpoint (no arch/model)")
-    model = models.build(ckpt["arch"], dropout=ckpt["recipe"].get("dropout"), channels=ckpt["recipe"].get("channels"))
+    model = models.build_from_recipe({**ckpt["recipe"], "arch": ckpt["arch"]})
     model.load_state_dict(ckpt["model"])
     return model.to(device).eval(), ckpt
 

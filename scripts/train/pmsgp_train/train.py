@@ -91,6 +91,9 @@ class Recipe:
     # and channels-last activations. Each changes the numbers an epoch computes, so each is part
     # of the recipe and named on the model card.
     channels: int | None = None
+    # The side the network runs at inside the 224 contract (models.Downscaled): None, the
+    # published 224, or 112, the input average-pooled 2x2 and the maps upsampled back.
+    input_size: int | None = None
     precision: str = "fp32"
     channels_last: bool = False
     # Where the angle and width maps are taught (models.loss_fn): "all" pixels, as the public
@@ -695,7 +698,7 @@ def initial_weights(recipe: Recipe, dev: torch.device) -> tuple[dict[str, Any], 
         raise DatasetError(f"{path}: --init: no such checkpoint")
     ckpt = torch.load(path, map_location=dev, weights_only=False)
     theirs = ckpt.get("recipe", {})
-    for key in ("arch", "channels"):
+    for key in ("arch", "channels", "input_size"):
         if theirs.get(key) != getattr(recipe, key):
             raise DatasetError(f"{path}: --init: a checkpoint of {key} {theirs.get(key)!r}, this run's is {getattr(recipe, key)!r}")
     if recipe.init_epoch is not None and int(ckpt.get("epoch", -1)) != recipe.init_epoch:
@@ -705,7 +708,7 @@ def initial_weights(recipe: Recipe, dev: torch.device) -> tuple[dict[str, Any], 
 
 def _network(recipe: Recipe, dev: torch.device) -> torch.nn.Module:
     """The recipe's network, freshly initialised from its seed, on `dev` in its memory layout."""
-    model = models.build(recipe.arch, seed=recipe.seed, dropout=recipe.dropout, channels=recipe.channels).to(dev)
+    model = models.build_from_recipe(dataclasses.asdict(recipe), seed=recipe.seed).to(dev)
     return model.to(memory_format=torch.channels_last) if recipe.channels_last else model
 
 
@@ -749,6 +752,13 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     p.add_argument("--no-augment", action="store_true", help="turn off rotation and zoom")
     p.add_argument("--dropout", type=float, help="head dropout (default: the public code's, 0.1 or 0)")
     p.add_argument("--channels", type=int, help="channel size, for a network whose public code takes one (GR-ConvNet: 32)")
+    p.add_argument(
+        "--input-size",
+        type=int,
+        choices=models.INPUT_SIZES,
+        help="the side the network runs at inside the 224 contract (112: the input average-pooled 2x2, the maps "
+        "upsampled back; about a fifth of FCG-Net's and SE-ResUNet's training step)",
+    )
     p.add_argument("--precision", choices=PRECISIONS, default="fp32", help="bf16: autocast the forward pass (CPU with bf16 units)")
     p.add_argument("--channels-last", action="store_true", help="channels-last activations (faster convolutions on CPU)")
     p.add_argument(
@@ -804,6 +814,7 @@ def recipe_from_args(a: argparse.Namespace) -> Recipe:
         seed=a.seed,
         dropout=dropout,
         channels=a.channels,
+        input_size=None if a.input_size in (None, 224) else a.input_size,
         precision=a.precision,
         channels_last=a.channels_last,
         regression=a.regression,

@@ -79,6 +79,22 @@ def test_acc_is_the_same_from_the_checkpoint_and_its_onnx(ggcnn_ckpt: Path, tiny
     assert report["trained"]["arch"] == "ggcnn"
 
 
+def test_a_network_trained_at_112_exports_to_the_224_contract(tiny_dataset: Path, tmp_path: Path) -> None:
+    # FCG-Net at half resolution: its Mish and transposed-convolution rewrites act inside the
+    # wrapper, and onnxruntime on the file computes what torch computes.
+    T.main([
+        "--arch", "fcgnet", "--dataset", str(tiny_dataset), "--out", str(tmp_path / "run"), "--epochs", "1",
+        "--batches-per-epoch", "1", "--batch-size", "1", "--val-images", "1", "--quiet", "--input-size", "112",
+    ])  # fmt: skip
+    report = E.export(tmp_path / "run" / "checkpoint.pt", tmp_path / "f.onnx")
+    assert report.ok and max(report.max_abs_diff.values()) < 1e-4 and report.deconvs_rewritten > 0
+    ins, outs, _ = signature(tmp_path / "f.onnx")
+    assert ins == [("input", TensorProto.FLOAT, ["batch", 4, 224, 224])]
+    assert all(dims == ["batch", 1, 224, 224] for _, _, dims in outs)
+    ops = [n.op_type for n in onnx.load(str(tmp_path / "f.onnx")).graph.node]
+    assert "AveragePool" in ops and "Resize" in ops and "Softplus" not in ops
+
+
 def test_export_needs_a_checkpoint(tmp_path: Path) -> None:
     with pytest.raises(SystemExit):
         E.main(["--out", str(tmp_path / "x.onnx")])

@@ -129,6 +129,31 @@ def test_grconvnet_takes_its_public_channel_size_and_the_others_refuse_one() -> 
         models.build("ggcnn", channels=16)
 
 
+@pytest.mark.parametrize("name", ["ggcnn", "fcgnet", "se-resunet"])
+def test_a_network_at_112_keeps_the_224_contract_and_the_weights_its_seed_draws(name: str) -> None:
+    # At 112 the network sees the input average-pooled 2x2 and its maps come back at 224: the
+    # same output shapes as every other network, the same weights as the unwrapped network
+    # drawn from the same seed (the wrapper adds none), and what it computes is the unwrapped
+    # network on the pooled input, upsampled.
+    small, full = models.build(name, seed=4, input_size=112).eval(), models.build(name, seed=4).eval()
+    assert models.count_parameters(small) == models.count_parameters(full)
+    for (k, a), (k0, b) in zip(small.state_dict().items(), full.state_dict().items()):
+        assert k == f"net.{k0}" and torch.equal(a, b), k
+    x = torch.rand(1, 4, 224, 224, generator=torch.Generator().manual_seed(1))
+    with torch.no_grad():
+        out = small(x)
+        inner = full(torch.nn.functional.avg_pool2d(x, 2))
+    assert all(tuple(o.shape) == (1, 1, 224, 224) for o in out)
+    assert all(tuple(o.shape) == (1, 1, 112, 112) for o in inner)
+    for o, i in zip(out, inner):
+        # Bilinear upsampling by 2 keeps each map's range and mean (to the border's rounding).
+        assert o.min() >= i.min() - 1e-5 and o.max() <= i.max() + 1e-5
+        assert abs(float(o.mean() - i.mean())) < 0.02 * float(i.abs().mean() + 1e-3)
+    assert models.build_from_recipe({"arch": name, "input_size": 112}).state_dict().keys() == small.state_dict().keys()
+    with pytest.raises(ValueError, match="input size 100"):
+        models.build(name, input_size=100)
+
+
 def test_mish_exports_without_softplus_and_agrees_with_torch() -> None:
     import io
 

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 import torch
 
+from pmsgp_train import models
 from pmsgp_train import train as T
 from pmsgp_train.data import manifest_sha256, read_manifest, rows_of_split
 
@@ -339,6 +340,27 @@ def test_levers_are_recorded_and_the_checkpoint_rebuilds_its_network(tiny_datase
     assert model.stem.conv1.out_channels == 8 and ckpt["recipe"]["channels"] == 8
     with pytest.raises(ValueError, match="channels"):
         T.main(tiny_args("grconvnet", tiny_dataset, out, 2, "--resume", batch=1, steps=1, val=1))
+
+
+def test_an_input_size_is_recorded_rebuilt_and_kept_on_resume(tiny_dataset: Path, tmp_path: Path) -> None:
+    from pmsgp_train.card import deviations
+    from pmsgp_train.predict import load_checkpoint
+
+    out = tmp_path / "run"
+    T.main(tiny_args("ggcnn", tiny_dataset, out, 1, "--input-size", "112"))
+    r = json.loads((out / "recipe.json").read_text())["recipe"]
+    assert r["input_size"] == 112
+    model, _ = load_checkpoint(out / "best.pt")
+    assert isinstance(model, models.Downscaled) and model.factor == 2
+    assert any("112 x 112" in d for d in deviations(r))
+    # The input size decides the weights an epoch computes: a resume must keep it.
+    with pytest.raises(ValueError, match="input_size"):
+        T.main(tiny_args("ggcnn", tiny_dataset, out, 2, "--resume"))
+    assert T.main(tiny_args("ggcnn", tiny_dataset, out, 2, "--resume", "--input-size", "112")) == 0
+    # 224 is the published input: recorded as no deviation at all.
+    full = tmp_path / "full"
+    T.main(tiny_args("ggcnn", tiny_dataset, full, 1, "--input-size", "224"))
+    assert json.loads((full / "recipe.json").read_text())["recipe"]["input_size"] is None
 
 
 class Cut(Exception):
