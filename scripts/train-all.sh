@@ -52,9 +52,7 @@
 # it is at most 20 MB) to assets/training/<arch>/ for git, and trains nothing; a run folder
 # without a checkpoint starts from its record when there is one, so the next machine resumes
 # where the last one saved (the dataset it trains on comes back identical from its own label
-# record, scripts/dataset.sh, so the manifest's sha256 the checkpoint names still matches). A
-# record that could not keep the state (over 20 MB) restarts its network from the record's
-# best.pt (--init), which beats starting it from its seed again.
+# record, scripts/dataset.sh, so the manifest's sha256 the checkpoint names still matches).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 data=${DATA_DIR:-out/dataset}
@@ -109,16 +107,7 @@ for arch in $archs; do
     resume=()
     { [ -f "$out/checkpoint.pt" ] || [ -f "$out/partial.pt" ]; } && resume=(--resume)
     init=()
-    if [ ${#resume[@]} = 0 ] && [ -f "$record/$arch/best.pt" ]; then
-        # A record without its state (over record.py's 20 MB: FCG-Net's, SE-ResUNet's): the
-        # network starts again from the weights of the record's best epoch, not from its seed
-        # or INIT_RUNS, so a new machine loses the optimiser's moments and the epochs after the
-        # best, not the training. Copied into the run, so the recipe's --init names a file that
-        # the next save of the record does not overwrite; the card names the start.
-        cp "$record/$arch/best.pt" "$out/start.pt"
-        init=(--init "$out/start.pt")
-        echo "train-all.sh: $arch: its record kept no state; starts from the record's best.pt ($out/start.pt)"
-    elif [ -n "${INIT_RUNS:-}" ] && [ ${#resume[@]} = 0 ]; then
+    if [ -n "${INIT_RUNS:-}" ] && [ ${#resume[@]} = 0 ]; then
         if [ -f "$INIT_RUNS/$arch/best.pt" ]; then
             init=(--init "$INIT_RUNS/$arch/best.pt")
         else

@@ -9,7 +9,7 @@ this one).
 export and accuracy read: the weights, arch, recipe and epoch); and checkpoint.pt whole, so
 that a resumed run continues exactly, when it is at most `max_mb` (GG-CNN's 0.8 MB, the
 16-channel GR-ConvNet's 6 MB; not FCG-Net's 24 MB nor SE-ResUNet's 196 MB, whose records then
-say that a new machine starts them again, from their best.pt (scripts/train-all.sh): the repository keeps no file over 20 MB, and a
+say that a new machine starts them again: the repository keeps no file over 20 MB, and a
 resumable state is the weights and Adam's two moments, which no smaller form keeps exact), and likewise partial.pt, the epoch in progress (train.py),
 so a new machine carries on within the epoch the last one was cut in. Every file is written whole under a temporary name and
 renamed, and the record's RECORD.json lists what it holds. `restore` copies a record into a run
@@ -79,8 +79,7 @@ def save(run: Path, to: Path, max_mb: float = 20.0) -> dict[str, Any]:
         "note": (
             f"{' and '.join(state)} kept: a new machine resumes this run exactly"
             if resumable
-            else f"{' and '.join(state)} ({size_mb:.0f} MB) over {max_mb:.0f} MB and not kept: a new machine starts this network again, "
-            "from best.pt's weights (scripts/train-all.sh)"
+            else f"{' and '.join(state)} ({size_mb:.0f} MB) over {max_mb:.0f} MB and not kept: a new machine starts this network again"
         ),
     }
     tmp = to / "RECORD.json.tmp"

@@ -10,7 +10,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-import torch
 from tinydata import make_dataset
 
 from pmsgp_train import train as T
@@ -49,37 +48,3 @@ def test_train_all_fine_tunes_on_both_datasets_from_the_given_runs(dataset224: P
     assert tuned["recipe"]["init"] == str((first / "ggcnn" / "best.pt").resolve()) and tuned["recipe"]["init_epoch"] == 1
     fresh = json.loads((runs / "ggcnn2" / "recipe.json").read_text())
     assert fresh["recipe"]["init"] is None and len(fresh["dataset"]) == 2
-
-
-def test_a_record_without_its_state_restarts_from_its_best_weights(dataset224: Path, tmp_path: Path) -> None:
-    # FCG-Net's and SE-ResUNet's checkpoints are over the record's 20 MB, so a new machine finds
-    # their best.pt alone: the network restarts from those weights, not from its seed.
-    from pmsgp_train import record as R
-
-    old, runs, rec = tmp_path / "old", tmp_path / "runs", tmp_path / "record"
-    assert T.main([
-        "--arch", "ggcnn", "--dataset", str(dataset224), "--out", str(old), "--recipe", "cpu",
-        "--epochs", "1", "--batches-per-epoch", "1", "--batch-size", "1", "--val-images", "1", "--quiet",
-        "--channels-last", "--regression", "grasps",
-    ]) == 0  # fmt: skip
-    assert not R.save(old, rec / "ggcnn", max_mb=0.001)["resumable"]
-    env = {
-        **os.environ,
-        "PYTHON": sys.executable,
-        "DATA_DIR": str(dataset224),
-        "RUNS_DIR": str(runs),
-        "TRAIN_RECORD": str(rec),
-        "ARCHS": "ggcnn",
-        "EPOCHS": "1",
-        "BATCHES": "1",
-        "VAL_IMAGES": "1",
-        "JOBS": "1",
-    }
-    r = subprocess.run([str(REPO / "scripts" / "train-all.sh")], env=env, capture_output=True, text=True, timeout=600)
-    assert r.returncode == 0, r.stdout + r.stderr
-    assert "its record kept no state" in r.stdout, r.stdout
-    recipe = json.loads((runs / "ggcnn" / "recipe.json").read_text())["recipe"]
-    assert recipe["init"] == str((runs / "ggcnn" / "start.pt").resolve()) and recipe["init_epoch"] == 1
-    best = torch.load(old / "best.pt", weights_only=False)["model"]
-    start = torch.load(runs / "ggcnn" / "start.pt", weights_only=False)["model"]
-    assert all(torch.equal(best[k], start[k]) for k in best)
