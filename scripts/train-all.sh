@@ -48,8 +48,8 @@
 #       TRAIN_RECORD=assets/training-meshes scripts/train-all.sh
 #
 # Across machines (a machine's files may not outlive its session): SAVE=1 copies each run's
-# record (pmsgp_train.record: the log, curve, recipe, best.pt's weights, and checkpoint.pt where
-# it is at most 20 MB) to assets/training/<arch>/ for git, and trains nothing; a run folder
+# record (pmsgp_train.record: the log, curve, recipe, best.pt's weights, and checkpoint.pt,
+# each where it is at most 20 MB: not SE-ResUNet's weights nor FCG-Net's or SE-ResUNet's state) to assets/training/<arch>/ for git, and trains nothing; a run folder
 # without a checkpoint starts from its record when there is one, so the next machine resumes
 # where the last one saved (the dataset it trains on comes back identical from its own label
 # record, scripts/dataset.sh, so the manifest's sha256 the checkpoint names still matches).

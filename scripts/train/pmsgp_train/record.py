@@ -6,7 +6,8 @@ this one).
     python -m pmsgp_train.record restore --from RECORD/ARCH --run RUNS/ARCH
 
 `save` keeps log.csv, recipe.json and curve.svg; best.pt without its optimiser state (what
-export and accuracy read: the weights, arch, recipe and epoch); and checkpoint.pt whole, so
+export and accuracy read: the weights, arch, recipe and epoch) where those weights are at most
+`max_mb` (not SE-ResUNet's 65 MB); and checkpoint.pt whole, so
 that a resumed run continues exactly, when it is at most `max_mb` (GG-CNN's 0.8 MB, the
 16-channel GR-ConvNet's 6 MB; not FCG-Net's 24 MB nor SE-ResUNet's 196 MB, whose records then
 say that a new machine starts them again: the repository keeps no file over 20 MB, and a
@@ -55,8 +56,14 @@ def save(run: Path, to: Path, max_mb: float = 20.0) -> dict[str, Any]:
     if (run / "best.pt").is_file():
         best = torch.load(run / "best.pt", map_location="cpu", weights_only=False)
         best.pop("optimizer", None)
-        _write_atomic(None, to / "best.pt", best)
-        kept.append("best.pt")
+        # The weights alone are over the limit for SE-ResUNet (16.3 M parameters, 65 MB): its
+        # best epoch reaches git as its exported model (assets/models, float16), not here.
+        weights_mb = sum(t.numel() * t.element_size() for t in best["model"].values()) / 1e6
+        if weights_mb <= max_mb:
+            _write_atomic(None, to / "best.pt", best)
+            kept.append("best.pt")
+        elif (to / "best.pt").exists():
+            (to / "best.pt").unlink()
     # The whole state (checkpoint.pt, and partial.pt of the epoch in progress) or none of it.
     state = [n for n in ("checkpoint.pt", "partial.pt") if (run / n).is_file()]
     size_mb = max((run / n).stat().st_size / 1e6 for n in state)

@@ -146,9 +146,17 @@ def test_a_network_at_112_keeps_the_224_contract_and_the_weights_its_seed_draws(
     assert all(tuple(o.shape) == (1, 1, 224, 224) for o in out)
     assert all(tuple(o.shape) == (1, 1, 112, 112) for o in inner)
     for o, i in zip(out, inner):
-        # Bilinear upsampling by 2 keeps each map's range and mean (to the border's rounding).
-        assert o.min() >= i.min() - 1e-5 and o.max() <= i.max() + 1e-5
-        assert abs(float(o.mean() - i.mean())) < 0.02 * float(i.abs().mean() + 1e-3)
+        # Half-pixel bilinear, as ONNX's Resize (linear, half_pixel) exports it: not nearest,
+        # not corner-aligned.
+        up = torch.nn.functional.interpolate(i, size=(224, 224), mode="bilinear", align_corners=False)
+        assert torch.allclose(o, up, atol=1e-6)
+        for other in ("nearest", "corners"):
+            alt = (
+                torch.nn.functional.interpolate(i, size=(224, 224), mode="nearest")
+                if other == "nearest"
+                else torch.nn.functional.interpolate(i, size=(224, 224), mode="bilinear", align_corners=True)
+            )
+            assert not torch.allclose(o, alt, atol=1e-6), other
     assert models.build_from_recipe({"arch": name, "input_size": 112}).state_dict().keys() == small.state_dict().keys()
     with pytest.raises(ValueError, match="input size 100"):
         models.build(name, input_size=100)

@@ -38,6 +38,11 @@ def test_a_checkpoint_over_the_limit_is_not_kept_and_restores_nothing(tiny_datas
     assert not info["resumable"] and not (rec / "checkpoint.pt").exists()
     assert "starts this network again" in json.loads((rec / "RECORD.json").read_text())["note"]
     assert R.restore(rec, tmp_path / "fresh") == []
+    # Weights over the limit (SE-ResUNet's 65 MB) leave best.pt out too, and a stale one goes.
+    R.save(run, rec)
+    assert (rec / "best.pt").is_file()
+    info = R.save(run, rec, max_mb=1e-6)
+    assert "best.pt" not in info["files"] and not (rec / "best.pt").exists()
     assert R.main(["save", "--run", str(tmp_path / "none"), "--to", str(rec)]) == 2
 
 
