@@ -407,3 +407,85 @@ segmenter = "oracle"
     assert!(err.contains("models.json: `tiny.training`:"), "{err}");
     assert!(!fresh.join("tables.md").exists() && !fresh.join("reproduce.json").exists());
 }
+
+#[test]
+fn a_new_model_file_reruns_only_the_rows_that_use_it_and_gives_a_fresh_runs_report() {
+    // The reference's rebuild after a network is exported: `--resume --rerun-changed` runs again
+    // the rows whose model file changed and keeps the others, and the report equals one made
+    // from scratch with the new file.
+    let d = tempfile::tempdir().unwrap();
+    let exps = d.path().join("experiments");
+    std::fs::create_dir_all(&exps).unwrap();
+    let models = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/models");
+    let net = d.path().join("net.onnx");
+    std::fs::copy(models.join("ggcnn.onnx"), &net).unwrap();
+    let table = format!(
+        r#"name = "table-1"
+title = "Table I: small"
+scenes = ["{}"]
+seed = 3
+
+[[policies]]
+id = "net"
+label = "a network (quality-score sampling)"
+policy = "quality-argmax"
+detector_model = "{}"
+
+[[policies]]
+id = "random"
+label = "random antipodal"
+policy = "random-antipodal"
+"#,
+        scene("mid-clutter").display(),
+        net.display()
+    );
+    std::fs::write(exps.join("table-1.toml"), table).unwrap();
+    let (out, fresh) = (d.path().join("out"), d.path().join("fresh"));
+    let o = reproduce(&exps, &out, &["--only", "I"], &[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let random_trial = out.join("table-1/mid-clutter/random/trials/trial-000.json");
+    let kept = read(&random_trial);
+
+    std::fs::copy(models.join("ggcnn2.onnx"), &net).unwrap();
+    // A plain resume refuses the folder whose model changed, naming the file.
+    let o = reproduce(&exps, &out, &["--only", "I", "--resume"], &[]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("net.onnx"), "{err}");
+    // --rerun-changed runs that row again and keeps the other.
+    let o = reproduce(&exps, &out, &["--only", "I", "--resume", "--rerun-changed"], &[]);
+    let err = stderr(&o);
+    assert!(o.status.success(), "{err}");
+    let said = String::from_utf8_lossy(&o.stdout);
+    assert!(said.contains("2 trials run (2 resumed)"), "{said}");
+    assert!(
+        err.contains("table-1/mid-clutter/net: run again from its first trial (--rerun-changed)")
+            && err.contains("net.onnx"),
+        "{err}"
+    );
+    assert!(!err.contains("mid-clutter/random: run again"), "{err}");
+    assert_eq!(
+        read(&random_trial),
+        kept,
+        "the unchanged row's trials are the ones made before"
+    );
+
+    let o = reproduce(&exps, &fresh, &["--only", "I"], &[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(
+        tables_part(&read(&out.join("tables.md"))),
+        tables_part(&read(&fresh.join("tables.md")))
+    );
+    assert_eq!(
+        csv_without_timing(&out.join("tables.csv")),
+        csv_without_timing(&fresh.join("tables.csv"))
+    );
+    for id in ["net", "random"] {
+        let rows = |root: &Path| csv_without_timing(&root.join("table-1/mid-clutter").join(id).join("attempts.csv"));
+        assert_eq!(rows(&out), rows(&fresh), "{id}");
+    }
+    // Once rerun, the folder is this run: a plain resume takes every trial.
+    let o = reproduce(&exps, &out, &["--only", "I", "--resume"], &[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("0 trials run (4 resumed)"));
+}

@@ -82,6 +82,7 @@ pub fn run(req: &MergeRequest) -> Result<MergeOutcome> {
                 quick,
                 resume: false,
                 resume_any_build: false,
+                rerun_changed: false,
                 renderer,
                 out: req.out.clone(),
                 command: req.command.clone(),
@@ -135,6 +136,7 @@ pub fn run(req: &MergeRequest) -> Result<MergeOutcome> {
                 renderer,
                 resume: false,
                 resume_any_build: false,
+                rerun_changed: false,
                 cache: req.cache.clone(),
             };
             let plan = plan_experiment(&exp, &req.out, &opts)?;

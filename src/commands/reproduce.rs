@@ -45,6 +45,9 @@ pub struct ReproduceRequest {
     pub resume: bool,
     /// With `resume`: carry on runs made by another build (recorded).
     pub resume_any_build: bool,
+    /// With `resume`: rows whose inputs changed (a model file's contents, above all) are run
+    /// again, the others kept (`RunRequest::rerun_changed`).
+    pub rerun_changed: bool,
     pub renderer: RendererChoice,
     pub out: PathBuf,
     /// The command line as typed, for the report's header.
@@ -139,6 +142,8 @@ pub struct ReproduceOutcome {
     pub wall_s: f64,
     /// A line to print when the GPU was asked for implicitly and could not be had.
     pub fallback: Option<String>,
+    /// Every run's notes (collision-shape fallbacks, runs done again by `rerun_changed`).
+    pub notes: Vec<String>,
 }
 
 /// What reproduce.json records beside the results.
@@ -228,6 +233,7 @@ pub fn plan(req: &ReproduceRequest) -> Result<Planned> {
         renderer: req.renderer,
         resume: req.resume,
         resume_any_build: req.resume_any_build,
+        rerun_changed: req.rerun_changed,
         cache: req.cache.clone(),
     };
     let mut loaded = Vec::new();
@@ -338,10 +344,12 @@ impl Planned {
         let mut reports = Vec::new();
         let mut every_trial = Vec::new();
         let mut fallback = None;
+        let mut notes = Vec::new();
         for l in &self.loaded {
             let runs: Vec<RunOutcome> = outcomes.by_ref().take(l.plan.runs.len()).collect();
             for r in &runs {
                 fallback = fallback.or_else(|| r.fallback.clone());
+                notes.extend(r.notes.iter().cloned());
                 trials_run += r.trials.len() as u32 - r.resumed;
                 trials_resumed += r.resumed;
                 every_trial.extend(r.trials.iter().cloned());
@@ -397,6 +405,7 @@ impl Planned {
             trials_resumed,
             wall_s,
             fallback,
+            notes,
         })
     }
 }

@@ -169,6 +169,7 @@ pub fn plan(req: &SweepRequest) -> Result<SweepPlan> {
                 debug_dir: None,
                 resume: req.resume,
                 resume_any_build: req.resume_any_build,
+                rerun_changed: false,
             });
         }
     }

@@ -95,6 +95,7 @@ pub fn run(
         debug_dir,
         resume,
         resume_any_build,
+        rerun_changed: false,
     };
     // Ctrl-C: the interpreter notes the signal; each progress event (every attempt) asks for it,
     // and a run told to stop starts no new trial (KeyboardInterrupt once those running are

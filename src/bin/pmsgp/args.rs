@@ -252,6 +252,12 @@ pub(crate) struct RunArgs {
     /// the builds are recorded in trials/run.json and summary.json.
     #[arg(long, requires = "resume")]
     pub(crate) resume_any_build: bool,
+    /// With --resume: a folder that holds another run (a model or object file whose contents
+    /// changed, another scene or policy configuration, or another build without
+    /// --resume-any-build) is run again from its first trial instead of refused; a note names
+    /// each. With --resume-any-build, a new model file reruns only the rows that use it.
+    #[arg(long, requires = "resume")]
+    pub(crate) rerun_changed: bool,
     /// Write a picture of every plan here (pmsgp and its ablations): the aligned view with
     /// M_f and M_r outlined and the CPS prompts; the candidates, MGA's survivors and g*.
     #[arg(long, value_name = "DIR")]
@@ -281,6 +287,12 @@ pub(crate) struct ReproduceArgs {
     /// the builds are recorded in trials/run.json and summary.json.
     #[arg(long, requires = "resume")]
     pub(crate) resume_any_build: bool,
+    /// With --resume: a folder that holds another run (a model or object file whose contents
+    /// changed, another scene or policy configuration, or another build without
+    /// --resume-any-build) is run again from its first trial instead of refused; a note names
+    /// each. With --resume-any-build, a new model file reruns only the rows that use it.
+    #[arg(long, requires = "resume")]
+    pub(crate) rerun_changed: bool,
     /// The folder of table-1.toml ... table-5.toml.
     #[arg(long, value_name = "DIR", default_value = "experiments")]
     pub(crate) experiments: PathBuf,

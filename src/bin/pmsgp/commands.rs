@@ -93,6 +93,7 @@ pub(crate) fn run_command(
         renderer,
         resume,
         resume_any_build,
+        rerun_changed,
         debug_dir,
         shard,
     }: RunArgs,
@@ -110,6 +111,7 @@ pub(crate) fn run_command(
             renderer,
             resume,
             resume_any_build,
+            rerun_changed,
             cache: store,
         };
         if let Some(shard) = shard {
@@ -160,6 +162,7 @@ pub(crate) fn run_command(
         debug_dir,
         resume,
         resume_any_build,
+        rerun_changed,
     };
     let bar = progress_bar();
     let done = run::run(&req, &mut |p| show_progress(&bar, p))?;
@@ -175,6 +178,7 @@ pub(crate) fn reproduce_command(
         only,
         resume,
         resume_any_build,
+        rerun_changed,
         experiments,
         acc_dataset,
         renderer,
@@ -193,6 +197,7 @@ pub(crate) fn reproduce_command(
         quick,
         resume,
         resume_any_build,
+        rerun_changed,
         renderer: renderer_choice(renderer.as_deref()),
         out,
         command: command_line(),
@@ -208,6 +213,7 @@ pub(crate) fn reproduce_command(
     }
     let done = reproduce::run(&req, &mut |p| show_progress(&bar, p))?;
     bar.finish_and_clear();
+    print_notes(&done.notes);
     print_reproduce(&done);
     println!(
         "{} trials run ({} resumed) in {:.0} s -> {}, {}, {} plots",

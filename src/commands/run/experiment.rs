@@ -22,6 +22,8 @@ pub struct ExperimentOptions {
     pub resume: bool,
     /// With `resume`: carry on runs made by another build (recorded).
     pub resume_any_build: bool,
+    /// With `resume`: run again the runs whose folder holds another run (`RunRequest::rerun_changed`).
+    pub rerun_changed: bool,
     /// Where imported meshes' decompositions are kept.
     pub cache: crate::catalog::store::MeshStore,
 }
@@ -129,6 +131,7 @@ pub fn plan_experiment(
                     debug_dir: None,
                     resume: opts.resume,
                     resume_any_build: opts.resume_any_build,
+                    rerun_changed: opts.rerun_changed,
                 },
             });
         }

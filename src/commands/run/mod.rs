@@ -52,6 +52,12 @@ pub struct RunRequest {
     pub resume: bool,
     /// With `resume`: carry on a run whose trials another build of pmsgp made (recorded).
     pub resume_any_build: bool,
+    /// With `resume`: a folder holding another run (another model or object file's contents, a
+    /// scene, a policy configuration, or another build without `resume_any_build`) is run again
+    /// from its first trial instead of refused, and the outcome says why in its notes. What
+    /// lets a reproduction rerun only the rows a new model file changes (`reproduce
+    /// --rerun-changed`).
+    pub rerun_changed: bool,
 }
 
 impl RunRequest {

@@ -1,6 +1,6 @@
 //! What the units of a run share, checked before anything is written, and one trial as a unit.
 
-use super::resume::{resumed, ResumeRules, RunIdentity, RunJson};
+use super::resume::{changed, resumed, ResumeRules, RunIdentity, RunJson};
 use crate::catalog::source_for;
 use crate::error::{Error, Result};
 use crate::provenance::FileHashes;
@@ -28,6 +28,9 @@ pub(super) struct RunPlan<'a> {
     pub(super) renderer: RendererInfo,
     /// The trials this invocation holds, in order: all of them, or a shard's (`--shard`).
     pub(super) held: Vec<u32>,
+    /// Why the folder's earlier run is not this one, when `rerun_changed` runs it again (its
+    /// trials are then cleared before the first is written).
+    pub(super) rerun: Option<String>,
 }
 
 /// What a run reports of its renderer: the name, the device, and a fallback note.
@@ -84,6 +87,7 @@ impl<'a> RunPlan<'a> {
                 fallback: None,
             },
             held: (0..req.trials).collect(),
+            rerun: None,
         };
         Ok((plan, policy))
     }
@@ -92,12 +96,19 @@ impl<'a> RunPlan<'a> {
     /// them, into `run_json`).
     pub(super) fn resumed(&mut self) -> Result<Vec<TrialResult>> {
         if self.req.resume {
+            let state = self.req.pile.out.join("trials");
+            if self.req.rerun_changed {
+                if let Some(why) = changed(&state, &self.run_json, self.req.resume_any_build) {
+                    self.rerun = Some(why);
+                    return Ok(Vec::new());
+                }
+            }
             let rules = ResumeRules {
                 trials: &self.held,
                 any_build: self.req.resume_any_build,
                 merging: false,
             };
-            resumed(&self.req.pile.out.join("trials"), &mut self.run_json, rules)
+            resumed(&state, &mut self.run_json, rules)
         } else {
             Ok(Vec::new())
         }

@@ -142,6 +142,27 @@ pub fn resumed(state: &Path, run: &mut RunJson, rules: ResumeRules) -> Result<Ve
     Ok(done)
 }
 
+/// Why the folder `state` (a run's `trials/`) holds another run than `run`, in words naming
+/// the file, key or build; None when it holds this run or none yet. "Another run" is what
+/// [`resumed`] refuses: another identity, an unreadable run.json, or another build unless
+/// `any_build`. `--rerun-changed` runs such a folder again from its first trial instead.
+pub fn changed(state: &Path, run: &RunJson, any_build: bool) -> Option<String> {
+    let text = std::fs::read_to_string(state.join("run.json")).ok()?;
+    let Ok(previous) = serde_json::from_str::<RunJson>(&text) else {
+        return Some("its run.json was written by an older pmsgp or is damaged".into());
+    };
+    if let Some(why) = difference(&previous.identity, &run.identity) {
+        return Some(format!("it held a run of {why}"));
+    }
+    if previous.build != run.build && !any_build {
+        return Some(format!(
+            "its trials were made by {}, this is {}",
+            previous.build, run.build
+        ));
+    }
+    None
+}
+
 /// What differs between the run in a folder and this one, in words naming the file or key.
 fn difference(was: &RunIdentity, now: &RunIdentity) -> Option<String> {
     if was.scene != now.scene {
@@ -294,6 +315,31 @@ mod tests {
         };
         assert_eq!(resumed(d.path(), &mut now, any).unwrap().len(), 2);
         assert_eq!(now.earlier_builds, vec![old.build]);
+    }
+
+    #[test]
+    fn changed_names_what_a_resume_would_refuse_and_nothing_else() {
+        let d = tempfile::tempdir().unwrap();
+        let run = RunJson::new(identity("aa"));
+        // No run there yet: nothing to run again.
+        assert_eq!(changed(d.path(), &run, false), None);
+        write_run(d.path(), &run, 2);
+        assert_eq!(changed(d.path(), &run, false), None);
+        let why = changed(d.path(), &RunJson::new(identity("ab")), false).unwrap();
+        assert!(
+            why.contains("m.onnx") && why.contains("sha256 aa then, ab now"),
+            "{why}"
+        );
+        let mut other_build = RunJson::new(identity("aa"));
+        other_build.build.revision = "v0-new".into();
+        let why = changed(d.path(), &other_build, false).unwrap();
+        assert!(why.contains("v0-new"), "{why}");
+        assert_eq!(changed(d.path(), &other_build, true), None, "any build: the same run");
+        // Each is exactly what resumed() refuses.
+        assert!(resumed(d.path(), &mut RunJson::new(identity("ab")), RULES).is_err());
+        assert!(resumed(d.path(), &mut other_build.clone(), RULES).is_err());
+        std::fs::write(d.path().join("run.json"), "{").unwrap();
+        assert!(changed(d.path(), &run, true).unwrap().contains("damaged"));
     }
 
     #[test]

@@ -37,7 +37,9 @@ impl RunWriter {
         let out = req.pile.out.clone();
         let state = out.join("trials");
         ensure_dir(&out)?;
-        if !req.resume && state.exists() {
+        // A run started afresh, or run again because the folder held another (`rerun_changed`):
+        // no trial of what was there may be taken for one of this run's.
+        if (!req.resume || plan.rerun.is_some()) && state.exists() {
             std::fs::remove_dir_all(&state).map_err(|e| Error::io(&state, e))?;
         }
         ensure_dir(&state)?;
@@ -95,6 +97,13 @@ impl RunWriter {
         if !plan.partial() {
             self.write_summary(plan, &metrics)?;
         }
+        let rerun = plan.rerun.iter().map(|why| {
+            format!(
+                "{}: run again from its first trial (--rerun-changed): {why}",
+                self.out.display()
+            )
+        });
+        let notes = plan.source.notes().into_iter().chain(rerun).collect();
         Ok(RunOutcome {
             policy: self.policy.name().to_string(),
             scene: plan.scene.name.clone(),
@@ -105,7 +114,7 @@ impl RunWriter {
             out: self.out,
             trials: self.results,
             resumed: self.resumed,
-            notes: plan.source.notes(),
+            notes,
         })
     }
 
