@@ -365,6 +365,11 @@ fn accuracy_scores_a_model_by_the_papers_rule_in_jacquards_angle_convention() {
         let j: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
         assert_eq!(j["images"], 1);
         assert_eq!(j["split"], "test");
+        // The one image is a lone object's aligned view: the breakdown holds it alone.
+        let by = j["by_setting"].as_object().unwrap();
+        assert_eq!(by.keys().collect::<Vec<_>>(), ["lone/aligned"]);
+        assert_eq!(by["lone/aligned"]["n"], 1);
+        assert_eq!(by["lone/aligned"]["k"], j["acc"]["k"]);
     }
     let dir = tmp.path().join("t-30");
     let o = pmsgp(

@@ -53,6 +53,10 @@ pub struct AccuracyOutcome {
     pub images: u64,
     pub excluded_empty: u64,
     pub acc: Rate,
+    /// The same Acc by the image's setting and view (manifest.csv's `setting` and `view`, as
+    /// `lone/aligned`, `pile/home`): where a split is harder shows here (the objects split's gap
+    /// is in its piles, scripts/train/README.md).
+    pub by_setting: BTreeMap<String, Rate>,
     pub build: Build,
 }
 
@@ -96,6 +100,7 @@ pub fn score(req: &AccuracyRequest, detector: &mut dyn GraspDetector) -> Result<
     }
     let rows = manifest(&req.dataset)?;
     let mut verdicts = Vec::new();
+    let mut settings: BTreeMap<String, (u64, u64)> = BTreeMap::new();
     let mut excluded = 0u64;
     for row in rows.iter().filter(|r| r.split == req.split) {
         let sample = load(&req.dataset, row, req.depth)?;
@@ -105,6 +110,9 @@ pub fn score(req: &AccuracyRequest, detector: &mut dyn GraspDetector) -> Result<
         }
         let (predicted, truth) = predict(detector, &sample)?;
         let ok = correct(predicted.as_ref(), &truth);
+        let tally = settings.entry(format!("{}/{}", row.setting, row.view)).or_default();
+        tally.0 += ok as u64;
+        tally.1 += 1;
         verdicts.push(PerImage {
             id: row.id.clone(),
             correct: ok,
@@ -136,6 +144,7 @@ pub fn score(req: &AccuracyRequest, detector: &mut dyn GraspDetector) -> Result<
         images: verdicts.len() as u64,
         excluded_empty: excluded,
         acc: Rate::new(k, verdicts.len() as u64),
+        by_setting: settings.into_iter().map(|(s, (k, n))| (s, Rate::new(k, n))).collect(),
         build: Build::current(),
     };
     if let Some(file) = &req.per_image {

@@ -426,6 +426,14 @@ pub(crate) fn accuracy_command(
             .as_ref()
             .map_or(done.detector.clone(), |m| m.display().to_string())
     );
+    if done.by_setting.len() > 1 {
+        let parts: Vec<String> = done
+            .by_setting
+            .iter()
+            .map(|(s, r)| format!("{s} {:.1} % ({} of {})", 100.0 * r.value, r.k, r.n))
+            .collect();
+        println!("  by setting and view: {}", parts.join(", "));
+    }
     Ok(())
 }
 
