@@ -42,7 +42,8 @@ nohup nice -n 10 bash -c '
     # expensive two): when one network converges the next starts at once. Four on two cores
     # share them evenly, so the cheap GG-CNN2 learns beside the long GR-ConvNet-16 instead of
     # waiting sessions for a free core (scripts/train/README.md, "The cost of convergence"), and
-    # the hours-long epochs of FCG-Net start without waiting for one of them to converge
+    # the long epochs of FCG-Net and SE-ResUNet (35 and 65 minutes at their 112 input beside three
+    # others) start without waiting for one of them to converge
     # (sessions 34-36 ran it in a second queue by hand for that). No apostrophes in this block:
     # it is one single-quoted string.
     EXTRA_DATA=out/dataset-meshes INIT_RUNS=assets/training RUNS_DIR=out/runs-meshes \
