@@ -20,17 +20,33 @@ run_dir=${RUN_DIR:-out/reference-run}
 # clean there, the new build carries on every run whose inputs are the same (`--resume
 # --resume-any-build`: the same code gives the same trials, bit for bit) and runs again from
 # their first trial the runs whose inputs changed (`--rerun-changed`: a model file's contents,
-# above all), which MADE.md lists. Otherwise it says why and rebuilds everything.
+# above all), which MADE.md lists (every run whose trials/run.json results hash is not the one
+# it had before, so rows rerun by an interrupted invocation and rows new since are listed too).
+# Otherwise it says why and rebuilds everything. It assumes the machine of the last rebuild
+# (the same renderer and ONNX Runtime): a run's identity does not include the machine.
 resume=()
 bin="$run_dir/pmsgp"
+# Each run folder under $1 with its results hash (trials/run.json), a line each, sorted.
+hashes() {
+    find "$1" -path '*/trials/run.json' | sort | while read -r f; do
+        python3 -c 'import json,sys; print(sys.argv[2], json.load(open(sys.argv[1])).get("results_hash", "?"))' \
+            "$f" "${f%/trials/run.json}"
+    done
+}
 code=(src kernels Cargo.toml Cargo.lock experiments scenes)
 scripts/setup.sh
 keep_from=""
-if [ "${KEEP:-0}" = 1 ]; then
+# Untracked files count: a new model or scene file not committed is not a clean tree.
+clean() { [ -z "$(git status --porcelain -- "${code[@]}" assets/models)" ]; }
+if [ "${KEEP:-0}" = 1 ] && [ "${RESUME:-0}" != 1 ]; then
     old=$(cat "$run_dir/commit" 2>/dev/null || true)
-    if [ ! -f "$run_dir/tables.md" ] || [ -z "$old" ] || [ "${old% *}" != "$old" ]; then
+    if [ -f "$run_dir/kept" ] && [ ! -f "$run_dir/tables.md" ]; then
+        # Starting again would throw away the rows it has kept and made so far.
+        echo "reference.sh: KEEP=1: $run_dir holds an unfinished KEEP rebuild; carry it on with RESUME=1" >&2
+        exit 2
+    elif [ ! -f "$run_dir/tables.md" ] || [ -z "$old" ] || [ "${old% *}" != "$old" ]; then
         echo "reference.sh: KEEP=1: no finished rebuild of a clean commit in $run_dir; rebuilding everything" >&2
-    elif ! git diff --quiet "$old" HEAD -- "${code[@]}" || ! git diff --quiet HEAD -- "${code[@]}" assets/models; then
+    elif ! git diff --quiet "$old" HEAD -- "${code[@]}" || ! clean; then
         echo "reference.sh: KEEP=1: the code changed since $old (or the tree is not clean); rebuilding everything" >&2
     else
         keep_from=$old
@@ -39,21 +55,23 @@ fi
 if [ "${RESUME:-0}" = 1 ] && [ -x "$bin" ]; then
     commit=$(cat "$run_dir/commit")
     # An interrupted KEEP rebuild carries on with its own flags.
-    read -r -a resume < "$run_dir/flags" 2>/dev/null || resume=(--resume)
+    resume=(--resume)
+    [ ! -f "$run_dir/flags" ] || read -r -a resume < "$run_dir/flags"
 else
-    if [ -n "$keep_from" ]; then
-        resume=(--resume --resume-any-build --rerun-changed)
-        rm -f "$run_dir/tables.md" "$run_dir/kept"
-        echo "$keep_from" > "$run_dir/kept"
-    else
-        rm -rf "$run_dir"
-    fi
+    [ -n "$keep_from" ] || rm -rf "$run_dir"
     # The tree is checked before the build, which is what the binary is made from: an edit after
     # it does not reach the binary and must not label it.
     commit=$(git rev-parse --short HEAD)
-    git diff --quiet HEAD -- "${code[@]}" assets/models || commit="$commit (with uncommitted changes)"
+    clean || commit="$commit (with uncommitted changes)"
     cargo build --release --locked --quiet
     mkdir -p "$run_dir"
+    if [ -n "$keep_from" ]; then
+        # Only once the new binary is built: a failed build leaves the last rebuild as it was.
+        resume=(--resume --resume-any-build --rerun-changed)
+        hashes "$run_dir" > "$run_dir/hashes-before"
+        rm -f "$run_dir/tables.md"
+        echo "$keep_from" > "$run_dir/kept"
+    fi
     cp target/release/pmsgp "$bin"
     echo "$commit" > "$run_dir/commit"
     echo "${resume[*]:---resume}" > "$run_dir/flags"
@@ -63,9 +81,11 @@ start=$(date +%s)
 end=$(date +%s)
 kept=""
 if [ -f "$run_dir/kept" ]; then
-    rerun=$(grep -c -- "run again from its first trial" "$run_dir/reproduce.log" || true)
-    kept="- rows kept: every run whose inputs were the same as in the rebuild of $(cat "$run_dir/kept") (the code that makes the results unchanged since: \`git diff $(cat "$run_dir/kept") ${commit%% *} -- ${code[*]}\` is empty); run again by this build, $rerun runs, each named here:
-$(grep -- "run again from its first trial" "$run_dir/reproduce.log" | sed 's/^note: /  - /')"
+    # The runs made by this build: those whose results hash is not the one they had before.
+    changed=$(hashes "$run_dir" | { grep -vxF -f "$run_dir/hashes-before" || true; } | cut -d' ' -f1)
+    rerun=$(printf '%s' "$changed" | grep -c . || true)
+    kept="- rows kept: every run whose inputs were the same as in the rebuild of $(cat "$run_dir/kept") (the code that makes the results unchanged since: \`git diff $(cat "$run_dir/kept") ${commit%% *} -- ${code[*]}\` is empty); made by this build, $rerun runs (their inputs changed, or they are new):
+$(printf '%s\n' "$changed" | sed '/^$/d; s/^/  - /')"
 fi
 dest=results/reference
 # Only what the reproduction writes is replaced: README.md (the hand-written before/after) and
