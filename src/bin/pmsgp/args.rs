@@ -253,9 +253,11 @@ pub(crate) struct RunArgs {
     #[arg(long, requires = "resume")]
     pub(crate) resume_any_build: bool,
     /// With --resume: a folder that holds another run (a model or object file whose contents
-    /// changed, another scene or policy configuration, or another build without
-    /// --resume-any-build) is run again from its first trial instead of refused; a note names
-    /// each. With --resume-any-build, a new model file reruns only the rows that use it.
+    /// changed, or another build without --resume-any-build; for `run --scene`, also another
+    /// scene or policy configuration) is run again from its first trial instead of refused; a
+    /// note names each. With --resume-any-build, a new model file reruns only the rows that use
+    /// it. The experiment files themselves must be unchanged, and a shard (--shard) whose
+    /// request changed is still refused.
     #[arg(long, requires = "resume")]
     pub(crate) rerun_changed: bool,
     /// Write a picture of every plan here (pmsgp and its ablations): the aligned view with
@@ -288,9 +290,11 @@ pub(crate) struct ReproduceArgs {
     #[arg(long, requires = "resume")]
     pub(crate) resume_any_build: bool,
     /// With --resume: a folder that holds another run (a model or object file whose contents
-    /// changed, another scene or policy configuration, or another build without
-    /// --resume-any-build) is run again from its first trial instead of refused; a note names
-    /// each. With --resume-any-build, a new model file reruns only the rows that use it.
+    /// changed, or another build without --resume-any-build; for `run --scene`, also another
+    /// scene or policy configuration) is run again from its first trial instead of refused; a
+    /// note names each. With --resume-any-build, a new model file reruns only the rows that use
+    /// it. The experiment files themselves must be unchanged, and a shard (--shard) whose
+    /// request changed is still refused.
     #[arg(long, requires = "resume")]
     pub(crate) rerun_changed: bool,
     /// The folder of table-1.toml ... table-5.toml.
