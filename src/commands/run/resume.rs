@@ -92,12 +92,11 @@ pub fn resumed(state: &Path, run: &mut RunJson, rules: ResumeRules) -> Result<Ve
             }
         }
     };
-    let file = state.join("run.json");
-    let Ok(text) = std::fs::read_to_string(&file) else {
-        return Ok(Vec::new());
+    let previous = match earlier(state) {
+        Earlier::Nothing => return Ok(Vec::new()),
+        Earlier::Unreadable => return Err(mismatch(UNREADABLE.into())),
+        Earlier::Run(previous) => previous,
     };
-    let previous: RunJson = serde_json::from_str(&text)
-        .map_err(|_| mismatch("run.json was written by an older pmsgp or is damaged".into()))?;
     if let Some(why) = difference(&previous.identity, &run.identity) {
         return Err(mismatch(format!("this folder holds a run of {why}")));
     }
@@ -147,9 +146,10 @@ pub fn resumed(state: &Path, run: &mut RunJson, rules: ResumeRules) -> Result<Ve
 /// [`resumed`] refuses: another identity, an unreadable run.json, or another build unless
 /// `any_build`. `--rerun-changed` runs such a folder again from its first trial instead.
 pub fn changed(state: &Path, run: &RunJson, any_build: bool) -> Option<String> {
-    let text = std::fs::read_to_string(state.join("run.json")).ok()?;
-    let Ok(previous) = serde_json::from_str::<RunJson>(&text) else {
-        return Some("its run.json was written by an older pmsgp or is damaged".into());
+    let previous = match earlier(state) {
+        Earlier::Nothing => return None,
+        Earlier::Unreadable => return Some(format!("its {UNREADABLE}")),
+        Earlier::Run(previous) => previous,
     };
     if let Some(why) = difference(&previous.identity, &run.identity) {
         return Some(format!("it held a run of {why}"));
@@ -161,6 +161,23 @@ pub fn changed(state: &Path, run: &RunJson, any_build: bool) -> Option<String> {
         ));
     }
     None
+}
+
+/// What a run's folder holds, as its `trials/run.json` says.
+enum Earlier {
+    /// No run.json: nothing run there yet.
+    Nothing,
+    Unreadable,
+    Run(Box<RunJson>),
+}
+
+const UNREADABLE: &str = "run.json was written by an older pmsgp or is damaged";
+
+fn earlier(state: &Path) -> Earlier {
+    let Ok(text) = std::fs::read_to_string(state.join("run.json")) else {
+        return Earlier::Nothing;
+    };
+    serde_json::from_str(&text).map_or(Earlier::Unreadable, |run| Earlier::Run(Box::new(run)))
 }
 
 /// What differs between the run in a folder and this one, in words naming the file or key.

@@ -37,10 +37,11 @@ impl RunWriter {
         let out = req.pile.out.clone();
         let state = out.join("trials");
         ensure_dir(&out)?;
-        // A run started afresh, run again because the folder held another (`rerun_changed`), or
-        // resumed with nothing kept (trial files without a readable run.json among them): no
-        // trial of what was there may be taken for one of this run's after an interruption.
-        if (!req.resume || plan.rerun.is_some() || done.is_empty()) && state.exists() {
+        // Nothing kept (a run started afresh, one run again because the folder held another,
+        // `rerun_changed`, or a resumed one with no finished trial, perhaps beside an unreadable
+        // run.json): no trial of what was there may be taken for one of this run's after an
+        // interruption.
+        if done.is_empty() && state.exists() {
             std::fs::remove_dir_all(&state).map_err(|e| Error::io(&state, e))?;
         }
         ensure_dir(&state)?;
