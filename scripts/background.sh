@@ -20,10 +20,11 @@ if [ "${SAVE:-0}" = 1 ]; then
     [ ! -d out/runs-meshes ] || RUNS_DIR=out/runs-meshes TRAIN_RECORD=assets/training-meshes scripts/train-all.sh
     [ ! -f out/dataset-objects/dataset.json ] || OBJECTS=1 scripts/dataset.sh
     [ ! -f out/dataset-meshes/dataset.json ] || MESHES=1 scripts/dataset.sh
+    [ ! -f out/dataset-meshes2/dataset.json ] || MESHES=2 scripts/dataset.sh
     exit 0
 fi
 export SAVE=0
-if pgrep -f 'pmsgp_train.train|dataset.pmsgp dataset|dataset-objects.pmsgp dataset|dataset-meshes.pmsgp dataset' >/dev/null; then
+if pgrep -f 'pmsgp_train.train|dataset.pmsgp dataset|dataset-objects.pmsgp dataset|dataset-meshes.pmsgp dataset|dataset-meshes2.pmsgp dataset' >/dev/null; then
     echo "background.sh: a training or dataset is already running (pgrep -af pmsgp)" >&2
     exit 2
 fi
@@ -38,6 +39,10 @@ nohup nice -n 10 bash -c '
     OBJECTS=1 RESUME=1 PMSGP_BIN=out/dataset.pmsgp nice -n 5 scripts/dataset.sh &
     # The imported-mesh training set, by the build that has --mesh-split (its own record).
     MESHES=1 RESUME=1 scripts/dataset.sh
+    # The second imported-mesh training set (ten more families, mostly piles), by the build of
+    # the first, beside the trainings at their priority: the networks fine-tune on it once it is
+    # made (scripts/train/README.md, "New families"), so it goes first as data does.
+    MESHES=2 RESUME=1 PMSGP_BIN=out/dataset-meshes.pmsgp scripts/dataset.sh &
     # One queue of four workers in train-all.sh order (GR-ConvNet, GG-CNN, GG-CNN2, then the
     # expensive two): when one network converges the next starts at once. Four on two cores
     # share them evenly, so the cheap GG-CNN2 learns beside the long GR-ConvNet-16 instead of

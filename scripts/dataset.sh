@@ -14,6 +14,9 @@
 # ten families none of which is in assets/objects), in the train and test splits by scene seed
 # (--mesh-split train), which the trainer takes beside out/dataset (issue 28: the networks had
 # seen only the procedural catalog's objects, so the objects split measured meshes as such).
+# MESHES=2 makes the second one (default out/dataset-meshes2): IMAGES (default 600) images of
+# assets/objects-train2's 60 objects (make-objects.py --set train2: ten more families, none of
+# the objects split's), three in four of them piles, at dataset seed 2.
 #
 # Across machines: the labels' physics is nearly all of a dataset's cost (about 4.4 hours for
 # 5,000 images on 2 cores), its pictures are about 200 KB an image, and a machine's files may
@@ -32,10 +35,19 @@
 # objects split with the build that labelled the training split.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+seed=(--seed 0)
 if [ "${MESHES:-0}" = 1 ]; then
     dir=${DATA_DIR:-out/dataset-meshes}
     record=${RECORD:-assets/datasets/meshes-labels}
     count=(--images 0 --mesh-dir assets/objects-train --mesh-images "${IMAGES:-600}" --mesh-split train)
+elif [ "${MESHES:-0}" = 2 ]; then
+    # The second imported-mesh training set: ten more families, three in four images piles (the
+    # new families' piles are where the networks fall short, not their lone objects), its own
+    # seed so its scenes are not the first set's again.
+    dir=${DATA_DIR:-out/dataset-meshes2}
+    record=${RECORD:-assets/datasets/meshes2-labels}
+    count=(--images 0 --mesh-dir assets/objects-train2 --mesh-images "${IMAGES:-600}" --mesh-split train --lone-fraction 0.25)
+    seed=(--seed 2)
 elif [ "${OBJECTS:-0}" = 1 ]; then
     dir=${DATA_DIR:-out/dataset-objects}
     record=${RECORD:-assets/datasets/objects-labels}
@@ -130,5 +142,5 @@ else
         cp target/release/pmsgp "$bin"
     fi
 fi
-"$bin" dataset --scenes "$scenes" "${count[@]}" --seed 0 --image-size 224 \
+"$bin" dataset --scenes "$scenes" "${count[@]}" "${seed[@]}" --image-size 224 \
     "${resume[@]}" --out "$dir" 2>&1 | { grep -v XDG_RUNTIME_DIR || true; }

@@ -19,7 +19,11 @@ exact convex pieces with printed textures, an imported mesh is one colour and de
 importer. The families are the kinds of hand tools, hardware and toy shapes of the grasping
 benchmarks' object sets (YCB's tools, EGAD's varied geometry), chosen before any network was scored on them.
 
-Usage: scripts/make-objects.py [--set objects|train] [OUT_DIR]. Standard library only.
+`--set train2` writes the second training set (default assets/objects-train2): 60 objects of ten
+more families, none of the eighteen above nor a near copy of a held-out one: screwdrivers, open
+wrenches, bottles, forks, H-beams, capsules, pucks, cartons, knobs and Z-profiles.
+
+Usage: scripts/make-objects.py [--set objects|train|train2] [OUT_DIR]. Standard library only.
 """
 
 import math
@@ -335,6 +339,99 @@ TRAIN_FAMILIES = [("hammer", hammer), ("spatula", spatula), ("hexnut", hexnut), 
                   ("cone", cone), ("tee", tee)]
 
 
+# The second training set's families (`--set train2`): ten more shapes, none of the objects
+# split's eight nor the first training set's ten, and none a near copy of a held-out one (no
+# rings, cups, bowls, L or U profiles, stars, crosses, triangular prisms or curved tubes), so that
+# the objects split still measures families never trained on. They add what the first set lacks
+# most: variety of outline and height in piles (issue 28: networks score the training families'
+# piles as well as the procedural ones', and new families' piles 20-30 points lower).
+
+
+def screwdriver(rng):
+    handle_l, handle_r = rng.uniform(0.07, 0.10), rng.uniform(0.011, 0.016)
+    shaft_l, shaft_r = rng.uniform(0.06, 0.10), rng.uniform(0.0025, 0.004)
+    handle = tube([(0, 0, handle_r), (handle_l, 0, handle_r)], [handle_r, handle_r * 0.85])
+    shaft = tube([(handle_l, 0, handle_r), (handle_l + shaft_l, 0, handle_r)], [shaft_r, shaft_r])
+    return merge(handle, shaft), rng.uniform(0.05, 0.12)
+
+
+def wrench(rng):
+    length, w, t = rng.uniform(0.12, 0.18), rng.uniform(0.012, 0.018), rng.uniform(0.004, 0.007)
+    er = rng.uniform(0.014, 0.02)
+    bar = cuboid((0, 0, t / 2), (length, w, t))
+    ends = [[(x + er * math.cos(a), er * math.sin(a)) for a in (2 * math.pi * k / 20 for k in range(20))]
+            for x in (-length / 2, length / 2)]
+    return merge(bar, *(extrude(e, t * 1.3) for e in ends)), rng.uniform(0.06, 0.15)
+
+
+def bottle(rng):
+    r, h = rng.uniform(0.022, 0.035), rng.uniform(0.10, 0.16)
+    neck_r, neck_h = r * rng.uniform(0.3, 0.45), h * rng.uniform(0.15, 0.25)
+    body = h - neck_h
+    profile = [(0, 0), (r, 0), (r, body * 0.8), (r * 0.75, body * 0.92), (neck_r, body), (neck_r, h), (0, h)]
+    return revolve(profile), rng.uniform(0.1, 0.35)
+
+
+def fork(rng):
+    length, w, t = rng.uniform(0.10, 0.14), rng.uniform(0.008, 0.012), rng.uniform(0.003, 0.005)
+    head_l, head_w = rng.uniform(0.03, 0.045), rng.uniform(0.022, 0.03)
+    tines = rng.choice([3, 4])
+    parts = [cuboid((0, 0, t / 2), (length, w, t)),
+             cuboid((length / 2 + 0.005, 0, t / 2), (0.01, head_w, t))]
+    tw = head_w / (2 * tines - 1)
+    for k in range(tines):
+        y = -head_w / 2 + tw / 2 + 2 * tw * k
+        parts.append(cuboid((length / 2 + 0.01 + head_l / 2, y, t / 2), (head_l, tw, t)))
+    return merge(*parts), rng.uniform(0.03, 0.07)
+
+
+def hbeam(rng):
+    length, a, b, t = rng.uniform(0.06, 0.11), rng.uniform(0.03, 0.045), rng.uniform(0.03, 0.045), rng.uniform(0.005, 0.009)
+    # An H section along x: two flanges (y = +-a/2, height b) joined by a web.
+    flanges = [cuboid((0, y, b / 2), (length, t, b)) for y in (-a / 2 + t / 2, a / 2 - t / 2)]
+    web = cuboid((0, 0, b / 2), (length, a - 2 * t + 0.001, t))
+    return merge(*flanges, web), rng.uniform(0.05, 0.2)
+
+
+def capsule(rng):
+    length, r = rng.uniform(0.04, 0.08), rng.uniform(0.008, 0.016)
+    profile = [(0, 0)]
+    profile += [(r * math.sin(math.pi / 2 * k / 6), r * (1 - math.cos(math.pi / 2 * k / 6))) for k in range(1, 7)]
+    profile += [(r * math.cos(math.pi / 2 * k / 6), length - r + r * math.sin(math.pi / 2 * k / 6)) for k in range(0, 6)]
+    profile.append((0, length))
+    return along_x(revolve(profile), -length / 2, r), rng.uniform(0.005, 0.03)
+
+
+def puck(rng):
+    r, h = rng.uniform(0.025, 0.045), rng.uniform(0.008, 0.02)
+    return revolve([(0, 0), (r, 0), (r, h), (0, h)]), rng.uniform(0.03, 0.15)
+
+
+def carton(rng):
+    size = (rng.uniform(0.04, 0.10), rng.uniform(0.03, 0.07), rng.uniform(0.02, 0.06))
+    return cuboid((0, 0, size[2] / 2), size), rng.uniform(0.05, 0.3)
+
+
+def knob(rng):
+    r1, h1 = rng.uniform(0.02, 0.035), rng.uniform(0.01, 0.02)
+    r2, h2 = r1 * rng.uniform(0.35, 0.6), rng.uniform(0.015, 0.03)
+    return revolve([(0, 0), (r1, 0), (r1, h1), (r2, h1), (r2, h1 + h2), (0, h1 + h2)]), rng.uniform(0.02, 0.08)
+
+
+def zigzag(rng):
+    a, w, t, h = rng.uniform(0.03, 0.05), rng.uniform(0.012, 0.018), rng.uniform(0.012, 0.018), rng.uniform(0.012, 0.025)
+    # A Z in the plane: two bars offset along x, joined by a diagonal-free upright.
+    top = cuboid((a / 2 - w / 2, a / 2, h / 2), (a, t, h))
+    bottom = cuboid((-a / 2 + w / 2, -a / 2, h / 2), (a, t, h))
+    upright = cuboid((0, 0, h / 2), (w, a + t, h))
+    return merge(top, bottom, upright), rng.uniform(0.02, 0.09)
+
+
+TRAIN2_FAMILIES = [("screwdriver", screwdriver), ("wrench", wrench), ("bottle", bottle), ("fork", fork),
+                   ("hbeam", hbeam), ("capsule", capsule), ("puck", puck), ("carton", carton),
+                   ("knob", knob), ("zigzag", zigzag)]
+
+
 def write(out, name, mesh, mass, color):
     verts, faces = mesh
     lines = [f"# {name}: written by scripts/make-objects.py"]
@@ -359,6 +456,7 @@ SETS = {
     # name: (families, objects per family, seed, default folder)
     "objects": (FAMILIES, 4, 20261216, "assets/objects"),
     "train": (TRAIN_FAMILIES, 6, 20261224, "assets/objects-train"),
+    "train2": (TRAIN2_FAMILIES, 6, 20261225, "assets/objects-train2"),
 }
 
 
