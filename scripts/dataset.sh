@@ -16,7 +16,8 @@
 # seen only the procedural catalog's objects, so the objects split measured meshes as such).
 # MESHES=2 makes the second one (default out/dataset-meshes2): IMAGES (default 600) images of
 # assets/objects-train2's 60 objects (make-objects.py --set train2: ten more families, none of
-# the objects split's), three in four of them piles, at dataset seed 2.
+# the objects split's), three in four of them piles, at dataset seed 2; background.sh starts it
+# with PMSGP_BIN=out/dataset-meshes.pmsgp, so both mesh sets hold one build's labels.
 #
 # Across machines: the labels' physics is nearly all of a dataset's cost (about 4.4 hours for
 # 5,000 images on 2 cores), its pictures are about 200 KB an image, and a machine's files may

@@ -20,8 +20,9 @@ importer. The families are the kinds of hand tools, hardware and toy shapes of t
 benchmarks' object sets (YCB's tools, EGAD's varied geometry), chosen before any network was scored on them.
 
 `--set train2` writes the second training set (default assets/objects-train2): 60 objects of ten
-more families, none of the eighteen above nor a near copy of a held-out one: screwdrivers, open
-wrenches, bottles, forks, H-beams, capsules, pucks, cartons, knobs and Z-profiles.
+more families, none of the eighteen above nor a near copy of a held-out one: screwdrivers, flat
+dog-bones, bottles, forks, H-beams, capsules, pucks, cartons, knobs and pencils; each written as
+its convex parts, its mass from its volume and a material's density.
 
 Usage: scripts/make-objects.py [--set objects|train|train2] [OUT_DIR]. Standard library only.
 """
@@ -341,56 +342,97 @@ TRAIN_FAMILIES = [("hammer", hammer), ("spatula", spatula), ("hexnut", hexnut), 
 
 # The second training set's families (`--set train2`): ten more shapes, none of the objects
 # split's eight nor the first training set's ten, and none a near copy of a held-out one (no
-# rings, cups, bowls, L or U profiles, stars, crosses, triangular prisms or curved tubes), so that
-# the objects split still measures families never trained on. They add what the first set lacks
-# most: variety of outline and height in piles (issue 28: networks score the training families'
-# piles as well as the procedural ones', and new families' piles 20-30 points lower).
+# rings, cups, bowls, L, U or Z profiles, stars, crosses, triangular prisms or curved tubes), so
+# that the objects split still measures families never trained on. They add what the first set
+# lacks most: variety of outline and height in piles (issue 28: networks score the training
+# families' piles as well as the procedural ones', and the held-out families' piles 20-30 points
+# lower). Unlike the sets above, each object is written as its convex parts (one OBJ `o` each,
+# so the importer takes them as they are instead of decomposing the whole: a fork's 3 mm tines
+# would not survive VHACD's voxels), with outward faces throughout, and its mass is its volume
+# times a density of its material.
+
+
+def parts(*meshes):
+    """Meshes kept apart: (verts, faces, face ranges), one range per part, for `write`."""
+    verts, faces, ranges = merge(*meshes) + ([],)
+    k = 0
+    for _, f in meshes:
+        ranges.append((k, k + len(f)))
+        k += len(f)
+    return verts, faces, ranges
+
+
+def volume(mesh):
+    """Signed volume of a closed mesh (divergence theorem); parts that touch are counted once each."""
+    verts, faces = mesh[0], mesh[1]
+    total = 0.0
+    for a, b, c in faces:
+        (ax, ay, az), (bx, by, bz), (cx, cy, cz) = verts[a], verts[b], verts[c]
+        total += (ax * (by * cz - bz * cy) - ay * (bx * cz - bz * cx) + az * (bx * cy - by * cx)) / 6
+    return total
+
+
+def solid_tube(path, radii, n=16):
+    """`tube` with outward faces (its walls face in, its caps out; the sets above keep it so,
+    their files unchanged): a capped tube as a closed, outward-facing shell."""
+    verts, faces = tube(path, radii, n)
+    walls = 2 * n * (len(path) - 1)
+    return verts, [(a, c, b) for a, b, c in faces[:walls]] + faces[walls:]
+
+
+def of_density(mesh, rng, lo, hi):
+    """The mesh and its mass (kg) at a density drawn from [lo, hi] g/cm3."""
+    return mesh, volume(mesh) * 1e6 * rng.uniform(lo, hi) / 1000
 
 
 def screwdriver(rng):
     handle_l, handle_r = rng.uniform(0.07, 0.10), rng.uniform(0.011, 0.016)
     shaft_l, shaft_r = rng.uniform(0.06, 0.10), rng.uniform(0.0025, 0.004)
-    handle = tube([(0, 0, handle_r), (handle_l, 0, handle_r)], [handle_r, handle_r * 0.85])
-    shaft = tube([(handle_l, 0, handle_r), (handle_l + shaft_l, 0, handle_r)], [shaft_r, shaft_r])
-    return merge(handle, shaft), rng.uniform(0.05, 0.12)
+    handle = solid_tube([(0, 0, handle_r), (handle_l, 0, handle_r)], [handle_r, handle_r * 0.85])
+    shaft = solid_tube([(handle_l, 0, handle_r), (handle_l + shaft_l, 0, handle_r)], [shaft_r, shaft_r])
+    return of_density(parts(handle, shaft), rng, 1.1, 1.5)  # a plastic handle, a steel shaft
 
 
-def wrench(rng):
+def dogbone(rng):
+    # A flat bar with round ends (a flat dog-bone), from the ends' discs to the bar between them.
     length, w, t = rng.uniform(0.12, 0.18), rng.uniform(0.012, 0.018), rng.uniform(0.004, 0.007)
     er = rng.uniform(0.014, 0.02)
-    bar = cuboid((0, 0, t / 2), (length, w, t))
+    bar = cuboid((0, 0, t / 2), (length - 2 * er, w, t))
     ends = [[(x + er * math.cos(a), er * math.sin(a)) for a in (2 * math.pi * k / 20 for k in range(20))]
-            for x in (-length / 2, length / 2)]
-    return merge(bar, *(extrude(e, t * 1.3) for e in ends)), rng.uniform(0.06, 0.15)
+            for x in (-length / 2 + er, length / 2 - er)]
+    return of_density(parts(bar, *(extrude(e, t) for e in ends)), rng, 1.2, 2.7)  # plastic to aluminium
 
 
 def bottle(rng):
     r, h = rng.uniform(0.022, 0.035), rng.uniform(0.10, 0.16)
     neck_r, neck_h = r * rng.uniform(0.3, 0.45), h * rng.uniform(0.15, 0.25)
     body = h - neck_h
-    profile = [(0, 0), (r, 0), (r, body * 0.8), (r * 0.75, body * 0.92), (neck_r, body), (neck_r, h), (0, h)]
-    return revolve(profile), rng.uniform(0.1, 0.35)
+    # Body and neck as two convex parts (the radius falls to the shoulder, then holds at the neck,
+    # which one revolved part would not be).
+    low = revolve([(0, 0), (r, 0), (r, body * 0.8), (r * 0.75, body * 0.92), (neck_r, body), (0, body)])
+    neck = revolve([(0, body), (neck_r, body), (neck_r, h), (0, h)])
+    return of_density(parts(low, neck), rng, 0.3, 0.9)  # a plastic bottle, part filled
 
 
 def fork(rng):
     length, w, t = rng.uniform(0.10, 0.14), rng.uniform(0.008, 0.012), rng.uniform(0.003, 0.005)
     head_l, head_w = rng.uniform(0.03, 0.045), rng.uniform(0.022, 0.03)
     tines = rng.choice([3, 4])
-    parts = [cuboid((0, 0, t / 2), (length, w, t)),
-             cuboid((length / 2 + 0.005, 0, t / 2), (0.01, head_w, t))]
+    pieces = [cuboid((0, 0, t / 2), (length, w, t)),
+              cuboid((length / 2 + 0.005, 0, t / 2), (0.01, head_w, t))]
     tw = head_w / (2 * tines - 1)
     for k in range(tines):
         y = -head_w / 2 + tw / 2 + 2 * tw * k
-        parts.append(cuboid((length / 2 + 0.01 + head_l / 2, y, t / 2), (head_l, tw, t)))
-    return merge(*parts), rng.uniform(0.03, 0.07)
+        pieces.append(cuboid((length / 2 + 0.01 + head_l / 2, y, t / 2), (head_l, tw, t)))
+    return of_density(parts(*pieces), rng, 7.8, 8.0)  # stainless steel
 
 
 def hbeam(rng):
     length, a, b, t = rng.uniform(0.06, 0.11), rng.uniform(0.03, 0.045), rng.uniform(0.03, 0.045), rng.uniform(0.005, 0.009)
-    # An H section along x: two flanges (y = +-a/2, height b) joined by a web.
+    # An H section along x: two flanges (y = +-a/2, height b) and the web between them.
     flanges = [cuboid((0, y, b / 2), (length, t, b)) for y in (-a / 2 + t / 2, a / 2 - t / 2)]
-    web = cuboid((0, 0, b / 2), (length, a - 2 * t + 0.001, t))
-    return merge(*flanges, web), rng.uniform(0.05, 0.2)
+    web = cuboid((0, 0, b / 2), (length, a - 2 * t, t))
+    return of_density(parts(*flanges, web), rng, 2.6, 2.8)  # an aluminium extrusion
 
 
 def capsule(rng):
@@ -399,44 +441,52 @@ def capsule(rng):
     profile += [(r * math.sin(math.pi / 2 * k / 6), r * (1 - math.cos(math.pi / 2 * k / 6))) for k in range(1, 7)]
     profile += [(r * math.cos(math.pi / 2 * k / 6), length - r + r * math.sin(math.pi / 2 * k / 6)) for k in range(0, 6)]
     profile.append((0, length))
-    return along_x(revolve(profile), -length / 2, r), rng.uniform(0.005, 0.03)
+    return of_density(along_x(revolve(profile), -length / 2, r), rng, 1.0, 1.2)
 
 
 def puck(rng):
-    r, h = rng.uniform(0.025, 0.045), rng.uniform(0.008, 0.02)
-    return revolve([(0, 0), (r, 0), (r, h), (0, h)]), rng.uniform(0.03, 0.15)
+    # Narrower than the gripper's stroke, lying flat: a hockey puck to a draughts piece.
+    r, h = rng.uniform(0.015, 0.035), rng.uniform(0.008, 0.025)
+    return of_density(revolve([(0, 0), (r, 0), (r, h), (0, h)]), rng, 1.1, 1.5)  # rubber or plastic
 
 
 def carton(rng):
     size = (rng.uniform(0.04, 0.10), rng.uniform(0.03, 0.07), rng.uniform(0.02, 0.06))
-    return cuboid((0, 0, size[2] / 2), size), rng.uniform(0.05, 0.3)
+    return of_density(cuboid((0, 0, size[2] / 2), size), rng, 0.2, 0.7)  # a packed carton
 
 
 def knob(rng):
     r1, h1 = rng.uniform(0.02, 0.035), rng.uniform(0.01, 0.02)
     r2, h2 = r1 * rng.uniform(0.35, 0.6), rng.uniform(0.015, 0.03)
-    return revolve([(0, 0), (r1, 0), (r1, h1), (r2, h1), (r2, h1 + h2), (0, h1 + h2)]), rng.uniform(0.02, 0.08)
+    base = revolve([(0, 0), (r1, 0), (r1, h1), (0, h1)])
+    stem = revolve([(0, h1), (r2, h1), (r2, h1 + h2), (0, h1 + h2)])
+    return of_density(parts(base, stem), rng, 1.1, 1.4)
 
 
-def zigzag(rng):
-    a, w, t, h = rng.uniform(0.03, 0.05), rng.uniform(0.012, 0.018), rng.uniform(0.012, 0.018), rng.uniform(0.012, 0.025)
-    # A Z in the plane: two bars offset along x, joined by a diagonal-free upright.
-    top = cuboid((a / 2 - w / 2, a / 2, h / 2), (a, t, h))
-    bottom = cuboid((-a / 2 + w / 2, -a / 2, h / 2), (a, t, h))
-    upright = cuboid((0, 0, h / 2), (w, a + t, h))
-    return merge(top, bottom, upright), rng.uniform(0.02, 0.09)
+def pencil(rng):
+    # A hexagonal rod with a conical tip, lying along x.
+    length, r = rng.uniform(0.10, 0.18), rng.uniform(0.004, 0.006)
+    tip = rng.uniform(0.015, 0.025)
+    hexagon = [(r * math.cos(math.pi / 3 * k), r * math.sin(math.pi / 3 * k)) for k in range(6)]
+    rod = along_x(extrude(hexagon, length - tip), -length / 2, r)
+    cone_ = along_x(revolve([(0, 0), (r * math.cos(math.pi / 6), 0), (0, tip)]), length / 2 - tip, r)
+    return of_density(parts(rod, cone_), rng, 0.6, 0.8)  # wood
 
 
-TRAIN2_FAMILIES = [("screwdriver", screwdriver), ("wrench", wrench), ("bottle", bottle), ("fork", fork),
+TRAIN2_FAMILIES = [("screwdriver", screwdriver), ("dogbone", dogbone), ("bottle", bottle), ("fork", fork),
                    ("hbeam", hbeam), ("capsule", capsule), ("puck", puck), ("carton", carton),
-                   ("knob", knob), ("zigzag", zigzag)]
-
+                   ("knob", knob), ("pencil", pencil)]
 
 def write(out, name, mesh, mass, color):
-    verts, faces = mesh
+    verts, faces = mesh[0], mesh[1]
     lines = [f"# {name}: written by scripts/make-objects.py"]
     lines += [f"v {x:.5f} {y:.5f} {z:.5f}" for x, y, z in verts]
-    lines += [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in faces]
+    if len(mesh) == 3:  # parts: an OBJ object each, which the importer takes as its pieces
+        for k, (lo, hi) in enumerate(mesh[2]):
+            lines.append(f"o part{k}")
+            lines += [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in faces[lo:hi]]
+    else:
+        lines += [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in faces]
     (out / f"{name}.obj").write_text("\n".join(lines) + "\n")
     r, g, b = color
     (out / f"{name}.urdf").write_text(f"""<?xml version="1.0"?>

@@ -2,7 +2,7 @@
 <robot name="bottle-5">
   <link name="base">
     <contact><lateral_friction value="0.5"/></contact>
-    <inertial><mass value="0.221"/><inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/></inertial>
+    <inertial><mass value="0.194"/><inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/></inertial>
     <visual><geometry><mesh filename="bottle-5.obj" scale="1 1 1"/></geometry>
       <material name="c"><color rgba="0.36 0.53 0.64 1"/></material></visual>
     <collision><geometry><mesh filename="bottle-5.obj" scale="1 1 1"/></geometry></collision>

@@ -2,7 +2,7 @@
 <robot name="carton-3">
   <link name="base">
     <contact><lateral_friction value="0.5"/></contact>
-    <inertial><mass value="0.252"/><inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/></inertial>
+    <inertial><mass value="0.108"/><inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/></inertial>
     <visual><geometry><mesh filename="carton-3.obj" scale="1 1 1"/></geometry>
       <material name="c"><color rgba="0.20 0.53 0.22 1"/></material></visual>
     <collision><geometry><mesh filename="carton-3.obj" scale="1 1 1"/></geometry></collision>

@@ -2,7 +2,7 @@
 <robot name="fork-0">
   <link name="base">
     <contact><lateral_friction value="0.5"/></contact>
-    <inertial><mass value="0.059"/><inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/></inertial>
+    <inertial><mass value="0.057"/><inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/></inertial>
     <visual><geometry><mesh filename="fork-0.obj" scale="1 1 1"/></geometry>
       <material name="c"><color rgba="0.41 0.28 0.61 1"/></material></visual>
     <collision><geometry><mesh filename="fork-0.obj" scale="1 1 1"/></geometry></collision>

@@ -2,7 +2,7 @@
 <robot name="knob-5">
   <link name="base">
     <contact><lateral_friction value="0.5"/></contact>
-    <inertial><mass value="0.074"/><inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/></inertial>
+    <inertial><mass value="0.080"/><inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/></inertial>
     <visual><geometry><mesh filename="knob-5.obj" scale="1 1 1"/></geometry>
       <material name="c"><color rgba="0.79 0.39 0.89 1"/></material></visual>
     <collision><geometry><mesh filename="knob-5.obj" scale="1 1 1"/></geometry></collision>

@@ -2,7 +2,7 @@
 <robot name="puck-2">
   <link name="base">
     <contact><lateral_friction value="0.5"/></contact>
-    <inertial><mass value="0.040"/><inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/></inertial>
+    <inertial><mass value="0.033"/><inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/></inertial>
     <visual><geometry><mesh filename="puck-2.obj" scale="1 1 1"/></geometry>
       <material name="c"><color rgba="0.23 0.44 0.18 1"/></material></visual>
     <collision><geometry><mesh filename="puck-2.obj" scale="1 1 1"/></geometry></collision>

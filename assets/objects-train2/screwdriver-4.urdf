@@ -2,7 +2,7 @@
 <robot name="screwdriver-4">
   <link name="base">
     <contact><lateral_friction value="0.5"/></contact>
-    <inertial><mass value="0.118"/><inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/></inertial>
+    <inertial><mass value="0.057"/><inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/></inertial>
     <visual><geometry><mesh filename="screwdriver-4.obj" scale="1 1 1"/></geometry>
       <material name="c"><color rgba="0.67 0.56 0.89 1"/></material></visual>
     <collision><geometry><mesh filename="screwdriver-4.obj" scale="1 1 1"/></geometry></collision>

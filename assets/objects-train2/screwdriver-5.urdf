@@ -2,7 +2,7 @@
 <robot name="screwdriver-5">
   <link name="base">
     <contact><lateral_friction value="0.5"/></contact>
-    <inertial><mass value="0.059"/><inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/></inertial>
+    <inertial><mass value="0.039"/><inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/></inertial>
     <visual><geometry><mesh filename="screwdriver-5.obj" scale="1 1 1"/></geometry>
       <material name="c"><color rgba="0.74 0.77 0.34 1"/></material></visual>
     <collision><geometry><mesh filename="screwdriver-5.obj" scale="1 1 1"/></geometry></collision>

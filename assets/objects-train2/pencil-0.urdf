@@ -1,0 +1,10 @@
+<?xml version="1.0"?>
+<robot name="pencil-0">
+  <link name="base">
+    <contact><lateral_friction value="0.5"/></contact>
+    <inertial><mass value="0.006"/><inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/></inertial>
+    <visual><geometry><mesh filename="pencil-0.obj" scale="1 1 1"/></geometry>
+      <material name="c"><color rgba="0.58 0.24 0.20 1"/></material></visual>
+    <collision><geometry><mesh filename="pencil-0.obj" scale="1 1 1"/></geometry></collision>
+  </link>
+</robot>
