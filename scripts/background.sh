@@ -24,7 +24,8 @@ if [ "${SAVE:-0}" = 1 ]; then
     exit 0
 fi
 export SAVE=0
-if pgrep -f 'pmsgp_train.train|dataset.pmsgp dataset|dataset-objects.pmsgp dataset|dataset-meshes.pmsgp dataset|dataset-meshes2.pmsgp dataset' >/dev/null; then
+# Any dataset's kept binary (out/dataset*.pmsgp, scripts/dataset.sh) at work, or a training.
+if pgrep -f 'pmsgp_train.train|/dataset[-a-z0-9]*\.pmsgp dataset' >/dev/null; then
     echo "background.sh: a training or dataset is already running (pgrep -af pmsgp)" >&2
     exit 2
 fi

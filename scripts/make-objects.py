@@ -27,6 +27,7 @@ its convex parts, its mass from its volume and a material's density.
 Usage: scripts/make-objects.py [--set objects|train|train2] [OUT_DIR]. Standard library only.
 """
 
+import itertools
 import math
 import random
 import sys
@@ -83,9 +84,11 @@ def extrude(polygon, height):
     return verts, faces
 
 
-def tube(path, radii, n=16, closed=False):
+def tube(path, radii, n=16, closed=False, outward=False):
     """A tube of circular section along `path` [(x, y, z)], radius per point; capped unless
-    `closed` (a loop)."""
+    `closed` (a loop). Its walls face inward unless `outward` (its caps face out either way):
+    the objects and first training sets were written so, and keep their files; the second
+    training set's tubes are outward-facing closed shells."""
     verts, faces, rings = [], [], []
     m = len(path)
     for i, (p, r) in enumerate(zip(path, radii)):
@@ -109,8 +112,12 @@ def tube(path, radii, n=16, closed=False):
     for a, b in pairs:
         for k in range(n):
             k2 = (k + 1) % n
-            faces.append((a[k], b[k], b[k2]))
-            faces.append((a[k], b[k2], a[k2]))
+            if outward:
+                faces.append((a[k], b[k2], b[k]))
+                faces.append((a[k], a[k2], b[k2]))
+            else:
+                faces.append((a[k], b[k], b[k2]))
+                faces.append((a[k], b[k2], a[k2]))
     if not closed:
         for ring, p, flip in [(rings[0], path[0], True), (rings[-1], path[-1], False)]:
             c = len(verts)
@@ -354,12 +361,8 @@ TRAIN_FAMILIES = [("hammer", hammer), ("spatula", spatula), ("hexnut", hexnut), 
 
 def parts(*meshes):
     """Meshes kept apart: (verts, faces, face ranges), one range per part, for `write`."""
-    verts, faces, ranges = merge(*meshes) + ([],)
-    k = 0
-    for _, f in meshes:
-        ranges.append((k, k + len(f)))
-        k += len(f)
-    return verts, faces, ranges
+    ends = list(itertools.accumulate(len(f) for _, f in meshes))
+    return (*merge(*meshes), list(zip([0] + ends[:-1], ends)))
 
 
 def volume(mesh):
@@ -372,14 +375,6 @@ def volume(mesh):
     return total
 
 
-def solid_tube(path, radii, n=16):
-    """`tube` with outward faces (its walls face in, its caps out; the sets above keep it so,
-    their files unchanged): a capped tube as a closed, outward-facing shell."""
-    verts, faces = tube(path, radii, n)
-    walls = 2 * n * (len(path) - 1)
-    return verts, [(a, c, b) for a, b, c in faces[:walls]] + faces[walls:]
-
-
 def of_density(mesh, rng, lo, hi):
     """The mesh and its mass (kg) at a density drawn from [lo, hi] g/cm3."""
     return mesh, volume(mesh) * 1e6 * rng.uniform(lo, hi) / 1000
@@ -388,8 +383,8 @@ def of_density(mesh, rng, lo, hi):
 def screwdriver(rng):
     handle_l, handle_r = rng.uniform(0.07, 0.10), rng.uniform(0.011, 0.016)
     shaft_l, shaft_r = rng.uniform(0.06, 0.10), rng.uniform(0.0025, 0.004)
-    handle = solid_tube([(0, 0, handle_r), (handle_l, 0, handle_r)], [handle_r, handle_r * 0.85])
-    shaft = solid_tube([(handle_l, 0, handle_r), (handle_l + shaft_l, 0, handle_r)], [shaft_r, shaft_r])
+    handle = tube([(0, 0, handle_r), (handle_l, 0, handle_r)], [handle_r, handle_r * 0.85], outward=True)
+    shaft = tube([(handle_l, 0, handle_r), (handle_l + shaft_l, 0, handle_r)], [shaft_r, shaft_r], outward=True)
     return of_density(parts(handle, shaft), rng, 1.1, 1.5)  # a plastic handle, a steel shaft
 
 

@@ -26,12 +26,12 @@ run_dir=${RUN_DIR:-out/reference-run}
 # (the same renderer and ONNX Runtime): a run's identity does not include the machine.
 resume=()
 bin="$run_dir/pmsgp"
-# Each run folder under $1 with its results hash (trials/run.json), a line each, sorted.
+# Each run folder under $1 with its results hash (trials/run.json), a line each, in one
+# interpreter for all of them.
 hashes() {
-    find "$1" -path '*/trials/run.json' | sort | while read -r f; do
-        python3 -c 'import json,sys; print(sys.argv[2], json.load(open(sys.argv[1])).get("results_hash", "?"))' \
-            "$f" "${f%/trials/run.json}"
-    done
+    python3 -c 'import json, pathlib, sys
+for f in sorted(pathlib.Path(sys.argv[1]).glob("**/trials/run.json")):
+    print(f.parent.parent, json.load(open(f)).get("results_hash", "?"))' "$1"
 }
 code=(src kernels Cargo.toml Cargo.lock experiments scenes)
 scripts/setup.sh
